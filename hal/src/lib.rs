@@ -1,0 +1,1 @@
+//! Hardware abstraction for RGF (see the HAL issue).

@@ -1,0 +1,1 @@
+//! RGF grasp planner (see the planner issue).
