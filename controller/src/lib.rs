@@ -1,0 +1,13 @@
+//! RGF controller: the robot model and kinematics shared with the planner, the
+//! geometric-fabrics whole-body controller, and its real-time loop.
+//!
+//! Shape (after Pinocchio): an immutable [`model::Model`] built once from URDF + config,
+//! and a mutable preallocated [`kinematics::Data`] workspace that every cyclic call fills
+//! without allocating.
+
+pub mod config;
+pub mod kinematics;
+pub mod model;
+
+/// The Dingo-O + Kinova Gen3 Lite has 9 DoF: base_x, base_y, base_yaw, joint_1..joint_6.
+pub const DINOVA_DOF: usize = 9;

@@ -1,0 +1,22 @@
+//! Helpers shared by the controller's integration tests.
+#![allow(dead_code)]
+
+use rgf_controller::model::Model;
+use std::path::PathBuf;
+
+/// Path of a file under the repository root.
+pub fn repo(path: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(path)
+}
+
+/// Path of a file under `../shared` (beside the repository).
+pub fn shared(path: &str) -> PathBuf {
+    repo("../shared").join(path)
+}
+
+/// The deployed Dingo + Gen3 Lite model.
+pub fn dinova() -> Model<9> {
+    Model::load(&repo("deploy/dinova/robot.toml")).expect("deploy model loads")
+}
