@@ -1,0 +1,431 @@
+//! The HAL traits: lifecycle, base, arm and the 9-DoF robot composite.
+//!
+//! # Lifecycle (ros2_control style)
+//!
+//! ```text
+//!  Unconfigured ──configure──▶ Inactive ──activate──▶ Active ──(read/write cyclic)
+//!        ▲                       ▲  │                   │
+//!        │                       │  └─────shutdown──┐   │ deactivate
+//!        │                       └──────────────────┼───┘
+//!        └── (any) ────────────────────shutdown─────┴──▶ Finalized
+//! ```
+//!
+//! * `configure` may allocate and open buses/queues; it does not move motors.
+//! * `activate` enables the devices (for the Dingo: the Puma configuration sequence and speed
+//!   mode). It may wait for replies, with time taken from the given [`Clock`].
+//! * `read(now)` / `write(now, cmd)` are the cyclic calls: no allocation, bounded time, never
+//!   block. Calling them when not `Active` is an [`ErrorKind::NotActive`] error.
+//! * `deactivate` decelerates within the acceleration limits and disables the devices.
+//! * `shutdown` deactivates if needed and releases everything; the driver is then finalized.
+//!
+//! Transitions from the wrong state are [`ErrorKind::InvalidTransition`] errors.
+
+use crate::error::{Error, ErrorKind};
+use crate::time::{Clock, Time};
+
+/// Number of arm joints (Kinova Gen3 Lite).
+pub const ARM_DOF: usize = 6;
+/// Number of robot DoF: base_x, base_y, base_yaw, joint_1..joint_6.
+pub const ROBOT_DOF: usize = 3 + ARM_DOF;
+
+/// Lifecycle state of a driver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LifecycleState {
+    /// Constructed, nothing opened.
+    Unconfigured,
+    /// Configured (buses open), motors disabled.
+    Inactive,
+    /// Enabled; cyclic read/write allowed.
+    Active,
+    /// Shut down; no further transitions.
+    Finalized,
+}
+
+/// A lifecycle transition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transition {
+    /// Unconfigured → Inactive.
+    Configure,
+    /// Inactive → Active.
+    Activate,
+    /// Active → Inactive.
+    Deactivate,
+    /// any (not Finalized) → Finalized.
+    Shutdown,
+}
+
+impl LifecycleState {
+    /// The state a transition leads to, or `None` if the transition is not allowed here.
+    pub fn after(self, t: Transition) -> Option<LifecycleState> {
+        use LifecycleState::*;
+        match (self, t) {
+            (Unconfigured, Transition::Configure) => Some(Inactive),
+            (Inactive, Transition::Activate) => Some(Active),
+            (Active, Transition::Deactivate) => Some(Inactive),
+            (Finalized, Transition::Shutdown) => None,
+            (_, Transition::Shutdown) => Some(Finalized),
+            _ => None,
+        }
+    }
+}
+
+/// Error of a transition requested from the wrong state, or of a cyclic call while not
+/// active. Every driver error type can be built from it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum StateError {
+    /// The transition is not allowed from `from`.
+    #[error("lifecycle: {op:?} is not allowed in state {from:?}")]
+    InvalidTransition {
+        /// current state
+        from: LifecycleState,
+        /// requested transition
+        op: Transition,
+    },
+    /// A cyclic call was made in state `state`.
+    #[error("cyclic read/write while {state:?} (activate first)")]
+    NotActive {
+        /// current state
+        state: LifecycleState,
+    },
+}
+
+impl Error for StateError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            StateError::InvalidTransition { .. } => ErrorKind::InvalidTransition,
+            StateError::NotActive { .. } => ErrorKind::NotActive,
+        }
+    }
+}
+
+impl LifecycleState {
+    /// Check a transition and return the target state.
+    pub fn check(self, t: Transition) -> Result<LifecycleState, StateError> {
+        self.after(t)
+            .ok_or(StateError::InvalidTransition { from: self, op: t })
+    }
+    /// Check that cyclic calls are allowed.
+    pub fn check_active(self) -> Result<(), StateError> {
+        if self == LifecycleState::Active {
+            Ok(())
+        } else {
+            Err(StateError::NotActive { state: self })
+        }
+    }
+}
+
+/// The error type of a driver (embedded-hal style).
+pub trait ErrorType {
+    /// The driver's error.
+    type Error: Error;
+}
+
+/// The lifecycle every driver has.
+pub trait Lifecycle: ErrorType {
+    /// Current lifecycle state.
+    fn lifecycle_state(&self) -> LifecycleState;
+    /// Unconfigured → Inactive: open buses and queues (may allocate).
+    fn configure(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error>;
+    /// Inactive → Active: enable the devices (may wait for replies, bounded by a timeout).
+    fn activate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error>;
+    /// Active → Inactive: decelerate within the acceleration limits, then disable.
+    fn deactivate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error>;
+    /// any → Finalized: deactivate if active, release everything.
+    fn shutdown(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error>;
+}
+
+/// A planar body twist in the base frame: `vx` forward, `vy` left (m/s), `wz` counter-clockwise
+/// (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyTwist {
+    /// forward velocity, m/s
+    pub vx: f64,
+    /// leftward velocity, m/s
+    pub vy: f64,
+    /// yaw rate, rad/s
+    pub wz: f64,
+}
+
+impl BodyTwist {
+    /// Zero twist.
+    pub const ZERO: BodyTwist = BodyTwist {
+        vx: 0.0,
+        vy: 0.0,
+        wz: 0.0,
+    };
+    /// From `[vx, vy, wz]`.
+    pub fn from_array(a: [f64; 3]) -> Self {
+        BodyTwist {
+            vx: a[0],
+            vy: a[1],
+            wz: a[2],
+        }
+    }
+    /// As `[vx, vy, wz]`.
+    pub fn to_array(self) -> [f64; 3] {
+        [self.vx, self.vy, self.wz]
+    }
+    /// All components finite.
+    pub fn is_finite(&self) -> bool {
+        self.vx.is_finite() && self.vy.is_finite() && self.wz.is_finite()
+    }
+}
+
+/// What a base reports each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BaseState {
+    /// Odometry pose `[x, y, yaw]` in the odometry (world) frame: m, m, rad. Yaw is continuous
+    /// (not wrapped), so it can be used directly as the `base_yaw` joint.
+    pub pose: [f64; 3],
+    /// Measured twist in the base frame.
+    pub twist: BodyTwist,
+    /// Time of the newest measurement that went into this state.
+    pub stamp: Time,
+    /// True while the driver's own command watchdog holds the base stopped (no fresh `write`).
+    pub command_stale: bool,
+}
+
+/// A base: body twist in, odometry pose and twist out.
+pub trait Base: Lifecycle {
+    /// Read the newest state (drains the bus; never blocks).
+    fn read(&mut self, now: Time) -> Result<BaseState, Self::Error>;
+    /// Command a body twist (base frame). Out-of-limit or non-finite commands are errors.
+    fn write(&mut self, now: Time, cmd: BodyTwist) -> Result<(), Self::Error>;
+}
+
+/// What an arm reports each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmState {
+    /// Joint positions, rad.
+    pub positions: [f64; ARM_DOF],
+    /// Joint velocities, rad/s.
+    pub velocities: [f64; ARM_DOF],
+    /// Time the measurement was received.
+    pub stamp: Time,
+}
+
+/// Joint velocity command for the arm, rad/s.
+pub type ArmCommand = [f64; ARM_DOF];
+
+/// An arm: joint velocities in, joint positions and velocities out.
+pub trait Arm: Lifecycle {
+    /// Read the newest joint state (never blocks).
+    fn read(&mut self, now: Time) -> Result<ArmState, Self::Error>;
+    /// Command joint velocities (rad/s).
+    fn write(&mut self, now: Time, cmd: &ArmCommand) -> Result<(), Self::Error>;
+}
+
+/// The controller's 9-DoF state, in the order base_x, base_y, base_yaw, joint_1..joint_6.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    /// Positions: base odometry pose in the world frame (m, m, rad), then arm joints (rad).
+    pub q: [f64; ROBOT_DOF],
+    /// Velocities: world-frame base velocities (m/s, m/s, rad/s), then arm joints (rad/s).
+    pub qd: [f64; ROBOT_DOF],
+    /// The older of the base and arm stamps.
+    pub stamp: Time,
+}
+
+/// The 9-DoF robot the controller drives.
+pub trait Robot: Lifecycle {
+    /// Read base and arm into the 9-DoF state.
+    fn read(&mut self, now: Time) -> Result<RobotState, Self::Error>;
+    /// Command the 9 joint velocities (base part in the world frame; see [`BaseArm`]).
+    fn write(&mut self, now: Time, qd: &[f64; ROBOT_DOF]) -> Result<(), Self::Error>;
+}
+
+/// Error of the composite robot: which part failed, and why.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError<BE, AE> {
+    /// The base failed.
+    #[error("base: {0}")]
+    Base(BE),
+    /// The arm failed.
+    #[error("arm: {0}")]
+    Arm(AE),
+    /// The composite itself is in the wrong lifecycle state.
+    #[error(transparent)]
+    State(#[from] StateError),
+}
+
+impl<BE: Error, AE: Error> Error for RobotError<BE, AE> {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            RobotError::Base(e) => e.kind(),
+            RobotError::Arm(e) => e.kind(),
+            RobotError::State(e) => e.kind(),
+        }
+    }
+}
+
+/// World-frame base joint velocities `[ẋ, ẏ, ψ̇]` → body twist, at yaw `psi`:
+/// `vx = cosψ·ẋ + sinψ·ẏ`, `vy = −sinψ·ẋ + cosψ·ẏ`, `wz = ψ̇`.
+pub fn world_to_body(qd_world: [f64; 3], psi: f64) -> BodyTwist {
+    let (s, c) = psi.sin_cos();
+    BodyTwist {
+        vx: c * qd_world[0] + s * qd_world[1],
+        vy: -s * qd_world[0] + c * qd_world[1],
+        wz: qd_world[2],
+    }
+}
+
+/// Body twist → world-frame base joint velocities at yaw `psi` (inverse of [`world_to_body`]).
+pub fn body_to_world(t: BodyTwist, psi: f64) -> [f64; 3] {
+    let (s, c) = psi.sin_cos();
+    [c * t.vx - s * t.vy, s * t.vx + c * t.vy, t.wz]
+}
+
+/// A robot made of a [`Base`] and an [`Arm`].
+///
+/// The base joints `base_x, base_y, base_yaw` are the base's odometry pose in the world
+/// (odometry) frame, so their velocities are world-frame velocities. `write` converts the
+/// world-frame command `[ẋ, ẏ, ψ̇]` into the body twist with the yaw of the latest `read`
+/// ([`world_to_body`]); `read` converts the measured body twist back with the same yaw.
+/// Call `read` before `write` in each tick (the controller's loop does).
+#[derive(Debug)]
+pub struct BaseArm<B, A> {
+    /// The base.
+    pub base: B,
+    /// The arm.
+    pub arm: A,
+    state: LifecycleState,
+    yaw: f64,
+}
+
+impl<B: Base, A: Arm> BaseArm<B, A> {
+    /// Compose a base and an arm (both unconfigured).
+    pub fn new(base: B, arm: A) -> Self {
+        BaseArm {
+            base,
+            arm,
+            state: LifecycleState::Unconfigured,
+            yaw: 0.0,
+        }
+    }
+    /// The yaw used for the world↔body conversion (from the latest read).
+    pub fn yaw(&self) -> f64 {
+        self.yaw
+    }
+}
+
+impl<B: Base, A: Arm> ErrorType for BaseArm<B, A> {
+    type Error = RobotError<B::Error, A::Error>;
+}
+
+impl<B: Base, A: Arm> Lifecycle for BaseArm<B, A> {
+    fn lifecycle_state(&self) -> LifecycleState {
+        self.state
+    }
+    fn configure(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        let next = self.state.check(Transition::Configure)?;
+        self.base.configure(clock).map_err(RobotError::Base)?;
+        self.arm.configure(clock).map_err(RobotError::Arm)?;
+        self.state = next;
+        Ok(())
+    }
+    fn activate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        let next = self.state.check(Transition::Activate)?;
+        self.base.activate(clock).map_err(RobotError::Base)?;
+        if let Err(e) = self.arm.activate(clock) {
+            let _ = self.base.deactivate(clock);
+            return Err(RobotError::Arm(e));
+        }
+        self.state = next;
+        Ok(())
+    }
+    fn deactivate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        let next = self.state.check(Transition::Deactivate)?;
+        let b = self.base.deactivate(clock);
+        let a = self.arm.deactivate(clock);
+        self.state = next;
+        b.map_err(RobotError::Base)?;
+        a.map_err(RobotError::Arm)
+    }
+    fn shutdown(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        let next = self.state.check(Transition::Shutdown)?;
+        let b = self.base.shutdown(clock);
+        let a = self.arm.shutdown(clock);
+        self.state = next;
+        b.map_err(RobotError::Base)?;
+        a.map_err(RobotError::Arm)
+    }
+}
+
+impl<B: Base, A: Arm> Robot for BaseArm<B, A> {
+    fn read(&mut self, now: Time) -> Result<RobotState, Self::Error> {
+        self.state.check_active()?;
+        let b = self.base.read(now).map_err(RobotError::Base)?;
+        let a = self.arm.read(now).map_err(RobotError::Arm)?;
+        self.yaw = b.pose[2];
+        let vw = body_to_world(b.twist, self.yaw);
+        let mut s = RobotState {
+            stamp: b.stamp.min(a.stamp),
+            ..Default::default()
+        };
+        s.q[..3].copy_from_slice(&b.pose);
+        s.qd[..3].copy_from_slice(&vw);
+        s.q[3..].copy_from_slice(&a.positions);
+        s.qd[3..].copy_from_slice(&a.velocities);
+        Ok(s)
+    }
+    fn write(&mut self, now: Time, qd: &[f64; ROBOT_DOF]) -> Result<(), Self::Error> {
+        self.state.check_active()?;
+        let twist = world_to_body([qd[0], qd[1], qd[2]], self.yaw);
+        let mut arm = [0.0; ARM_DOF];
+        arm.copy_from_slice(&qd[3..]);
+        // Both parts are always commanded, so a failing base still lets the arm stop.
+        let b = self.base.write(now, twist);
+        let a = self.arm.write(now, &arm);
+        b.map_err(RobotError::Base)?;
+        a.map_err(RobotError::Arm)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transitions() {
+        use LifecycleState::*;
+        assert_eq!(Unconfigured.after(Transition::Configure), Some(Inactive));
+        assert_eq!(Unconfigured.after(Transition::Activate), None);
+        assert_eq!(Inactive.after(Transition::Activate), Some(Active));
+        assert_eq!(Active.after(Transition::Configure), None);
+        assert_eq!(Active.after(Transition::Shutdown), Some(Finalized));
+        assert_eq!(Finalized.after(Transition::Shutdown), None);
+        assert_eq!(
+            Inactive.check_active().unwrap_err().kind(),
+            ErrorKind::NotActive
+        );
+        assert_eq!(
+            Active.check(Transition::Activate).unwrap_err().kind(),
+            ErrorKind::InvalidTransition
+        );
+    }
+
+    #[test]
+    fn world_body_round_trip_and_known_values() {
+        // At yaw 90°, moving world +y is moving body +x.
+        let t = world_to_body([0.0, 1.0, 0.3], core::f64::consts::FRAC_PI_2);
+        assert!((t.vx - 1.0).abs() < 1e-12 && t.vy.abs() < 1e-12 && t.wz == 0.3);
+        // At yaw 90°, body +y (left) is world −x.
+        let w = body_to_world(
+            BodyTwist {
+                vx: 0.0,
+                vy: 1.0,
+                wz: 0.0,
+            },
+            core::f64::consts::FRAC_PI_2,
+        );
+        assert!((w[0] + 1.0).abs() < 1e-12 && w[1].abs() < 1e-12);
+        for k in 0..50 {
+            let psi = -7.0 + 0.29 * k as f64;
+            let v = [0.3 * k as f64 - 2.0, 1.1 - 0.05 * k as f64, 0.2];
+            let back = body_to_world(world_to_body(v, psi), psi);
+            for i in 0..3 {
+                assert!((back[i] - v[i]).abs() < 1e-12);
+            }
+        }
+    }
+}
