@@ -1,0 +1,58 @@
+//! Zero heap allocations in the cyclic kinematics calls, proven with a counting global
+//! allocator (this test binary's only test, so no other thread allocates meanwhile).
+
+mod common;
+
+use nalgebra::{SVector, Vector3};
+use rgf_controller::kinematics::{self, AxisKin, Data, PointKin};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn kinematics_does_not_allocate() {
+    let model = common::dinova();
+    let mut data = Data::new(&model);
+    let mut pk = PointKin::<9>::default();
+    let mut ak = AxisKin::<9>::default();
+    let ee = model.ee_frame();
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let mut acc = 0.0;
+    for k in 0..1000 {
+        let t = k as f64 * 1e-3;
+        let q = SVector::<f64, 9>::from_fn(|i, _| (t + i as f64).sin());
+        let qd = SVector::<f64, 9>::from_fn(|i, _| (t * 2.0 + i as f64).cos());
+        kinematics::forward(&model, &mut data, &q, &qd);
+        kinematics::spheres(&model, &mut data);
+        kinematics::point(&model, &data, ee, &Vector3::zeros(), &mut pk);
+        kinematics::axis(&model, &data, ee, &Vector3::z(), &mut ak);
+        acc += pk.p.x + ak.e.z + data.spheres[30].jdqd.y;
+    }
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert!(acc.is_finite());
+    assert_eq!(
+        after - before,
+        0,
+        "kinematics allocated {} times",
+        after - before
+    );
+}
