@@ -1,1 +1,34 @@
-//! RGF grasp planner (see the planner issue).
+//! RGF grasp planner: the grasp NLP of `rgf-grasp-problem/1` solved by an SQP on Clarabel,
+//! and the receding-horizon driver that turns it into end-effector subgoals at 10 Hz.
+//!
+//! Layering (as Clarabel's): problem data ([`problem`], [`nlp`]) → settings
+//! ([`sqp::SqpSettings`]) → solver ([`sqp::Solver`], QPs in [`qp`]) → solution with status
+//! ([`sqp::Solution`]). [`receding::RecedingPlanner`] is the API the ROS 2 node and the
+//! simulator call; [`bench`] runs the benchmark over a problem folder.
+
+pub mod alloc_count;
+pub mod bench;
+pub mod guess;
+pub mod kin;
+pub mod nlp;
+pub mod problem;
+pub mod qp;
+pub mod receding;
+pub mod sqp;
+
+pub use problem::{Problem, SolutionLine, Status};
+// pub use receding::{RecedingPlanner, Subgoal};
+pub use sqp::{Solution, Solver, SqpSettings, WarmStart};
+
+/// The solution line of `sol` for its problem.
+pub fn solution_line(sol: &Solution) -> SolutionLine {
+    SolutionLine {
+        format: problem::SOLUTION_FORMAT.into(),
+        status: sol.status,
+        q: sol.q.clone(),
+        objective: sol.objective,
+        max_violation: sol.max_violation,
+        solve_time_us: sol.solve_time.as_micros() as u64,
+        iterations: sol.iterations,
+    }
+}

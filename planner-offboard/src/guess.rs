@@ -1,0 +1,82 @@
+//! Initial guesses: a base-placement heuristic for the final waypoint and straight-line
+//! interpolation from q_start, for a given rotation θ of the approach direction.
+
+use crate::kin::{Config, NQ};
+use crate::nlp::GraspNlp;
+use nalgebra::Vector3;
+
+/// An arm posture (joint_1..joint_6) that, with the base at the origin facing +x, puts the
+/// tool at (`REACH_XY`, 0.725) with tool x = world z and tool z = world +x: the side-grasp
+/// reaching posture (the same data the shared reference solver uses; see the test
+/// `reach_posture_is_a_side_grasp` for its check against our kinematics).
+pub const ARM_REACH: [f64; 6] = [0.2787, -0.0301, 0.9368, 1.0967, 0.6581, 0.381];
+/// Tool position of [`ARM_REACH`] in the base frame (x, y).
+pub const REACH_XY: [f64; 2] = [0.6, 0.1];
+
+fn wrap(a: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    (a + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI
+}
+
+/// Approach direction z_g rotated by θ about the align axis a_g.
+pub fn rotated_approach(nlp: &GraspNlp, theta: f64) -> Vector3<f64> {
+    let (a, z) = (nlp.a_g, nlp.z_g);
+    let (s, c) = theta.sin_cos();
+    z * c + a.cross(&z) * s + a * a.dot(&z) * (1.0 - c)
+}
+
+/// Final configuration: base placed so that the reaching posture's tool lands on the grasp
+/// point approaching along the (θ-rotated) approach direction; yaw unwrapped near q_start's.
+pub fn final_config(nlp: &GraspNlp, theta: f64) -> Config {
+    let u = rotated_approach(nlp, theta);
+    let q0 = nlp.q0;
+    let mut h = [u.x, u.y];
+    let nh = (h[0] * h[0] + h[1] * h[1]).sqrt();
+    if nh < 1e-6 {
+        h = [nlp.pg.x - q0[0], nlp.pg.y - q0[1]];
+    }
+    let yaw = h[1].atan2(h[0]);
+    let yaw = q0[2] + wrap(yaw - q0[2]);
+    let (s, c) = yaw.sin_cos();
+    let mut q = [0.0; NQ];
+    q[0] = nlp.pg.x - (c * REACH_XY[0] - s * REACH_XY[1]);
+    q[1] = nlp.pg.y - (s * REACH_XY[0] + c * REACH_XY[1]);
+    q[2] = yaw;
+    q[3..].copy_from_slice(&ARM_REACH);
+    for j in 0..NQ {
+        q[j] = q[j].clamp(nlp.lower[j], nlp.upper[j]);
+    }
+    q
+}
+
+/// Straight line q_start → `qt` as x = [q_1..q_{N−1}], written into `x`.
+pub fn straight_line(nlp: &GraspNlp, qt: &Config, x: &mut [f64]) {
+    let n = nlp.n_wp;
+    for t in 1..n {
+        let a = t as f64 / (n - 1) as f64;
+        for j in 0..NQ {
+            x[NQ * (t - 1) + j] = nlp.q0[j] + (qt[j] - nlp.q0[j]) * a;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kin::{ChainModel, Kinematics, DINOVA_URDF};
+
+    #[test]
+    fn reach_posture_is_a_side_grasp() {
+        let mut m = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
+        let mut q = [0.0; NQ];
+        q[3..].copy_from_slice(&ARM_REACH);
+        m.update(&q);
+        let f = m.frame_index("tool_frame").unwrap();
+        let (mut p, mut j) = (Vector3::zeros(), crate::kin::Jac3::zeros());
+        m.point(f, &mut p, &mut j);
+        let r = m.rotation(f);
+        assert!((p - Vector3::new(REACH_XY[0], REACH_XY[1], 0.725)).norm() < 0.02, "{p}");
+        assert!(r.column(0).dot(&Vector3::z()) > 0.99);
+        assert!(r.column(2).dot(&Vector3::x()) > 0.99);
+    }
+}

@@ -1,0 +1,113 @@
+use clap::{Parser, Subcommand};
+use rgf_planner::kin::{ChainModel, DINOVA_URDF};
+use rgf_planner::{problem, solution_line, Solver, SqpSettings};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[global_allocator]
+static ALLOC: rgf_planner::alloc_count::CountingAlloc = rgf_planner::alloc_count::CountingAlloc;
+
+#[derive(Parser)]
+#[command(name = "rgf-planner", about = "RGF grasp planner: grasp NLP by SQP on Clarabel")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Solve one problem or a sequence; one rgf-grasp-solution/1 line per problem.
+    Solve {
+        /// Problem file (rgf-grasp-problem/1).
+        #[arg(long)]
+        problem: PathBuf,
+        /// Solve every step of a sequence cold (default: warm start from the previous answer).
+        #[arg(long)]
+        cold: bool,
+    },
+    /// Benchmark over a folder; prints a summary JSON.
+    Bench {
+        /// Folder with single_*.json and seq_*.json.
+        #[arg(long)]
+        dir: PathBuf,
+        /// Reference cold results (ipopt_ref.py output .jsonl, its --log .tsv beside it).
+        #[arg(long)]
+        ref_cold: Option<PathBuf>,
+        /// Reference warm results (.jsonl with .tsv beside it).
+        #[arg(long)]
+        ref_warm: Option<PathBuf>,
+        /// Best-known objectives (results/*_multistart.tsv).
+        #[arg(long)]
+        best: Option<PathBuf>,
+        /// Solve each problem K times and keep the fastest.
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+        /// Write all solution lines here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Cold multi-start: stop after this many starts solved.
+        #[arg(long)]
+        enough_solved: Option<usize>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Solve { problem, cold } => {
+            let text = match std::fs::read_to_string(&problem) {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("error: {}: {e}", problem.display());
+                    return ExitCode::from(2);
+                }
+            };
+            let (probs, _) = match problem::parse_problems(&text) {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("error: {}: {e}", problem.display());
+                    return ExitCode::from(2);
+                }
+            };
+            let kin = ChainModel::from_urdf_str(DINOVA_URDF).expect("embedded model");
+            let mut solver = Solver::new(kin, SqpSettings::default());
+            let mut warm = None;
+            for p in &probs {
+                match solver.solve(p, if cold { None } else { warm.as_ref() }) {
+                    Ok(sol) => {
+                        println!("{}", serde_json::to_string(&solution_line(&sol)).expect("serializable"));
+                        if sol.status != rgf_planner::Status::Solved {
+                            eprintln!("status {:?}: most violated {} ({:.3e})", sol.status, sol.worst, sol.max_violation);
+                        }
+                        warm = (sol.status == rgf_planner::Status::Solved).then_some(sol.warm);
+                    }
+                    Err(e) => {
+                        eprintln!("error: {}: {e}", problem.display());
+                        return ExitCode::from(2);
+                    }
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Cmd::Bench { dir, ref_cold, ref_warm, best, repeat, out, enough_solved } => {
+            let mut settings = SqpSettings::default();
+            if let Some(k) = enough_solved {
+                settings.enough_solved = k;
+            }
+            let a0 = rgf_planner::alloc_count::count();
+            let opt = rgf_planner::bench::BenchOptions { dir, ref_cold, ref_warm, best, repeat, out, settings };
+            match rgf_planner::bench::run(&opt) {
+                Ok((summary, _)) => {
+                    let mut summary = summary;
+                    summary["allocations_total"] = serde_json::json!(rgf_planner::alloc_count::count() - a0);
+                    println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+    }
+}

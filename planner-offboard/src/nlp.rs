@@ -1,0 +1,462 @@
+//! The grasp NLP of `rgf-grasp-problem/1`: cost, constraints and their first derivatives.
+//!
+//! Decision variables x = [q_1; …; q_{N−1}] (q_0 = `q_start` is fixed), nx = 9(N−1).
+//! - cost f = ½ Σ_{t=0}^{N−1} ‖q_{t−1} − 2q_t + q_{t+1}‖², q_{−1} = q_0, q_N = q_{N−1}:
+//!   an exact quadratic, Hessian `kron(M, I₉)` with M the (N−1)×(N−1) tail of DᵀD;
+//! - joint limits: simple bounds on x (kept exactly by the SQP);
+//! - collision, t = 1..N−1: g = ‖p_link(q_t) − c‖ − (r_link + r_obs + clearance) ≥ 0;
+//! - grasp position at q_{N−1}: |p_ee − p_g| ≤ tol per coordinate;
+//! - alignment, written as the equivalent ball ‖x_ee − a_g‖ ≤ ρ = √(2(1 − cos tol)) (a cone
+//!   constraint in the QP; the dot-product form has a vanishing gradient at its optimum);
+//! - approach: cos θ_max ≤ z_ee·z_g ≤ cos θ_min.
+
+use crate::kin::{Config, Jac3, Kinematics, NQ};
+use crate::problem::{Obstacle, Problem};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+/// A scalar constraint row: value and gradient with respect to one waypoint.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Row {
+    /// Waypoint index t (1..N−1).
+    pub t: usize,
+    /// Constraint value.
+    pub val: f64,
+    /// Gradient with respect to q_t.
+    pub grad: [f64; NQ],
+}
+
+/// Which constraint is (most) violated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Constraint {
+    /// q_0 differs from q_start.
+    Start,
+    /// Joint `j` of waypoint `t` outside its limits.
+    JointLimit {
+        /// waypoint
+        t: usize,
+        /// joint
+        j: usize,
+    },
+    /// Collision link `link` against obstacle `obstacle` at waypoint `t`.
+    Collision {
+        /// waypoint
+        t: usize,
+        /// collision link index
+        link: usize,
+        /// obstacle index
+        obstacle: usize,
+    },
+    /// Grasp position coordinate.
+    Position(usize),
+    /// Axis alignment.
+    Align,
+    /// Approach-angle interval.
+    Approach,
+}
+
+impl std::fmt::Display for Constraint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Constraint::Start => write!(f, "start"),
+            Constraint::JointLimit { t, j } => write!(f, "joint_limits (waypoint {t}, joint {})", crate::kin::JOINTS[*j]),
+            Constraint::Collision { t, link, obstacle } => {
+                write!(f, "collision (waypoint {t}, link {link}, obstacle {obstacle})")
+            }
+            Constraint::Position(i) => write!(f, "position ({})", ["x", "y", "z"][*i]),
+            Constraint::Align => write!(f, "align"),
+            Constraint::Approach => write!(f, "approach"),
+        }
+    }
+}
+
+/// Values and first derivatives of the NLP at one point.
+#[derive(Debug, Clone)]
+pub struct Linearization {
+    /// Cost.
+    pub f: f64,
+    /// Cost gradient (nx).
+    pub grad: Vec<f64>,
+    /// Collision rows, ordered t, link, obstacle.
+    pub coll: Vec<Row>,
+    /// p_ee − p_g, per coordinate (at t = N−1).
+    pub pos: [Row; 3],
+    /// z_ee · z_g.
+    pub approach: Row,
+    /// x_ee − a_g and its Jacobian.
+    pub align_v: Vector3<f64>,
+    /// Jacobian of x_ee.
+    pub align_j: Jac3,
+    /// End-effector position at q_{N−1}.
+    pub ee_p: Vector3<f64>,
+    /// End-effector rotation at q_{N−1}.
+    pub ee_r: Matrix3<f64>,
+}
+
+/// One grasp NLP instance, bound to frame indices of a kinematic model.
+#[derive(Debug, Clone)]
+pub struct GraspNlp {
+    /// Waypoints N.
+    pub n_wp: usize,
+    /// Number of decision variables 9(N−1).
+    pub nx: usize,
+    /// q_0.
+    pub q0: Config,
+    /// Lower joint limits.
+    pub lower: Config,
+    /// Upper joint limits.
+    pub upper: Config,
+    ee: usize,
+    links: Vec<(usize, f64)>,
+    /// Obstacles.
+    pub obstacles: Vec<Obstacle>,
+    ctol: f64,
+    /// Grasp point.
+    pub pg: Vector3<f64>,
+    /// Candidate's align axis (world).
+    pub a_g: Vector3<f64>,
+    /// Candidate's approach axis (world).
+    pub z_g: Vector3<f64>,
+    e_align: Vector3<f64>,
+    e_approach: Vector3<f64>,
+    /// SOC radius of the alignment ball.
+    pub rho: f64,
+    cos_align: f64,
+    /// cos θ_max (lower bound of z_ee·z_g).
+    pub cos_lo: f64,
+    /// cos θ_min (upper bound of z_ee·z_g).
+    pub cos_hi: f64,
+    /// Whether the upper approach bound can bind (θ_min > 0).
+    pub has_upper: bool,
+    /// Position tolerance.
+    pub pos_tol: f64,
+    /// Cost Hessian coefficients (N−1)×(N−1), row-major; the Hessian is kron(M, I₉).
+    pub m: Vec<f64>,
+    /// Coefficients of q_0 in the gradient: grad_t += m0[t]·q_0.
+    m0: Vec<f64>,
+}
+
+/// Problem ↔ model mismatch.
+#[derive(Debug, thiserror::Error)]
+pub enum NlpError {
+    /// A frame named in the problem is not in the model.
+    #[error("field `{0}`: unknown frame `{1}`")]
+    UnknownFrame(&'static str, String),
+    /// The QP could not be set up.
+    #[error("QP setup: {0}")]
+    Qp(String),
+}
+
+fn unit(i: usize) -> Vector3<f64> {
+    let mut e = Vector3::zeros();
+    e[i] = 1.0;
+    e
+}
+
+impl GraspNlp {
+    /// Binds a problem to a model.
+    pub fn new(p: &Problem, kin: &impl Kinematics) -> Result<Self, NlpError> {
+        let n_wp = p.waypoints;
+        let ee = kin.frame_index(&p.ee_frame).ok_or_else(|| NlpError::UnknownFrame("ee_frame", p.ee_frame.clone()))?;
+        let mut links = Vec::with_capacity(p.collision_links.len());
+        for c in &p.collision_links {
+            let f = kin.frame_index(&c.link).ok_or_else(|| NlpError::UnknownFrame("collision_links.link", c.link.clone()))?;
+            links.push((f, c.radius));
+        }
+        let o = p.grasp.orientation;
+        let rq = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o[3], o[0], o[1], o[2]));
+        let rg = rq.to_rotation_matrix().into_inner();
+        let ia = p.grasp.align_axis.index();
+        let iz = p.grasp.approach_axis.index();
+        // D (N×N): rows q_{t−1} − 2 q_t + q_{t+1} with the virtual end points; M = DᵀD.
+        let n = n_wp;
+        let mut d = vec![0.0; n * n];
+        for t in 0..n {
+            d[t * n + t.saturating_sub(1)] += 1.0;
+            d[t * n + t] -= 2.0;
+            d[t * n + (t + 1).min(n - 1)] += 1.0;
+        }
+        let mut full = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                full[i * n + j] = (0..n).map(|k| d[k * n + i] * d[k * n + j]).sum();
+            }
+        }
+        let m = (1..n).flat_map(|i| (1..n).map(move |j| (i, j))).map(|(i, j)| full[i * n + j]).collect();
+        let m0 = (1..n).map(|i| full[i * n]).collect();
+        let [a0, a1] = p.grasp.angle;
+        Ok(Self {
+            n_wp,
+            nx: NQ * (n_wp - 1),
+            q0: p.q_start,
+            lower: kin.lower(),
+            upper: kin.upper(),
+            ee,
+            links,
+            obstacles: p.obstacles.clone(),
+            ctol: p.clearance_tolerance,
+            pg: Vector3::from(p.grasp.position),
+            a_g: rg.column(ia).into_owned(),
+            z_g: rg.column(iz).into_owned(),
+            e_align: unit(ia),
+            e_approach: unit(iz),
+            rho: (2.0 * (1.0 - p.grasp.align_tolerance.cos())).sqrt(),
+            cos_align: p.grasp.align_tolerance.cos(),
+            cos_lo: a1.cos(),
+            cos_hi: a0.cos(),
+            has_upper: a0 > 0.0,
+            pos_tol: p.grasp.position_tolerance,
+            m,
+            m0,
+        })
+    }
+
+    /// Number of collision rows (N−1)·links·obstacles.
+    pub fn n_coll(&self) -> usize {
+        (self.n_wp - 1) * self.links.len() * self.obstacles.len()
+    }
+
+    /// Collision link frames and radii.
+    pub fn links(&self) -> &[(usize, f64)] {
+        &self.links
+    }
+
+    /// End-effector frame index.
+    pub fn ee_frame(&self) -> usize {
+        self.ee
+    }
+
+    /// Minimum distance of collision pair (link `l`, obstacle `k`).
+    fn dmin(&self, l: usize, k: usize) -> f64 {
+        self.links[l].1 + self.obstacles[k].radius + self.ctol
+    }
+
+    /// An empty linearization of the right sizes.
+    pub fn alloc_lin(&self) -> Linearization {
+        Linearization {
+            f: 0.0,
+            grad: vec![0.0; self.nx],
+            coll: vec![Row::default(); self.n_coll()],
+            pos: [Row::default(); 3],
+            approach: Row::default(),
+            align_v: Vector3::zeros(),
+            align_j: Jac3::zeros(),
+            ee_p: Vector3::zeros(),
+            ee_r: Matrix3::identity(),
+        }
+    }
+
+    /// Waypoint t (0..N−1) of x.
+    pub fn q_of<'a>(&'a self, x: &'a [f64], t: usize) -> &'a [f64] {
+        if t == 0 {
+            &self.q0
+        } else {
+            &x[NQ * (t - 1)..NQ * t]
+        }
+    }
+
+    /// Cost only.
+    pub fn cost(&self, x: &[f64]) -> f64 {
+        let n = self.n_wp;
+        let mut f = 0.0;
+        for t in 0..n {
+            let qm = self.q_of(x, t.saturating_sub(1));
+            let qc = self.q_of(x, t);
+            let qp = self.q_of(x, (t + 1).min(n - 1));
+            for j in 0..NQ {
+                let a = qm[j] - 2.0 * qc[j] + qp[j];
+                f += 0.5 * a * a;
+            }
+        }
+        f
+    }
+
+    /// Evaluates values and derivatives at x into `lin`.
+    pub fn linearize(&self, kin: &mut impl Kinematics, x: &[f64], lin: &mut Linearization) {
+        let n = self.n_wp;
+        lin.f = self.cost(x);
+        // gradient: (M ⊗ I) x + m0 ⊗ q_0
+        for i in 0..n - 1 {
+            for j in 0..NQ {
+                let mut g = self.m0[i] * self.q0[j];
+                for k in 0..n - 1 {
+                    g += self.m[i * (n - 1) + k] * x[NQ * k + j];
+                }
+                lin.grad[NQ * i + j] = g;
+            }
+        }
+        let mut q: Config = [0.0; NQ];
+        let mut p = Vector3::zeros();
+        let mut jac = Jac3::zeros();
+        let mut r = 0;
+        for t in 1..n {
+            q.copy_from_slice(self.q_of(x, t));
+            kin.update(&q);
+            for l in 0..self.links.len() {
+                kin.point(self.links[l].0, &mut p, &mut jac);
+                for (k, o) in self.obstacles.iter().enumerate() {
+                    let dv = p - Vector3::from(o.center);
+                    let dist = dv.norm().max(1e-12);
+                    let u = dv / dist;
+                    let row = &mut lin.coll[r];
+                    row.t = t;
+                    row.val = dist - self.dmin(l, k);
+                    let gr = jac.tr_mul(&u);
+                    row.grad.copy_from_slice(gr.as_slice());
+                    r += 1;
+                }
+            }
+            if t == n - 1 {
+                kin.point(self.ee, &mut p, &mut jac);
+                lin.ee_p = p;
+                lin.ee_r = kin.rotation(self.ee);
+                for i in 0..3 {
+                    lin.pos[i].t = t;
+                    lin.pos[i].val = p[i] - self.pg[i];
+                    for j in 0..NQ {
+                        lin.pos[i].grad[j] = jac[(i, j)];
+                    }
+                }
+                let mut e = Vector3::zeros();
+                kin.axis(self.ee, &self.e_approach, &mut e, &mut jac);
+                lin.approach.t = t;
+                lin.approach.val = e.dot(&self.z_g);
+                let gr = jac.tr_mul(&self.z_g);
+                lin.approach.grad.copy_from_slice(gr.as_slice());
+                kin.axis(self.ee, &self.e_align, &mut e, &mut lin.align_j);
+                lin.align_v = e - self.a_g;
+            }
+        }
+    }
+
+    /// ℓ1 constraint violation in the units the SQP model uses (ball form for alignment).
+    pub fn l1_violation(&self, lin: &Linearization) -> f64 {
+        let mut v = 0.0;
+        for row in &lin.coll {
+            v += (-row.val).max(0.0);
+        }
+        for row in &lin.pos {
+            v += (row.val.abs() - self.pos_tol).max(0.0);
+        }
+        v += (self.cos_lo - lin.approach.val).max(0.0);
+        if self.has_upper {
+            v += (lin.approach.val - self.cos_hi).max(0.0);
+        }
+        v += (lin.align_v.norm() - self.rho).max(0.0);
+        v
+    }
+
+    /// Max violation in the solution format's units (as the independent checker defines it),
+    /// with the constraint that attains it. Joint limits and q_0 are checked on the full q.
+    pub fn max_violation(&self, x: &[f64], lin: &Linearization) -> (f64, Constraint) {
+        let mut worst = (0.0, Constraint::Start);
+        let mut upd = |v: f64, c: Constraint| {
+            if v > worst.0 {
+                worst = (v, c);
+            }
+        };
+        for t in 0..self.n_wp {
+            let q = self.q_of(x, t);
+            for j in 0..NQ {
+                upd((self.lower[j] - q[j]).max(q[j] - self.upper[j]), Constraint::JointLimit { t, j });
+            }
+        }
+        for (i, row) in lin.pos.iter().enumerate() {
+            upd(row.val.abs() - self.pos_tol, Constraint::Position(i));
+        }
+        // x_ee·a_g = 1 − ½‖x_ee − a_g‖² (unit vectors)
+        upd(self.cos_align - (1.0 - 0.5 * lin.align_v.norm_squared()), Constraint::Align);
+        let c = lin.approach.val;
+        upd((self.cos_lo - c).max(c - self.cos_hi), Constraint::Approach);
+        let per_t = self.links.len() * self.obstacles.len();
+        for (r, row) in lin.coll.iter().enumerate() {
+            let within = r % per_t.max(1);
+            upd(
+                -row.val,
+                Constraint::Collision { t: row.t, link: within / self.obstacles.len(), obstacle: within % self.obstacles.len() },
+            );
+        }
+        worst
+    }
+
+    /// Full waypoint list q_0..q_{N−1} from x.
+    pub fn waypoints(&self, x: &[f64]) -> Vec<Config> {
+        (0..self.n_wp)
+            .map(|t| {
+                let mut q = [0.0; NQ];
+                q.copy_from_slice(self.q_of(x, t));
+                q
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kin::{ChainModel, DINOVA_URDF};
+    use rand::{Rng, SeedableRng};
+
+    fn problem() -> Problem {
+        let v = serde_json::json!({
+            "format": "rgf-grasp-problem/1", "waypoints": 5,
+            "q_start": [0.1, -0.2, 0.3, 0.2, -0.3, 0.9, 0.4, -0.5, 0.2],
+            "grasp": {"position": [1.2, 0.3, 0.72], "orientation": [0.1, 0.7, 0.05, 0.7],
+                      "align_axis": "x", "approach_axis": "z", "angle": [0.2, 1.5708]},
+            "collision_links": [{"link": "chassis_link", "radius": 0.6}, {"link": "upper_wrist_link", "radius": 0.2}],
+            "obstacles": [{"center": [1.5, 0.9, 0.3], "radius": 0.7}, {"center": [0.5, -0.4, 0.8], "radius": 0.2}]
+        });
+        serde_json::from_value(v).unwrap()
+    }
+
+    /// Objective and constraint rows vs central finite differences, at random points.
+    #[test]
+    fn derivatives_match_finite_differences() {
+        let mut kin = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
+        let nlp = GraspNlp::new(&problem(), &kin).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut lin = nlp.alloc_lin();
+        let mut lp = nlp.alloc_lin();
+        let mut lm = nlp.alloc_lin();
+        for _ in 0..5 {
+            let x: Vec<f64> = (0..nlp.nx).map(|_| rng.random_range(-1.5..1.5)).collect();
+            nlp.linearize(&mut kin, &x, &mut lin);
+            let h = 1e-6;
+            for i in 0..nlp.nx {
+                let (t, j) = (i / NQ + 1, i % NQ);
+                let mut xp = x.clone();
+                xp[i] += h;
+                let mut xm = x.clone();
+                xm[i] -= h;
+                nlp.linearize(&mut kin, &xp, &mut lp);
+                nlp.linearize(&mut kin, &xm, &mut lm);
+                let fd = (lp.f - lm.f) / (2.0 * h);
+                assert!((fd - lin.grad[i]).abs() < 1e-6 * (1.0 + fd.abs()), "grad {i}");
+                let check = |a: &Row, b: &Row, c: &Row, what: &str| {
+                    let fd = (b.val - c.val) / (2.0 * h);
+                    let an = if a.t == t { a.grad[j] } else { 0.0 };
+                    assert!((fd - an).abs() < 1e-6, "{what} d/dx{i}: fd {fd} analytic {an}");
+                };
+                for r in 0..lin.coll.len() {
+                    check(&lin.coll[r], &lp.coll[r], &lm.coll[r], "collision");
+                }
+                for r in 0..3 {
+                    check(&lin.pos[r], &lp.pos[r], &lm.pos[r], "position");
+                }
+                check(&lin.approach, &lp.approach, &lm.approach, "approach");
+                let fdv = (lp.align_v - lm.align_v) / (2.0 * h);
+                let an = if t == nlp.n_wp - 1 { lin.align_j.column(j).into_owned() } else { Vector3::zeros() };
+                assert!((fdv - an).norm() < 1e-6, "align");
+            }
+            // Hessian of the cost: gradient differences are exact
+            let mut xp = x.clone();
+            xp[3] += 0.5;
+            nlp.linearize(&mut kin, &xp, &mut lp);
+            let n1 = nlp.n_wp - 1;
+            for i in 0..nlp.nx {
+                let (a, ja) = (i / NQ, i % NQ);
+                let hv = if ja == 3 { nlp.m[a * n1] * 0.5 } else { 0.0 };
+                assert!((lp.grad[i] - lin.grad[i] - hv).abs() < 1e-9);
+            }
+        }
+    }
+}

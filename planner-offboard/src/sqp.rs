@@ -1,0 +1,543 @@
+//! The SQP: trust-region Sℓ1QP on Clarabel with multi-start over the approach angle θ.
+//!
+//! Each iteration solves the elastic QP of [`crate::qp`] with the exact (constant) cost
+//! Hessian plus an optional damped-BFGS approximation of the constraint curvature per
+//! waypoint block, inside an ∞-norm trust region intersected with the joint limits (so every
+//! iterate satisfies the limits exactly). Steps are accepted on the ℓ1 merit
+//! φ = f + μ·v₁ by the ratio of actual to predicted reduction; μ grows when the QP's
+//! multipliers reach it. Converged when feasible (max violation ≤ `feas_tol`) and the QP
+//! predicts no merit decrease (stationarity of the penalty function, relative `opt_tol`).
+//! Infeasible when the iterate is a stationary point of the violation at the largest μ.
+
+use crate::guess;
+use crate::kin::{Config, Kinematics, NQ};
+use crate::nlp::{Constraint, GraspNlp, Linearization, NlpError};
+use crate::problem::{Problem, Status};
+use crate::qp::{Qp, QpStatus};
+use nalgebra::{Matrix3, Vector3};
+use std::time::{Duration, Instant};
+
+/// Constraint-curvature model in the QP Hessian.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HessianMode {
+    /// Exact cost Hessian only (constraint curvature ignored).
+    CostOnly,
+    /// Exact cost Hessian + damped BFGS of the constraint part, one 9×9 block per waypoint.
+    BlockBfgs,
+}
+
+/// SQP settings.
+#[derive(Debug, Clone)]
+pub struct SqpSettings {
+    /// Iterations per start.
+    pub max_iter: u32,
+    /// Wall-time budget of one solve (all starts).
+    pub time_budget: Duration,
+    /// Feasibility tolerance on the max violation (solution units).
+    pub feas_tol: f64,
+    /// Relative stationarity tolerance on the predicted merit decrease.
+    pub opt_tol: f64,
+    /// Initial trust radius (cold).
+    pub delta0: f64,
+    /// Initial trust radius (warm).
+    pub delta_warm: f64,
+    /// Largest trust radius.
+    pub delta_max: f64,
+    /// Initial penalty.
+    pub mu0: f64,
+    /// Largest penalty (reaching it while stationary and infeasible means infeasible).
+    pub mu_max: f64,
+    /// Hessian model.
+    pub hessian: HessianMode,
+    /// Approach rotations θ tried, in order, on a cold start.
+    pub thetas: Vec<f64>,
+    /// Cold: stop trying further θ once this many starts solved.
+    pub enough_solved: usize,
+    /// Try a second-order correction before rejecting a step.
+    pub second_order_correction: bool,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 80,
+            time_budget: Duration::from_millis(50),
+            feas_tol: 1e-7,
+            opt_tol: 1e-7,
+            delta0: 1.0,
+            delta_warm: 0.3,
+            delta_max: 4.0,
+            mu0: 10.0,
+            mu_max: 1e6,
+            hessian: HessianMode::BlockBfgs,
+            thetas: vec![0.0, 0.6, -0.6, 1.0, -1.0, 1.4, -1.4],
+            enough_solved: 3,
+            second_order_correction: true,
+        }
+    }
+}
+
+/// Warm-start data carried across a receding sequence.
+#[derive(Debug, Clone)]
+pub struct WarmStart {
+    /// Previous waypoints q_0..q_{N−1}.
+    pub q: Vec<Config>,
+    /// Penalty at the end of the previous solve.
+    pub mu: f64,
+}
+
+/// A solve's answer.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// Outcome.
+    pub status: Status,
+    /// Waypoints q_0..q_{N−1}.
+    pub q: Vec<Config>,
+    /// Cost.
+    pub objective: f64,
+    /// Max violation recomputed at `q`.
+    pub max_violation: f64,
+    /// The constraint attaining it.
+    pub worst: Constraint,
+    /// SQP iterations, all starts.
+    pub iterations: u32,
+    /// Clarabel iterations, all QPs.
+    pub qp_iterations: u32,
+    /// Starts run.
+    pub starts: u32,
+    /// θ of the start that produced the answer (None: warm start).
+    pub theta: Option<f64>,
+    /// Wall time of the solve.
+    pub solve_time: Duration,
+    /// End-effector position FK(q_{N−1}).
+    pub ee_position: Vector3<f64>,
+    /// End-effector rotation FK(q_{N−1}).
+    pub ee_rotation: Matrix3<f64>,
+    /// Data to warm-start the next solve.
+    pub warm: WarmStart,
+}
+
+/// Reusable buffers (sized on first use for a shape; no allocation afterwards).
+#[derive(Debug, Default)]
+struct Buffers {
+    x: Vec<f64>,
+    xt: Vec<f64>,
+    best_x: Vec<f64>,
+    d: Vec<f64>,
+    s: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    pd: Vec<f64>,
+    gc_old: Vec<f64>,
+    gc_new: Vec<f64>,
+    blocks: Vec<[f64; 81]>,
+}
+
+fn resize(v: &mut Vec<f64>, n: usize) {
+    v.clear();
+    v.resize(n, 0.0);
+}
+
+/// Result of one start.
+#[derive(Debug, Clone, Copy)]
+struct StartOutcome {
+    status: Status,
+    f: f64,
+    viol: f64,
+    iterations: u32,
+    mu: f64,
+}
+
+/// The planner's solver: the kinematic model, QP workspaces per shape, buffers.
+#[derive(Debug)]
+pub struct Solver<K: Kinematics> {
+    kin: K,
+    /// Settings.
+    pub settings: SqpSettings,
+    qps: Vec<Qp>,
+    buf: Buffers,
+    lin: Option<(Linearization, Linearization, Linearization)>,
+    qp_iters: u32,
+}
+
+impl<K: Kinematics> Solver<K> {
+    /// A solver on a kinematic model.
+    pub fn new(kin: K, settings: SqpSettings) -> Self {
+        Self { kin, settings, qps: Vec::new(), buf: Buffers::default(), lin: None, qp_iters: 0 }
+    }
+
+    /// The kinematic model.
+    pub fn kinematics(&mut self) -> &mut K {
+        &mut self.kin
+    }
+
+    fn qp_index(&mut self, nlp: &GraspNlp) -> Result<usize, NlpError> {
+        let shape = crate::qp::Shape { n_wp: nlp.n_wp, n_coll: nlp.n_coll() };
+        if let Some(i) = self.qps.iter().position(|q| q.shape == shape) {
+            return Ok(i);
+        }
+        let qp = Qp::new(nlp).map_err(NlpError::Qp)?;
+        self.qps.push(qp);
+        Ok(self.qps.len() - 1)
+    }
+
+    fn prepare(&mut self, nlp: &GraspNlp) {
+        let n = nlp.nx;
+        let b = &mut self.buf;
+        if b.x.len() != n {
+            for v in [&mut b.x, &mut b.xt, &mut b.best_x, &mut b.d, &mut b.lb, &mut b.ub, &mut b.pd, &mut b.gc_old, &mut b.gc_new] {
+                resize(v, n);
+            }
+            b.blocks = vec![[0.0; 81]; nlp.n_wp - 1];
+        }
+        resize(&mut b.s, nlp.n_coll() + 5);
+        let fresh = match &self.lin {
+            Some((l, _, _)) => l.coll.len() != nlp.n_coll() || l.grad.len() != n,
+            None => true,
+        };
+        if fresh {
+            self.lin = Some((nlp.alloc_lin(), nlp.alloc_lin(), nlp.alloc_lin()));
+        }
+    }
+
+    /// Solves `problem`, warm-started from `warm` if given (falling back to the θ multi-start
+    /// when the warm start does not solve).
+    pub fn solve(&mut self, problem: &Problem, warm: Option<&WarmStart>) -> Result<Solution, NlpError> {
+        let t0 = Instant::now();
+        let nlp = GraspNlp::new(problem, &self.kin)?;
+        let qi = self.qp_index(&nlp)?;
+        self.prepare(&nlp);
+        self.qp_iters = 0;
+        let deadline = t0 + self.settings.time_budget;
+        let mut best: Option<(StartOutcome, Option<f64>)> = None;
+        let mut best_q: Vec<f64> = vec![0.0; nlp.nx];
+        let mut iterations = 0;
+        let mut starts = 0;
+        let mut keep = |o: StartOutcome, th: Option<f64>, x: &[f64], best: &mut Option<(StartOutcome, Option<f64>)>| {
+            let better = match best {
+                None => true,
+                Some((b, _)) => rank(&o) < rank(b),
+            };
+            if better {
+                *best = Some((o, th));
+                best_q.copy_from_slice(x);
+            }
+        };
+        if let Some(w) = warm.filter(|w| w.q.len() == nlp.n_wp) {
+            for t in 1..nlp.n_wp {
+                self.buf.x[NQ * (t - 1)..NQ * t].copy_from_slice(&w.q[t]);
+            }
+            let mu = w.mu.clamp(self.settings.mu0, self.settings.mu_max);
+            let o = self.run_start(&nlp, qi, self.settings.delta_warm, mu, deadline);
+            iterations += o.iterations;
+            starts += 1;
+            keep(o, None, &self.buf.best_x, &mut best);
+        }
+        let mut solved = 0;
+        if best.as_ref().is_none_or(|(b, _)| b.status != Status::Solved) {
+            for k in 0..self.settings.thetas.len() {
+                if Instant::now() >= deadline || solved >= self.settings.enough_solved {
+                    break;
+                }
+                let th = self.settings.thetas[k];
+                let qt = guess::final_config(&nlp, th);
+                guess::straight_line(&nlp, &qt, &mut self.buf.x);
+                let o = self.run_start(&nlp, qi, self.settings.delta0, self.settings.mu0, deadline);
+                iterations += o.iterations;
+                starts += 1;
+                if o.status == Status::Solved {
+                    solved += 1;
+                }
+                keep(o, Some(th), &self.buf.best_x, &mut best);
+            }
+        }
+        let (o, theta) = best.expect("at least one start ran");
+        // final evaluation at the answer, recomputed from q
+        let (lin, _, _) = self.lin.as_mut().expect("prepared");
+        nlp.linearize(&mut self.kin, &best_q, lin);
+        let (mv, worst) = nlp.max_violation(&best_q, lin);
+        let status = match o.status {
+            Status::Solved if mv <= self.settings.feas_tol.max(1e-6) => Status::Solved,
+            Status::Solved => Status::MaxIterations,
+            s => s,
+        };
+        let q = nlp.waypoints(&best_q);
+        Ok(Solution {
+            status,
+            objective: lin.f,
+            max_violation: mv,
+            worst,
+            iterations,
+            qp_iterations: self.qp_iters,
+            starts,
+            theta,
+            solve_time: t0.elapsed(),
+            ee_position: lin.ee_p,
+            ee_rotation: lin.ee_r,
+            warm: WarmStart { q: q.clone(), mu: o.mu },
+            q,
+        })
+    }
+
+    /// One SQP run from `buf.x`; the best point found is left in `buf.best_x`.
+    fn run_start(&mut self, nlp: &GraspNlp, qi: usize, delta0: f64, mu0: f64, deadline: Instant) -> StartOutcome {
+        let st = &self.settings;
+        let b = &mut self.buf;
+        let (lin, lt, lc) = self.lin.as_mut().expect("prepared");
+        let qp = &mut self.qps[qi];
+        let n = nlp.nx;
+        let nb = nlp.n_wp - 1;
+        for i in 0..n {
+            let j = i % NQ;
+            b.x[i] = b.x[i].clamp(nlp.lower[j], nlp.upper[j]);
+        }
+        for blk in &mut b.blocks {
+            blk.fill(0.0);
+        }
+        nlp.linearize(&mut self.kin, &b.x, lin);
+        let mut v1 = nlp.l1_violation(lin);
+        let mut mv = nlp.max_violation(&b.x, lin).0;
+        let mut mu = mu0;
+        let mut delta = delta0;
+        let mut status = Status::MaxIterations;
+        let mut best = (mv, lin.f);
+        b.best_x.copy_from_slice(&b.x);
+        let mut it = 0;
+        let mut fails = 0;
+        while it < st.max_iter {
+            if Instant::now() >= deadline {
+                break;
+            }
+            it += 1;
+            for i in 0..n {
+                let j = i % NQ;
+                b.lb[i] = (nlp.lower[j] - b.x[i]).max(-delta);
+                b.ub[i] = (nlp.upper[j] - b.x[i]).min(delta);
+            }
+            qp.set_hessian(nlp, &b.blocks);
+            qp.set_linearization(nlp, lin, &b.lb, &b.ub, mu);
+            let tq = Instant::now();
+            let qs = qp.solve(&mut b.d, &mut b.s);
+            let tq = tq.elapsed();
+            self.qp_iters += qp.last_iterations;
+            if qs != QpStatus::Solved {
+                fails += 1;
+                delta *= 0.25;
+                if fails > 4 || delta < 1e-10 {
+                    break;
+                }
+                continue;
+            }
+            // predicted reduction of the merit by the QP model
+            let mut quad = 0.0;
+            hess_mul(nlp, &b.blocks, &b.d, &mut b.pd);
+            for i in 0..n {
+                quad += b.d[i] * (lin.grad[i] + 0.5 * b.pd[i]);
+            }
+            let ssum: f64 = b.s.iter().sum();
+            let pred = mu * v1 - (quad + mu * ssum);
+            let dnorm = b.d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let feasible = mv <= st.feas_tol;
+            if pred <= st.opt_tol * (1.0 + lin.f.abs() + mu * v1) || dnorm < 1e-10 {
+                if feasible {
+                    status = Status::Solved;
+                    break;
+                }
+                if mu >= st.mu_max || ssum >= v1 * (1.0 - 1e-9) {
+                    // no linearized progress on the violation is possible: locally infeasible
+                    status = Status::Infeasible;
+                    break;
+                }
+                mu = (mu * 10.0).min(st.mu_max);
+                continue;
+            }
+            // penalty: keep μ above the multipliers
+            let lam = qp.max_multiplier();
+            let raise = lam > 0.9 * mu && ssum > 1e-10;
+            // trial point
+            for i in 0..n {
+                let j = i % NQ;
+                b.xt[i] = (b.x[i] + b.d[i]).clamp(nlp.lower[j], nlp.upper[j]);
+            }
+            nlp.linearize(&mut self.kin, &b.xt, lt);
+            let mut v1t = nlp.l1_violation(lt);
+            let ared = (lin.f + mu * v1) - (lt.f + mu * v1t);
+            let mut ratio = ared / pred;
+            if trace() {
+                eprintln!(
+                    "it {it:3} f {:.6} mv {mv:.2e} v1 {v1:.2e} pred {pred:.2e} ratio {ratio:.3} |d| {dnorm:.2e} delta {delta:.2e} mu {mu:.0e} ssum {ssum:.1e} lam {lam:.1e} qpit {} qp_us {}",
+                    lin.f, qp.last_iterations, tq.as_micros()
+                );
+            }
+            if ratio <= 1e-4 && st.second_order_correction {
+                // second-order correction (Maratos effect): same model, constraint values
+                // shifted to c(x + d) − ∇c(x)·d
+                shifted_linearization(lin, lt, &b.d, lc);
+                qp.set_linearization(nlp, lc, &b.lb, &b.ub, mu);
+                if qp.solve(&mut b.pd, &mut b.s) == QpStatus::Solved {
+                    self.qp_iters += qp.last_iterations;
+                    for i in 0..n {
+                        let j = i % NQ;
+                        b.xt[i] = (b.x[i] + b.pd[i]).clamp(nlp.lower[j], nlp.upper[j]);
+                    }
+                    nlp.linearize(&mut self.kin, &b.xt, lt);
+                    let v = nlp.l1_violation(lt);
+                    let a2 = (lin.f + mu * v1) - (lt.f + mu * v);
+                    if a2 / pred > 1e-4 {
+                        for i in 0..n {
+                            b.d[i] = b.xt[i] - b.x[i];
+                        }
+                        ratio = a2 / pred;
+                        v1t = v;
+                    }
+                    if trace() {
+                        eprintln!("    soc ratio {:.3}", a2 / pred);
+                    }
+                }
+            }
+            if ratio > 1e-4 {
+                if st.hessian == HessianMode::BlockBfgs {
+                    // y = ∇ₓ(zᵀc)(x⁺) − ∇ₓ(zᵀc)(x), blockwise, with the latest multipliers
+                    qp.constraint_gradient(lin, nlp, &mut b.gc_old);
+                    qp.constraint_gradient(lt, nlp, &mut b.gc_new);
+                    for (t, blk) in b.blocks.iter_mut().enumerate() {
+                        let r = NQ * t..NQ * (t + 1);
+                        damped_bfgs(blk, &b.d[r.clone()], &b.gc_old[r.clone()], &b.gc_new[r]);
+                    }
+                }
+                std::mem::swap(&mut b.x, &mut b.xt);
+                std::mem::swap(lin, lt);
+                v1 = v1t;
+                mv = nlp.max_violation(&b.x, lin).0;
+                if ratio > 0.5 && dnorm > 0.8 * delta {
+                    delta = (2.0 * delta).min(st.delta_max);
+                } else if ratio < 0.25 {
+                    delta = 0.5 * dnorm;
+                }
+                if better(mv, lin.f, best, st.feas_tol) {
+                    best = (mv, lin.f);
+                    b.best_x.copy_from_slice(&b.x);
+                }
+            } else {
+                delta = 0.25 * dnorm;
+                if delta < 1e-9 {
+                    status = if mv <= st.feas_tol { Status::MaxIterations } else { Status::Infeasible };
+                    break;
+                }
+            }
+            if raise {
+                mu = (mu * 10.0).min(st.mu_max);
+            }
+        }
+        let _ = nb;
+        if status == Status::Solved {
+            b.best_x.copy_from_slice(&b.x);
+            best = (mv, lin.f);
+        }
+        StartOutcome { status, f: best.1, viol: best.0, iterations: it, mu }
+    }
+}
+
+fn trace() -> bool {
+    static T: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *T.get_or_init(|| std::env::var_os("RGF_SQP_TRACE").is_some())
+}
+
+/// Prefer feasible (then lower cost), else lower violation.
+fn better(mv: f64, f: f64, best: (f64, f64), tol: f64) -> bool {
+    match (mv <= tol, best.0 <= tol) {
+        (true, true) => f < best.1,
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => mv < best.0,
+    }
+}
+
+/// Ranking of start outcomes: solved by cost, then feasible by cost, then by violation.
+fn rank(o: &StartOutcome) -> (u8, f64) {
+    match o.status {
+        Status::Solved => (0, o.f),
+        _ if o.viol <= 1e-6 => (1, o.f),
+        _ => (2, o.viol),
+    }
+}
+
+/// `lc` = `lin` with constraint values c(x + d) − ∇c(x)·d (values of `lt` at the trial).
+fn shifted_linearization(lin: &Linearization, lt: &Linearization, d: &[f64], lc: &mut Linearization) {
+    lc.clone_from(lin);
+    let dot = |row: &crate::nlp::Row| -> f64 { (0..NQ).map(|j| row.grad[j] * d[NQ * (row.t - 1) + j]).sum() };
+    for (c, t) in lc.coll.iter_mut().zip(&lt.coll) {
+        c.val = t.val - dot(c);
+    }
+    for (c, t) in lc.pos.iter_mut().zip(&lt.pos) {
+        c.val = t.val - dot(c);
+    }
+    lc.approach.val = lt.approach.val - dot(&lc.approach);
+    let tn = lc.approach.t;
+    let dt = nalgebra::SVector::<f64, NQ>::from_column_slice(&d[NQ * (tn - 1)..NQ * tn]);
+    lc.align_v = lt.align_v - lin.align_j * dt;
+}
+
+/// out = (kron(M, I) + blockdiag(B)) d.
+fn hess_mul(nlp: &GraspNlp, blocks: &[[f64; 81]], d: &[f64], out: &mut [f64]) {
+    let nb = nlp.n_wp - 1;
+    for a in 0..nb {
+        for i in 0..NQ {
+            let mut v = 0.0;
+            for c in 0..nb {
+                v += nlp.m[a * nb + c] * d[NQ * c + i];
+            }
+            for j in 0..NQ {
+                v += blocks[a][i * NQ + j] * d[NQ * a + j];
+            }
+            out[NQ * a + i] = v;
+        }
+    }
+}
+
+/// Powell-damped BFGS update of a symmetric PSD block B (row-major 9×9) with step s and
+/// gradient difference y = g_new − g_old; starts from B = 0 with a scaled identity.
+fn damped_bfgs(bm: &mut [f64; 81], s: &[f64], g_old: &[f64], g_new: &[f64]) {
+    let mut y = [0.0; NQ];
+    for i in 0..NQ {
+        y[i] = g_new[i] - g_old[i];
+    }
+    let ss: f64 = s.iter().map(|v| v * v).sum();
+    if ss < 1e-16 {
+        return;
+    }
+    let mut sy: f64 = (0..NQ).map(|i| s[i] * y[i]).sum();
+    let mut bs = [0.0; NQ];
+    let mut sbs = 0.0;
+    for i in 0..NQ {
+        for j in 0..NQ {
+            bs[i] += bm[i * NQ + j] * s[j];
+        }
+        sbs += s[i] * bs[i];
+    }
+    if sbs < 1e-12 * ss {
+        // empty block: start from the scaled identity γI with γ = yᵀy / sᵀy (if curvature is positive)
+        let yy: f64 = y.iter().map(|v| v * v).sum();
+        if sy <= 1e-12 * ss {
+            return;
+        }
+        let g = (yy / sy).min(1e4);
+        for i in 0..NQ {
+            bm[i * NQ + i] = g;
+            bs[i] = g * s[i];
+        }
+        sbs = g * ss;
+    }
+    // Powell damping: θ so that sᵀr ≥ 0.2 sᵀBs
+    let th = if sy < 0.2 * sbs { 0.8 * sbs / (sbs - sy) } else { 1.0 };
+    let mut r = [0.0; NQ];
+    for i in 0..NQ {
+        r[i] = th * y[i] + (1.0 - th) * bs[i];
+    }
+    sy = (0..NQ).map(|i| s[i] * r[i]).sum();
+    for i in 0..NQ {
+        for j in 0..NQ {
+            bm[i * NQ + j] += r[i] * r[j] / sy - bs[i] * bs[j] / sbs;
+        }
+    }
+}
