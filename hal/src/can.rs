@@ -137,8 +137,8 @@ impl SocketCanTransport {
 
 fn map_io(e: &std::io::Error) -> TransportError {
     match e.raw_os_error() {
-        Some(libc_enobufs) if libc_enobufs == 105 => TransportError::TxFull, // ENOBUFS
-        Some(11) => TransportError::TxFull,                                  // EAGAIN
+        Some(105) => TransportError::TxFull, // ENOBUFS
+        Some(11) => TransportError::TxFull,  // EAGAIN
         Some(100) | Some(19) | Some(6) => TransportError::Down, // ENETDOWN, ENODEV, ENXIO
         Some(code) => TransportError::Io(code),
         None => TransportError::Io(0),

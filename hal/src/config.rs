@@ -1,1 +1,481 @@
-//! todo
+//! The HAL configuration (`deploy/dinova/hal.toml`). Units: metres, radians, seconds, unless
+//! a field name says otherwise. Every field is required (no silent defaults), and
+//! [`HalConfig::validate`] names the field that broke.
+
+use serde::Deserialize;
+
+/// Error loading or validating the configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// File could not be read.
+    #[error("reading {path}: {source}")]
+    Io {
+        /// path
+        path: String,
+        /// cause
+        source: std::io::Error,
+    },
+    /// TOML syntax or schema error.
+    #[error("parsing hal config: {0}")]
+    Parse(#[from] toml::de::Error),
+    /// A value is out of its allowed range.
+    #[error("hal config field `{field}`: {reason}")]
+    Invalid {
+        /// dotted field name
+        field: &'static str,
+        /// what is wrong
+        reason: String,
+    },
+}
+
+impl crate::error::Error for ConfigError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Config
+    }
+}
+
+/// One Puma-driven wheel.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelConfig {
+    /// Puma CAN device number, 1..=63.
+    pub device: u8,
+    /// Mounting direction, +1 or −1 (folded into the gear ratio on the wire).
+    pub direction: i8,
+}
+
+/// The Dingo-O base over CAN.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DingoConfig {
+    /// SocketCAN interface name.
+    pub interface: String,
+    /// Front-left wheel.
+    pub front_left: WheelConfig,
+    /// Rear-left wheel.
+    pub rear_left: WheelConfig,
+    /// Rear-right wheel.
+    pub rear_right: WheelConfig,
+    /// Front-right wheel.
+    pub front_right: WheelConfig,
+    /// Motor revolutions per wheel revolution.
+    pub gear_ratio: f64,
+    /// Encoder lines per motor revolution (CFG_ENC_LINES).
+    pub encoder_lines: u16,
+    /// Speed-loop gains `[P, I, D]` sent to the Pumas.
+    pub speed_gains: [f64; 3],
+    /// Wheel radius, m.
+    pub wheel_radius_m: f64,
+    /// Mecanum k = lx + ly, m.
+    pub k_m: f64,
+    /// Body velocity limits `[vx m/s, vy m/s, wz rad/s]`.
+    pub max_velocity: [f64; 3],
+    /// Body acceleration limits `[m/s², m/s², rad/s²]`.
+    pub max_acceleration: [f64; 3],
+    /// Wheel speeds below this are sent as 0, rad/s.
+    pub deadband_rad_s: f64,
+    /// No `write` for this long → the driver decelerates to zero by itself, s.
+    pub command_timeout_s: f64,
+    /// No speed status from a wheel for this long → timeout fault, s.
+    pub status_timeout_s: f64,
+    /// Longest time the Puma configuration sequence may take at activation, s.
+    pub configure_timeout_s: f64,
+    /// Period of the exchanges during activate/deactivate, s.
+    pub transition_period_s: f64,
+}
+
+/// The Kinova Gen3 Lite through ros2_kortex.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KinovaConfig {
+    /// "trajectory" (joint_trajectory_controller, the default shipped) or "velocity"
+    /// (a joint-velocity controller, where the driver offers one).
+    pub command_mode: String,
+    /// Joint velocity limits, rad/s.
+    pub max_velocity: [f64; 6],
+    /// Joint acceleration limits, rad/s².
+    pub max_acceleration: [f64; 6],
+    /// Lower joint position limits, rad.
+    pub position_min: [f64; 6],
+    /// Upper joint position limits, rad.
+    pub position_max: [f64; 6],
+    /// Length of each short position trajectory, s.
+    pub trajectory_horizon_s: f64,
+    /// Points per trajectory (1..=8).
+    pub trajectory_points: usize,
+    /// Largest allowed distance between the integrated reference and the measured position
+    /// before the reference is pulled back, rad.
+    pub max_tracking_error_rad: f64,
+    /// No `write` for this long → the driver stops the arm itself, s.
+    pub command_timeout_s: f64,
+    /// No joint state for this long → timeout fault, s.
+    pub state_timeout_s: f64,
+    /// Longest wait for the first joint state at activation, s.
+    pub activate_timeout_s: f64,
+}
+
+/// Simulated base (Pumas on an in-memory bus).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MockBaseConfig {
+    /// Motor speed first-order lag, s.
+    pub tau_s: f64,
+    /// Motor acceleration limit, motor RPM/s.
+    pub max_accel_rpm_s: f64,
+    /// Speed measurement noise (standard deviation), motor RPM.
+    pub speed_noise_rpm: f64,
+    /// Bus latency device → host, s.
+    pub latency_s: f64,
+    /// Probability a host → device frame is lost.
+    pub drop_tx: f64,
+    /// Probability a device → host frame is lost.
+    pub drop_rx: f64,
+    /// The simulated Puma's own command timeout, s.
+    pub puma_command_timeout_s: f64,
+    /// Unsolicited status push period, s (0 = answer requests only).
+    pub push_period_s: f64,
+}
+
+/// Simulated arm (a simulated joint_trajectory_controller behind the Kinova driver's queues).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MockArmConfig {
+    /// Joint velocity first-order lag, s.
+    pub tau_s: f64,
+    /// Joint acceleration limit, rad/s².
+    pub max_acceleration: f64,
+    /// Position-error gain of the simulated trajectory tracking, 1/s.
+    pub position_gain: f64,
+    /// Position measurement noise (standard deviation), rad.
+    pub position_noise_rad: f64,
+    /// Velocity measurement noise (standard deviation), rad/s.
+    pub velocity_noise_rad_s: f64,
+    /// Latency of joint states and commands, s.
+    pub latency_s: f64,
+    /// Joint state publish period, s.
+    pub state_period_s: f64,
+    /// Initial joint positions, rad.
+    pub initial_positions: [f64; 6],
+}
+
+/// The mock HAL.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MockConfig {
+    /// Seed of every random source in the mock.
+    pub seed: u64,
+    /// Base simulation.
+    pub base: MockBaseConfig,
+    /// Arm simulation.
+    pub arm: MockArmConfig,
+}
+
+/// The whole `hal.toml`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HalConfig {
+    /// Dingo base.
+    pub dingo: DingoConfig,
+    /// Kinova arm.
+    pub kinova: KinovaConfig,
+    /// Mock HAL.
+    pub mock: MockConfig,
+}
+
+fn check(ok: bool, field: &'static str, reason: impl Into<String>) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            field,
+            reason: reason.into(),
+        })
+    }
+}
+
+fn pos(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+fn prob(x: f64) -> bool {
+    (0.0..=1.0).contains(&x)
+}
+
+impl HalConfig {
+    /// Parse and validate TOML text.
+    pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
+        let c: HalConfig = toml::from_str(s)?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Read, parse and validate a file.
+    pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Self, ConfigError> {
+        let p = path.as_ref();
+        let s = std::fs::read_to_string(p).map_err(|source| ConfigError::Io {
+            path: p.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&s)
+    }
+
+    /// Check every range; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let d = &self.dingo;
+        check(
+            !d.interface.is_empty() && d.interface.len() < 16,
+            "dingo.interface",
+            "1..15 characters",
+        )?;
+        let wheels = [
+            ("dingo.front_left", d.front_left),
+            ("dingo.rear_left", d.rear_left),
+            ("dingo.rear_right", d.rear_right),
+            ("dingo.front_right", d.front_right),
+        ];
+        for (i, (name, w)) in wheels.iter().enumerate() {
+            check((1..=63).contains(&w.device), name, "device must be 1..=63")?;
+            check(
+                w.direction == 1 || w.direction == -1,
+                name,
+                "direction must be +1 or -1",
+            )?;
+            for (_, o) in &wheels[..i] {
+                check(o.device != w.device, name, "device number used twice")?;
+            }
+        }
+        check(pos(d.gear_ratio), "dingo.gear_ratio", "must be > 0")?;
+        check(d.encoder_lines > 0, "dingo.encoder_lines", "must be > 0")?;
+        check(
+            d.speed_gains
+                .iter()
+                .all(|g| g.is_finite() && *g >= 0.0 && *g < 32768.0),
+            "dingo.speed_gains",
+            "0 <= gain < 32768",
+        )?;
+        check(pos(d.wheel_radius_m), "dingo.wheel_radius_m", "must be > 0")?;
+        check(pos(d.k_m), "dingo.k_m", "must be > 0")?;
+        check(
+            d.max_velocity.iter().all(|v| pos(*v)),
+            "dingo.max_velocity",
+            "all > 0",
+        )?;
+        check(
+            d.max_acceleration.iter().all(|v| pos(*v)),
+            "dingo.max_acceleration",
+            "all > 0",
+        )?;
+        check(
+            d.deadband_rad_s.is_finite() && d.deadband_rad_s >= 0.0,
+            "dingo.deadband_rad_s",
+            ">= 0",
+        )?;
+        check(
+            pos(d.command_timeout_s),
+            "dingo.command_timeout_s",
+            "must be > 0",
+        )?;
+        check(
+            pos(d.status_timeout_s),
+            "dingo.status_timeout_s",
+            "must be > 0",
+        )?;
+        check(
+            pos(d.configure_timeout_s),
+            "dingo.configure_timeout_s",
+            "must be > 0",
+        )?;
+        check(
+            pos(d.transition_period_s),
+            "dingo.transition_period_s",
+            "must be > 0",
+        )?;
+        // The largest wheel speed must fit the 16.16 RPM set-point.
+        let m = crate::mecanum::Mecanum {
+            r: d.wheel_radius_m,
+            k: d.k_m,
+        };
+        let w = (d.max_velocity[0] + d.max_velocity[1] + d.k_m * d.max_velocity[2]) / m.r;
+        let rpm = crate::puma::codec::wheel_rad_s_to_rpm(w, d.gear_ratio);
+        check(
+            rpm < 32767.0,
+            "dingo.max_velocity",
+            format!("needs {rpm:.0} motor RPM, beyond the 16.16 range"),
+        )?;
+
+        let k = &self.kinova;
+        check(
+            k.command_mode == "trajectory" || k.command_mode == "velocity",
+            "kinova.command_mode",
+            "\"trajectory\" or \"velocity\"",
+        )?;
+        check(
+            k.max_velocity.iter().all(|v| pos(*v)),
+            "kinova.max_velocity",
+            "all > 0",
+        )?;
+        check(
+            k.max_acceleration.iter().all(|v| pos(*v)),
+            "kinova.max_acceleration",
+            "all > 0",
+        )?;
+        for i in 0..6 {
+            check(
+                k.position_min[i].is_finite()
+                    && k.position_max[i].is_finite()
+                    && k.position_min[i] < k.position_max[i],
+                "kinova.position_min/position_max",
+                format!("joint_{}: need min < max", i + 1),
+            )?;
+        }
+        check(
+            pos(k.trajectory_horizon_s),
+            "kinova.trajectory_horizon_s",
+            "must be > 0",
+        )?;
+        check(
+            (1..=crate::kinova::MAX_POINTS).contains(&k.trajectory_points),
+            "kinova.trajectory_points",
+            format!("1..={}", crate::kinova::MAX_POINTS),
+        )?;
+        check(
+            pos(k.max_tracking_error_rad),
+            "kinova.max_tracking_error_rad",
+            "must be > 0",
+        )?;
+        check(
+            pos(k.command_timeout_s),
+            "kinova.command_timeout_s",
+            "must be > 0",
+        )?;
+        check(
+            pos(k.state_timeout_s),
+            "kinova.state_timeout_s",
+            "must be > 0",
+        )?;
+        check(
+            pos(k.activate_timeout_s),
+            "kinova.activate_timeout_s",
+            "must be > 0",
+        )?;
+
+        let b = &self.mock.base;
+        check(pos(b.tau_s), "mock.base.tau_s", "must be > 0")?;
+        check(
+            pos(b.max_accel_rpm_s),
+            "mock.base.max_accel_rpm_s",
+            "must be > 0",
+        )?;
+        check(
+            b.speed_noise_rpm >= 0.0,
+            "mock.base.speed_noise_rpm",
+            ">= 0",
+        )?;
+        check(
+            b.latency_s >= 0.0 && b.latency_s < 1.0,
+            "mock.base.latency_s",
+            "0 <= latency < 1",
+        )?;
+        check(prob(b.drop_tx), "mock.base.drop_tx", "a probability")?;
+        check(prob(b.drop_rx), "mock.base.drop_rx", "a probability")?;
+        check(
+            pos(b.puma_command_timeout_s),
+            "mock.base.puma_command_timeout_s",
+            "must be > 0",
+        )?;
+        check(b.push_period_s >= 0.0, "mock.base.push_period_s", ">= 0")?;
+        let a = &self.mock.arm;
+        check(pos(a.tau_s), "mock.arm.tau_s", "must be > 0")?;
+        check(
+            pos(a.max_acceleration),
+            "mock.arm.max_acceleration",
+            "must be > 0",
+        )?;
+        check(a.position_gain >= 0.0, "mock.arm.position_gain", ">= 0")?;
+        check(
+            a.position_noise_rad >= 0.0,
+            "mock.arm.position_noise_rad",
+            ">= 0",
+        )?;
+        check(
+            a.velocity_noise_rad_s >= 0.0,
+            "mock.arm.velocity_noise_rad_s",
+            ">= 0",
+        )?;
+        check(
+            a.latency_s >= 0.0 && a.latency_s < 1.0,
+            "mock.arm.latency_s",
+            "0 <= latency < 1",
+        )?;
+        check(
+            pos(a.state_period_s),
+            "mock.arm.state_period_s",
+            "must be > 0",
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// The deployed file.
+    pub(crate) fn deployed() -> HalConfig {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml");
+        HalConfig::from_file(p).unwrap()
+    }
+
+    #[test]
+    fn deployed_config_loads_with_spec_values() {
+        let c = deployed();
+        assert_eq!(
+            c.dingo.front_left,
+            WheelConfig {
+                device: 2,
+                direction: 1
+            }
+        );
+        assert_eq!(
+            c.dingo.front_right,
+            WheelConfig {
+                device: 3,
+                direction: -1
+            }
+        );
+        assert_eq!(
+            c.dingo.rear_left,
+            WheelConfig {
+                device: 4,
+                direction: 1
+            }
+        );
+        assert_eq!(
+            c.dingo.rear_right,
+            WheelConfig {
+                device: 5,
+                direction: -1
+            }
+        );
+        assert_eq!(c.dingo.gear_ratio, 24.0);
+        assert_eq!(c.dingo.encoder_lines, 10);
+        assert_eq!(c.dingo.wheel_radius_m, 0.05);
+    }
+
+    #[test]
+    fn invalid_fields_are_named() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../deploy/dinova/hal.toml"
+        ))
+        .unwrap();
+        let bad = text.replace("gear_ratio = 24.0", "gear_ratio = -1.0");
+        let e = HalConfig::from_toml_str(&bad).unwrap_err();
+        assert!(e.to_string().contains("dingo.gear_ratio"), "{e}");
+        let bad = text.replace("device = 5", "device = 2");
+        let e = HalConfig::from_toml_str(&bad).unwrap_err();
+        assert!(e.to_string().contains("used twice"), "{e}");
+        let bad = text.replace("[mock]", "surprise = 1\n[mock]");
+        assert!(HalConfig::from_toml_str(&bad).is_err());
+    }
+}

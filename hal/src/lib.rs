@@ -29,6 +29,10 @@
 //! fixed-size (`heapless`), frames that do not decode are counted and dropped, and every
 //! failure is returned as an error value.
 
+// Index loops over fixed-size joint/wheel arrays read clearer than zipped iterators; enum
+// variants are kept unboxed on purpose (no allocation on the RT path).
+#![allow(clippy::needless_range_loop, clippy::large_enum_variant)]
+
 pub mod can;
 pub mod cmd_vel;
 pub mod config;

@@ -7,25 +7,55 @@
 
 pub use heapless::spsc::{Consumer, Producer, Queue};
 
-/// A `'static` SPSC channel with room for `N - 1` items (heapless keeps one slot free).
-pub fn channel<T, const N: usize>() -> (Producer<'static, T>, Consumer<'static, T>) {
-    let q: &'static mut Queue<T, N> = Box::leak(Box::new(Queue::new()));
-    q.split()
-}
+/// Sending end of a [`channel`].
+pub struct Tx<T: 'static>(Producer<'static, T>);
+/// Receiving end of a [`channel`].
+pub struct Rx<T: 'static>(Consumer<'static, T>);
 
-/// Push `item`; if the queue is full, drop the oldest item is not possible from the producer
-/// side, so the new item is returned as `Err` and the caller counts it.
-pub fn push<T>(p: &mut Producer<'static, T>, item: T) -> Result<(), T> {
-    p.enqueue(item)
-}
-
-/// Drain the consumer and keep only the newest item (latest-value semantics).
-pub fn latest<T>(c: &mut Consumer<'static, T>) -> Option<T> {
-    let mut last = None;
-    while let Some(x) = c.dequeue() {
-        last = Some(x);
+impl<T> core::fmt::Debug for Tx<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Tx")
+            .field("len", &self.0.len())
+            .field("capacity", &self.0.capacity())
+            .finish()
     }
-    last
+}
+impl<T> core::fmt::Debug for Rx<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Rx")
+            .field("len", &self.0.len())
+            .field("capacity", &self.0.capacity())
+            .finish()
+    }
+}
+
+impl<T> Tx<T> {
+    /// Push `item`; when the queue is full it is handed back as `Err` (the caller counts it).
+    pub fn enqueue(&mut self, item: T) -> Result<(), T> {
+        self.0.enqueue(item)
+    }
+}
+
+impl<T> Rx<T> {
+    /// Pop the oldest item.
+    pub fn dequeue(&mut self) -> Option<T> {
+        self.0.dequeue()
+    }
+    /// Drain and keep only the newest item (latest-value semantics).
+    pub fn latest(&mut self) -> Option<T> {
+        let mut last = None;
+        while let Some(x) = self.0.dequeue() {
+            last = Some(x);
+        }
+        last
+    }
+}
+
+/// A `'static` SPSC channel with room for `N - 1` items (heapless keeps one slot free).
+pub fn channel<T, const N: usize>() -> (Tx<T>, Rx<T>) {
+    let q: &'static mut Queue<T, N> = Box::leak(Box::new(Queue::new()));
+    let (p, c) = q.split();
+    (Tx(p), Rx(c))
 }
 
 #[cfg(test)]
@@ -41,14 +71,14 @@ mod tests {
             }
         });
         h.join().unwrap();
-        assert_eq!(latest(&mut c), Some(4));
-        assert_eq!(latest(&mut c), None);
+        assert_eq!(c.latest(), Some(4));
+        assert_eq!(c.latest(), None);
     }
 
     #[test]
     fn full_queue_returns_item() {
         let (mut p, _c) = channel::<u8, 2>();
-        assert!(push(&mut p, 1).is_ok());
-        assert_eq!(push(&mut p, 2), Err(2));
+        assert!(p.enqueue(1).is_ok());
+        assert_eq!(p.enqueue(2), Err(2));
     }
 }

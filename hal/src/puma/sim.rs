@@ -261,11 +261,7 @@ impl SimPuma {
                 (Msg::SpdRef, Value::U8(x)) => self.spd_ref = x,
                 (Msg::PosRef, Value::U8(x)) => self.pos_ref = x,
                 (Msg::CfgEncLines, Value::U16(x)) => self.enc_lines = x,
-                (Msg::StatusPower, Value::U8(x)) => {
-                    if x != 0 {
-                        self.power_flag = 0;
-                    }
-                }
+                (Msg::StatusPower, Value::U8(x)) if x != 0 => self.power_flag = 0,
                 _ => {}
             },
         }
@@ -477,9 +473,8 @@ impl CanTransport for MemBus {
         let drop_tx = impair.drop_tx;
         let dropped = core::cell::Cell::new(0u64);
         let mut out = |f: CanFrame| {
-            if *bus_off || (drop_rx > 0.0 && rng.random::<f64>() < drop_rx) {
-                dropped.set(dropped.get() + 1);
-            } else if rx.push_back((deliver, f)).is_err() {
+            let lost = *bus_off || (drop_rx > 0.0 && rng.random::<f64>() < drop_rx);
+            if lost || rx.push_back((deliver, f)).is_err() {
                 dropped.set(dropped.get() + 1);
             }
         };
