@@ -123,7 +123,7 @@ pub fn independent_violation(checker: &mut ChainModel, p: &Problem, sol: &Soluti
 }
 
 struct Runner {
-    solver: Solver<ChainModel>,
+    solver: Solver<crate::controller_kin::ControllerKin>,
     checker: ChainModel,
     repeat: usize,
     out: Vec<String>,
@@ -173,7 +173,7 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
     files.sort();
     let model = ChainModel::from_urdf_str(DINOVA_URDF).map_err(|e| e.to_string())?;
     let mut r = Runner {
-        solver: Solver::new(model.clone(), opt.settings.clone()),
+        solver: Solver::new(crate::controller_kin::ControllerKin::dinova().map_err(|e| e.to_string())?, opt.settings.clone()),
         checker: model,
         repeat: opt.repeat,
         out: Vec::new(),

@@ -32,6 +32,24 @@ pub trait Kinematics {
     fn axis(&mut self, frame: usize, e_local: &Vector3<f64>, e: &mut Vector3<f64>, j: &mut Jac3);
     /// World rotation of `frame`.
     fn rotation(&self, frame: usize) -> Matrix3<f64>;
+    /// World rotation axes of the joints moving `frame` (column j = ω of joint j per unit
+    /// q̇_j; zero for prismatic joints and joints not on the frame's chain). Default: recovered
+    /// from the axis Jacobians, ω = ½ Σ_k e_k × (ω × e_k) over the frame's three axes.
+    fn joint_axes(&mut self, frame: usize, w: &mut Jac3) {
+        w.fill(0.0);
+        let (mut e, mut je) = (Vector3::zeros(), Jac3::zeros());
+        for k in 0..3 {
+            let mut ek = Vector3::zeros();
+            ek[k] = 1.0;
+            self.axis(frame, &ek, &mut e, &mut je);
+            for j in 0..NQ {
+                let c: Vector3<f64> = je.column(j).into_owned();
+                let v = e.cross(&c) * 0.5;
+                let mut col = w.column_mut(j);
+                col += v;
+            }
+        }
+    }
 }
 
 /// Planner joint order, the same as `deploy/dinova/robot.toml`.
@@ -272,6 +290,14 @@ impl Kinematics for ChainModel {
     }
     fn rotation(&self, frame: usize) -> Matrix3<f64> {
         self.rot[frame]
+    }
+    fn joint_axes(&mut self, frame: usize, w: &mut Jac3) {
+        w.fill(0.0);
+        for &l in &self.chains[frame] {
+            if let Motion::Revolute(k) = self.links[l].motion {
+                w.set_column(k, &self.joint_axis(l));
+            }
+        }
     }
 }
 

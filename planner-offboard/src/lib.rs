@@ -8,6 +8,7 @@
 
 pub mod alloc_count;
 pub mod bench;
+pub mod controller_kin;
 pub mod guess;
 pub mod kin;
 pub mod nlp;

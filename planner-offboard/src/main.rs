@@ -1,5 +1,5 @@
 use clap::{Parser, Subcommand};
-use rgf_planner::kin::{ChainModel, DINOVA_URDF};
+use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::{problem, solution_line, Solver, SqpSettings};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,6 +24,9 @@ enum Cmd {
         /// Solve every step of a sequence cold (default: warm start from the previous answer).
         #[arg(long)]
         cold: bool,
+        /// Robot config (robot.toml naming its URDF); default: the embedded deploy/dinova model.
+        #[arg(long)]
+        robot: Option<PathBuf>,
     },
     /// Benchmark over a folder; prints a summary JSON.
     Bench {
@@ -54,7 +57,7 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
-        Cmd::Solve { problem, cold } => {
+        Cmd::Solve { problem, cold, robot } => {
             let text = match std::fs::read_to_string(&problem) {
                 Ok(t) => t,
                 Err(e) => {
@@ -69,7 +72,17 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            let kin = ChainModel::from_urdf_str(DINOVA_URDF).expect("embedded model");
+            let kin = match robot {
+                Some(path) => ControllerKin::load(&path),
+                None => ControllerKin::dinova(),
+            };
+            let kin = match kin {
+                Ok(k) => k,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
             let mut solver = Solver::new(kin, SqpSettings::default());
             let mut warm = None;
             for p in &probs {

@@ -90,6 +90,31 @@ pub struct Linearization {
     pub ee_p: Vector3<f64>,
     /// End-effector rotation at q_{N−1}.
     pub ee_r: Matrix3<f64>,
+    /// Per (waypoint t−1, link): position Jacobian of the link frame origin.
+    pub link_j: Vec<Jac3>,
+    /// Per (waypoint t−1, link): world joint axes (zero columns for prismatic/other joints).
+    pub link_w: Vec<Jac3>,
+    /// Per collision row: unit direction obstacle → link and the distance.
+    pub coll_u: Vec<(Vector3<f64>, f64)>,
+    /// End-effector position Jacobian at q_{N−1}.
+    pub ee_j: Jac3,
+    /// End-effector joint axes at q_{N−1}.
+    pub ee_w: Jac3,
+    /// Jacobian of the approach axis z_ee.
+    pub approach_j: Jac3,
+}
+
+/// Multipliers of the QP's nonlinear rows (Clarabel's dual z, sign as in its Aᵀz).
+#[derive(Debug, Clone, Copy)]
+pub struct Multipliers<'a> {
+    /// Collision rows.
+    pub coll: &'a [f64],
+    /// Position rows: (upper, lower) per coordinate.
+    pub pos: [(f64, f64); 3],
+    /// Approach rows (lower, upper).
+    pub approach: (f64, f64),
+    /// Alignment cone rows 1..3.
+    pub align: [f64; 3],
 }
 
 /// One grasp NLP instance, bound to frame indices of a kinematic model.
@@ -242,6 +267,12 @@ impl GraspNlp {
             align_j: Jac3::zeros(),
             ee_p: Vector3::zeros(),
             ee_r: Matrix3::identity(),
+            link_j: vec![Jac3::zeros(); (self.n_wp - 1) * self.links.len()],
+            link_w: vec![Jac3::zeros(); (self.n_wp - 1) * self.links.len()],
+            coll_u: vec![(Vector3::zeros(), 1.0); self.n_coll()],
+            ee_j: Jac3::zeros(),
+            ee_w: Jac3::zeros(),
+            approach_j: Jac3::zeros(),
         }
     }
 
@@ -293,10 +324,14 @@ impl GraspNlp {
             kin.update(&q);
             for l in 0..self.links.len() {
                 kin.point(self.links[l].0, &mut p, &mut jac);
+                let li = (t - 1) * self.links.len() + l;
+                lin.link_j[li] = jac;
+                kin.joint_axes(self.links[l].0, &mut lin.link_w[li]);
                 for (k, o) in self.obstacles.iter().enumerate() {
                     let dv = p - Vector3::from(o.center);
                     let dist = dv.norm().max(1e-12);
                     let u = dv / dist;
+                    lin.coll_u[r] = (u, dist);
                     let row = &mut lin.coll[r];
                     row.t = t;
                     row.val = dist - self.dmin(l, k);
@@ -307,6 +342,8 @@ impl GraspNlp {
             }
             if t == n - 1 {
                 kin.point(self.ee, &mut p, &mut jac);
+                lin.ee_j = jac;
+                kin.joint_axes(self.ee, &mut lin.ee_w);
                 lin.ee_p = p;
                 lin.ee_r = kin.rotation(self.ee);
                 for i in 0..3 {
@@ -322,8 +359,67 @@ impl GraspNlp {
                 lin.approach.val = e.dot(&self.z_g);
                 let gr = jac.tr_mul(&self.z_g);
                 lin.approach.grad.copy_from_slice(gr.as_slice());
+                lin.approach_j = jac;
                 kin.axis(self.ee, &self.e_align, &mut e, &mut lin.align_j);
                 lin.align_v = e - self.a_g;
+            }
+        }
+    }
+
+    /// Constraint part of the Lagrangian Hessian, Σ z_row ∇²(row function), per waypoint
+    /// block (row-major 9×9), from the analytic second derivatives of serial-chain
+    /// kinematics: ∂²p/∂q_i∂q_j = w_{min(i,j)} × J_{max(i,j)} and likewise for a frame axis
+    /// (joint indices in chain order, as in the planner's joint order). With `project`, each
+    /// block is projected onto the PSD cone (negative eigenvalues clipped) so the QP stays
+    /// convex; the exact cost Hessian is added by the QP.
+    pub fn constraint_hessian(&self, lin: &Linearization, z: &Multipliers, project: bool, blocks: &mut [[f64; 81]]) {
+        let nl = self.links.len();
+        let nb = self.n_wp - 1;
+        let mut h = nalgebra::SMatrix::<f64, NQ, NQ>::zeros();
+        for (t1, blk) in blocks.iter_mut().enumerate().take(nb) {
+            h.fill(0.0);
+            let t = t1 + 1;
+            for l in 0..nl {
+                let li = t1 * nl + l;
+                let mut lam = Vector3::zeros();
+                let j = &lin.link_j[li];
+                for k in 0..self.obstacles.len() {
+                    let r = (t1 * nl + l) * self.obstacles.len() + k;
+                    let zr = z.coll[r];
+                    if zr == 0.0 {
+                        continue;
+                    }
+                    let (u, dist) = lin.coll_u[r];
+                    // row is −∇g: contribution −z ∇²g, ∇²g = Σ u_k ∇²p_k + Jᵀ(I − uuᵀ)J / dist
+                    lam -= u * zr;
+                    let pj = j - u * (u.transpose() * j);
+                    h -= (j.transpose() * pj) * (zr / dist);
+                }
+                add_second(&mut h, &lin.link_w[li], j, &lam);
+            }
+            if t == nb {
+                let mut lp = Vector3::zeros();
+                for i in 0..3 {
+                    lp[i] = z.pos[i].0 - z.pos[i].1;
+                }
+                add_second(&mut h, &lin.ee_w, &lin.ee_j, &lp);
+                let lz = self.z_g * (z.approach.1 - z.approach.0);
+                add_second(&mut h, &lin.ee_w, &lin.approach_j, &lz);
+                let lx = -Vector3::new(z.align[0], z.align[1], z.align[2]);
+                add_second(&mut h, &lin.ee_w, &lin.align_j, &lx);
+            }
+            if project {
+                let e = h.symmetric_eigen();
+                let mut d = e.eigenvalues;
+                for v in d.iter_mut() {
+                    *v = v.max(0.0);
+                }
+                h = e.eigenvectors * nalgebra::SMatrix::<f64, NQ, NQ>::from_diagonal(&d) * e.eigenvectors.transpose();
+            }
+            for i in 0..NQ {
+                for k in 0..NQ {
+                    blk[i * NQ + k] = 0.5 * (h[(i, k)] + h[(k, i)]);
+                }
             }
         }
     }
@@ -390,6 +486,24 @@ impl GraspNlp {
     }
 }
 
+/// h += Σ_k λ_k ∇²y_k for a point or axis y with Jacobian `j` and joint axes `w`:
+/// (∇²y_k)_ij = (w_{min(i,j)} × j_{max(i,j)})_k.
+fn add_second(h: &mut nalgebra::SMatrix<f64, NQ, NQ>, w: &Jac3, j: &Jac3, lam: &Vector3<f64>) {
+    for a in 0..NQ {
+        let wa = w.column(a);
+        if wa.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        for b in a..NQ {
+            let v = lam.dot(&wa.cross(&j.column(b)));
+            h[(a, b)] += v;
+            if b != a {
+                h[(b, a)] += v;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -446,6 +560,53 @@ mod tests {
                 let fdv = (lp.align_v - lm.align_v) / (2.0 * h);
                 let an = if t == nlp.n_wp - 1 { lin.align_j.column(j).into_owned() } else { Vector3::zeros() };
                 assert!((fdv - an).norm() < 1e-6, "align");
+            }
+            // constraint Hessian vs finite differences of the multiplier-weighted gradient
+            let zc: Vec<f64> = (0..lin.coll.len()).map(|_| rng.random_range(0.0..2.0)).collect();
+            let z = Multipliers {
+                coll: &zc,
+                pos: [(0.3, 1.1), (0.7, 0.0), (0.0, 2.0)],
+                approach: (0.4, 0.9),
+                align: [0.5, -0.8, 0.3],
+            };
+            let lag_grad = |l: &Linearization| -> Vec<f64> {
+                let mut g = vec![0.0; nlp.nx];
+                let mut add = |t: usize, s: f64, gr: &[f64; NQ]| {
+                    for j in 0..NQ {
+                        g[NQ * (t - 1) + j] += s * gr[j];
+                    }
+                };
+                for (r, row) in l.coll.iter().enumerate() {
+                    add(row.t, -z.coll[r], &row.grad);
+                }
+                for i in 0..3 {
+                    add(l.pos[i].t, z.pos[i].0 - z.pos[i].1, &l.pos[i].grad);
+                }
+                add(l.approach.t, z.approach.1 - z.approach.0, &l.approach.grad);
+                for i in 0..3 {
+                    let mut gr = [0.0; NQ];
+                    for j in 0..NQ {
+                        gr[j] = l.align_j[(i, j)];
+                    }
+                    add(l.approach.t, -z.align[i], &gr);
+                }
+                g
+            };
+            let mut blocks = vec![[0.0; 81]; nlp.n_wp - 1];
+            nlp.constraint_hessian(&lin, &z, false, &mut blocks);
+            for i in 0..nlp.nx {
+                let mut xp = x.clone();
+                xp[i] += h;
+                let mut xm = x.clone();
+                xm[i] -= h;
+                nlp.linearize(&mut kin, &xp, &mut lp);
+                nlp.linearize(&mut kin, &xm, &mut lm);
+                let (gp, gm) = (lag_grad(&lp), lag_grad(&lm));
+                for k in 0..nlp.nx {
+                    let fd = (gp[k] - gm[k]) / (2.0 * h);
+                    let an = if i / NQ == k / NQ { blocks[i / NQ][(i % NQ) * NQ + k % NQ] } else { 0.0 };
+                    assert!((fd - an).abs() < 1e-5 * (1.0 + fd.abs()), "hessian ({i},{k}): fd {fd} analytic {an}");
+                }
             }
             // Hessian of the cost: gradient differences are exact
             let mut xp = x.clone();

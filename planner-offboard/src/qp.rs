@@ -81,13 +81,17 @@ pub fn settings() -> DefaultSettings<f64> {
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(60)
-        .tol_gap_abs(1e-8)
-        .tol_gap_rel(1e-8)
-        .tol_feas(1e-8)
+        .tol_gap_abs(env_f("RGF_QP_TOL", 1e-8))
+        .tol_gap_rel(env_f("RGF_QP_TOL", 1e-8))
+        .tol_feas(env_f("RGF_QP_TOL", 1e-8))
         .equilibrate_enable(true)
         .iterative_refinement_enable(std::env::var_os("RGF_QP_REFINE").is_some())
         .build()
         .expect("valid Clarabel settings")
+}
+
+fn env_f(name: &str, default: f64) -> f64 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
 struct Triplets {
@@ -399,6 +403,18 @@ impl Qp {
             add(k + i, z[self.r_soc + 1 + i], -1.0, &g);
         }
         let _ = nlp;
+    }
+
+    /// Multipliers of the nonlinear rows in the last solution.
+    pub fn multipliers(&self) -> crate::nlp::Multipliers<'_> {
+        let z = &self.solver.solution.z;
+        let p = self.r_pos;
+        crate::nlp::Multipliers {
+            coll: &z[..self.r_pos],
+            pos: [(z[p], z[p + 1]), (z[p + 2], z[p + 3]), (z[p + 4], z[p + 5])],
+            approach: (z[self.r_app], z[self.r_app + 1]),
+            align: [z[self.r_soc + 1], z[self.r_soc + 2], z[self.r_soc + 3]],
+        }
     }
 
     /// Largest multiplier of a nonlinear constraint in the last solution.

@@ -24,6 +24,9 @@ pub enum HessianMode {
     CostOnly,
     /// Exact cost Hessian + damped BFGS of the constraint part, one 9×9 block per waypoint.
     BlockBfgs,
+    /// Exact cost Hessian + the exact constraint part of the Lagrangian Hessian (analytic
+    /// second derivatives, multipliers of the last QP), each 9×9 block projected to PSD.
+    ExactProjected,
 }
 
 /// SQP settings.
@@ -55,6 +58,8 @@ pub struct SqpSettings {
     pub enough_solved: usize,
     /// Try a second-order correction before rejecting a step.
     pub second_order_correction: bool,
+    /// Trust radius after a rejected step, as a fraction of the step's ∞-norm.
+    pub shrink: f64,
 }
 
 impl Default for SqpSettings {
@@ -67,12 +72,13 @@ impl Default for SqpSettings {
             delta0: 1.0,
             delta_warm: 0.3,
             delta_max: 4.0,
-            mu0: 10.0,
+            mu0: 5.0,
             mu_max: 1e6,
-            hessian: HessianMode::BlockBfgs,
+            hessian: HessianMode::ExactProjected,
             thetas: vec![0.0, 0.6, -0.6, 1.0, -1.0, 1.4, -1.4],
             enough_solved: 3,
             second_order_correction: true,
+            shrink: 0.5,
         }
     }
 }
@@ -405,6 +411,9 @@ impl<K: Kinematics> Solver<K> {
                         damped_bfgs(blk, &b.d[r.clone()], &b.gc_old[r.clone()], &b.gc_new[r]);
                     }
                 }
+                if st.hessian == HessianMode::ExactProjected {
+                    nlp.constraint_hessian(lt, &qp.multipliers(), true, &mut b.blocks);
+                }
                 std::mem::swap(&mut b.x, &mut b.xt);
                 std::mem::swap(lin, lt);
                 v1 = v1t;
@@ -419,7 +428,7 @@ impl<K: Kinematics> Solver<K> {
                     b.best_x.copy_from_slice(&b.x);
                 }
             } else {
-                delta = 0.25 * dnorm;
+                delta = st.shrink * dnorm;
                 if delta < 1e-9 {
                     status = if mv <= st.feas_tol { Status::MaxIterations } else { Status::Infeasible };
                     break;
