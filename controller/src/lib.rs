@@ -6,6 +6,8 @@
 //! without allocating.
 
 pub mod config;
+pub mod fabrics;
+pub mod golden;
 pub mod kinematics;
 pub mod model;
 

@@ -269,7 +269,11 @@ impl<const N: usize> Model<N> {
         m.spheres.clear();
         m.self_pairs.clear();
         for s in spheres {
-            if s.frame >= m.frames.len() || s.radius.is_nan() || s.radius < 0.0 || !finite3(&s.center) {
+            if s.frame >= m.frames.len()
+                || s.radius.is_nan()
+                || s.radius < 0.0
+                || !finite3(&s.center)
+            {
                 return Err(invalid(
                     "<with_spheres>",
                     "sphere",
