@@ -4,7 +4,6 @@
 mod common;
 
 use rgf_controller::golden::{Golden, ROLLOUT_TOL, SAMPLE_TOL};
-use std::path::PathBuf;
 
 fn golden(name: &str) -> Golden {
     Golden::load(
@@ -93,6 +92,6 @@ fn wrong_urdf_is_refused_by_hash() {
     let mut doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     doc["config"]["urdf_sha256"] = serde_json::json!("00");
-    let err = Golden::from_value(&doc, &PathBuf::from(common::repo("deploy/dinova"))).unwrap_err();
+    let err = Golden::from_value(&doc, &common::repo("deploy/dinova")).unwrap_err();
     assert!(err.contains("urdf_sha256"), "{err}");
 }
