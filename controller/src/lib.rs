@@ -10,6 +10,7 @@ pub mod fabrics;
 pub mod golden;
 pub mod kinematics;
 pub mod model;
+pub mod rt;
 pub mod scenario;
 
 /// The Dingo-O + Kinova Gen3 Lite has 9 DoF: base_x, base_y, base_yaw, joint_1..joint_6.

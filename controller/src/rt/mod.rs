@@ -1,0 +1,15 @@
+//! The real-time loop: [`controller::Controller`] (per-tick logic, watchdogs, safe stop),
+//! [`run::run_loop`] (absolute deadlines, read → step → write), [`clock`] (CLOCK_MONOTONIC,
+//! SCHED_FIFO, mlockall), [`input`] (lock-free hand-over from the non-RT side),
+//! [`config`] (`controller.toml`) and [`stats`].
+
+pub mod clock;
+pub mod config;
+pub mod controller;
+pub mod input;
+pub mod run;
+pub mod stats;
+
+pub use controller::{Controller, Mode, StopReason};
+pub use input::{Input, ObstacleSet, Subgoal};
+pub use run::{run_loop, LoopReport, RunOptions, Telemetry};

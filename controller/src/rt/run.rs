@@ -1,0 +1,179 @@
+//! The periodic loop: absolute deadlines, read → tick → write, overrun accounting, and the
+//! report. Works with any [`Clock`]: [`super::clock::MonotonicClock`] on the robot, a
+//! simulated clock in tests (as fast as the CPU allows).
+
+use super::controller::{Controller, Mode, StopReason};
+use super::input::Input;
+use heapless::spsc::{Consumer, Producer};
+use rgf_hal::error::Error as _;
+use rgf_hal::{Clock, Robot, RobotState, Time, ROBOT_DOF};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// One tick's telemetry for the non-RT side (joint states, diagnostics).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Telemetry {
+    /// Tick time.
+    pub now: Time,
+    /// Measured positions.
+    pub q: [f64; ROBOT_DOF],
+    /// Measured velocities.
+    pub qd: [f64; ROBOT_DOF],
+    /// Commanded velocities.
+    pub cmd: [f64; ROBOT_DOF],
+    /// Tool-frame position (world, m).
+    pub ee: [f64; 3],
+    /// Smallest clearance over all collision leaves (m).
+    pub min_clearance: f64,
+    /// Mode.
+    pub mode: Mode,
+}
+
+/// What a finished loop reports.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LoopReport {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks that finished after the next deadline.
+    pub overruns: u64,
+    /// Wake-up lateness p50 (µs).
+    pub period_err_us_p50: f64,
+    /// Wake-up lateness p99 (µs).
+    pub period_err_us_p99: f64,
+    /// Wake-up lateness max (µs).
+    pub period_err_us_max: f64,
+    /// Tick compute time (read + step + write) p50 (µs).
+    pub step_us_p50: f64,
+    /// Tick compute time p99 (µs).
+    pub step_us_p99: f64,
+    /// Tick compute time max (µs).
+    pub step_us_max: f64,
+    /// Tool-to-subgoal distance at the end (m); null without a subgoal.
+    pub final_ee_error_m: Option<f64>,
+    /// Smallest clearance seen (m).
+    pub min_clearance_m: f64,
+    /// Why the loop ended.
+    pub stop_reason: String,
+    /// Inputs rejected.
+    pub rejected_inputs: u64,
+    /// Fabric step errors answered with a deceleration.
+    pub step_errors: u64,
+    /// HAL write errors.
+    pub write_errors: u64,
+    /// Simulated (true) or wall-clock time.
+    pub sim_time: bool,
+}
+
+/// Options of one loop run.
+#[derive(Debug)]
+pub struct RunOptions<'a> {
+    /// End (controlled stop) at this time, if any.
+    pub until: Option<Time>,
+    /// Set from another thread (signal) to request a controlled stop.
+    pub stop: &'a AtomicBool,
+    /// Whether the clock is simulated (for the report).
+    pub sim_time: bool,
+}
+
+/// Runs the loop until the controller is stopped. The HAL must be active; lifecycle
+/// transitions are the caller's. Allocation-free per tick.
+pub fn run_loop<R: Robot, C: Clock>(
+    ctrl: &mut Controller,
+    robot: &mut R,
+    clock: &mut C,
+    inputs: &mut Consumer<'_, Input>,
+    mut telemetry: Option<&mut Producer<'_, Telemetry>>,
+    hook: &mut dyn FnMut(Time, &mut Controller),
+    opts: &RunOptions<'_>,
+) -> LoopReport {
+    let period = Duration::from_secs_f64(ctrl.period_s());
+    let mut next = clock.now();
+    let mut write_errors = 0u64;
+    let mut min_clearance = f64::INFINITY;
+    let mut state = RobotState::default();
+    while !ctrl.is_stopped() {
+        next += period;
+        clock.sleep_until(next);
+        let wake = clock.now();
+        let t0 = Instant::now();
+        ctrl.stats
+            .period_err
+            .record(wake.saturating_since(next).as_secs_f64() * 1e6);
+        if opts.stop.load(Ordering::Relaxed) {
+            ctrl.begin_stop(StopReason::Requested);
+        }
+        if let Some(until) = opts.until {
+            if wake >= until {
+                ctrl.begin_stop(StopReason::Duration);
+            }
+        }
+        hook(wake, ctrl);
+        while let Some(input) = inputs.dequeue() {
+            ctrl.handle(wake, input);
+        }
+        let read = robot.read(wake).map_err(|e| e.kind());
+        if let Ok(s) = &read {
+            state = *s;
+        }
+        let cmd = ctrl.tick(wake, read.as_ref().map_err(|k| *k));
+        if let Err(e) = robot.write(wake, &cmd) {
+            write_errors += 1;
+            ctrl.begin_stop(StopReason::Hal(e.kind()));
+        }
+        if matches!(ctrl.mode(), Mode::Running | Mode::Holding) {
+            min_clearance = min_clearance.min(ctrl.data.min_clearance);
+        }
+        if let Some(tx) = telemetry.as_deref_mut() {
+            let ee = ctrl.data.kin.frame_position(ctrl.model.ee_frame());
+            let sample = Telemetry {
+                now: wake,
+                q: state.q,
+                qd: state.qd,
+                cmd,
+                ee: [ee.x, ee.y, ee.z],
+                min_clearance: ctrl.data.min_clearance,
+                mode: ctrl.mode(),
+            };
+            if tx.enqueue(sample).is_err() {
+                ctrl.stats.telemetry_dropped += 1;
+            }
+        }
+        ctrl.stats.ticks += 1;
+        let elapsed = if opts.sim_time {
+            t0.elapsed()
+        } else {
+            clock.now().saturating_since(wake)
+        };
+        ctrl.stats.step.record(elapsed.as_secs_f64() * 1e6);
+        if !opts.sim_time {
+            let now = clock.now();
+            if now > next + period {
+                ctrl.stats.overruns += 1;
+                while next + period <= now {
+                    next += period;
+                }
+            }
+        }
+    }
+    let s = &ctrl.stats;
+    LoopReport {
+        ticks: s.ticks,
+        overruns: s.overruns,
+        period_err_us_p50: s.period_err.quantile(0.5),
+        period_err_us_p99: s.period_err.quantile(0.99),
+        period_err_us_max: s.period_err.max(),
+        step_us_p50: s.step.quantile(0.5),
+        step_us_p99: s.step.quantile(0.99),
+        step_us_max: s.step.max(),
+        final_ee_error_m: ctrl.ee_error(),
+        min_clearance_m: min_clearance,
+        stop_reason: ctrl
+            .stop_reason()
+            .map(|r| r.to_string())
+            .unwrap_or_else(|| "none".into()),
+        rejected_inputs: s.rejected_inputs,
+        step_errors: s.step_errors,
+        write_errors,
+        sim_time: opts.sim_time,
+    }
+}
