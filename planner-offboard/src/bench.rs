@@ -69,16 +69,24 @@ fn read_reference(jsonl: &Path) -> Result<HashMap<(String, usize), RefLine>, Str
     let lines = std::fs::read_to_string(jsonl).map_err(|e| format!("{}: {e}", jsonl.display()))?;
     let keys = std::fs::read_to_string(&tsv).map_err(|e| format!("{}: {e}", tsv.display()))?;
     let mut out = HashMap::new();
-    for (l, k) in lines.lines().filter(|l| l.starts_with('{')).zip(keys.lines()) {
+    for (l, k) in lines
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .zip(keys.lines())
+    {
         let v: Value = serde_json::from_str(l).map_err(|e| e.to_string())?;
         let mut it = k.split('\t');
         let file = it.next().unwrap_or("");
-        let file = Path::new(file).file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+        let file = Path::new(file)
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let step: usize = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
         out.insert(
             (file, step),
             RefLine {
-                solved: v["status"] == "solved" && v["max_violation"].as_f64().unwrap_or(1.0) <= SUCCESS_TOL,
+                solved: v["status"] == "solved"
+                    && v["max_violation"].as_f64().unwrap_or(1.0) <= SUCCESS_TOL,
                 objective: v["objective"].as_f64().unwrap_or(f64::NAN),
                 time_us: v["solve_time_us"].as_f64().unwrap_or(f64::NAN),
             },
@@ -92,7 +100,10 @@ fn read_best(path: &Path) -> Result<HashMap<String, f64>, String> {
     Ok(t.lines()
         .filter_map(|l| {
             let c: Vec<&str> = l.split('\t').collect();
-            let f = Path::new(c.first()?).file_name()?.to_string_lossy().into_owned();
+            let f = Path::new(c.first()?)
+                .file_name()?
+                .to_string_lossy()
+                .into_owned();
             let b: f64 = c.get(5)?.parse().ok()?;
             b.is_finite().then_some((f, b))
         })
@@ -111,14 +122,19 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 
 /// Independent recomputation of the max violation with this crate's own URDF model.
 pub fn independent_violation(checker: &mut ChainModel, p: &Problem, sol: &Solution) -> f64 {
-    let Ok(nlp) = GraspNlp::new(p, checker) else { return f64::INFINITY };
+    let Ok(nlp) = GraspNlp::new(p, checker) else {
+        return f64::INFINITY;
+    };
     let mut x = Vec::with_capacity(nlp.nx);
     for q in &sol.q[1..] {
         x.extend_from_slice(q);
     }
     let mut lin = nlp.alloc_lin();
     nlp.linearize(checker, &x, &mut lin);
-    let start = sol.q[0].iter().zip(&p.q_start).fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
+    let start = sol.q[0]
+        .iter()
+        .zip(&p.q_start)
+        .fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
     nlp.max_violation(&x, &lin).0.max(start)
 }
 
@@ -130,10 +146,20 @@ struct Runner {
 }
 
 impl Runner {
-    fn run(&mut self, p: &Problem, warm: Option<&crate::WarmStart>, file: &str, step: usize, kind: &str) -> (Record, Solution) {
+    fn run(
+        &mut self,
+        p: &Problem,
+        warm: Option<&crate::WarmStart>,
+        file: &str,
+        step: usize,
+        kind: &str,
+    ) -> (Record, Solution) {
         let mut best: Option<Solution> = None;
         for _ in 0..self.repeat.max(1) {
-            let s = self.solver.solve(p, warm).unwrap_or_else(|e| panic!("{file}[{step}]: {e}"));
+            let s = self
+                .solver
+                .solve(p, warm)
+                .unwrap_or_else(|e| panic!("{file}[{step}]: {e}"));
             if best.as_ref().is_none_or(|b| s.solve_time < b.solve_time) {
                 best = Some(s);
             }
@@ -166,14 +192,20 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
         .map_err(|e| format!("{}: {e}", opt.dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
-            let n = p.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+            let n = p
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
             (n.starts_with("single_") || n.starts_with("seq_")) && n.ends_with(".json")
         })
         .collect();
     files.sort();
     let model = ChainModel::from_urdf_str(DINOVA_URDF).map_err(|e| e.to_string())?;
     let mut r = Runner {
-        solver: Solver::new(crate::controller_kin::ControllerKin::dinova().map_err(|e| e.to_string())?, opt.settings.clone()),
+        solver: Solver::new(
+            crate::controller_kin::ControllerKin::dinova().map_err(|e| e.to_string())?,
+            opt.settings.clone(),
+        ),
         checker: model,
         repeat: opt.repeat,
         out: Vec::new(),
@@ -213,7 +245,14 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
     let best = opt.best.as_deref().map(read_best).transpose()?;
     let mut kinds = serde_json::Map::new();
     let mut wrong = 0;
-    for kind in ["nominal", "blocked", "infeasible", "seq0", "seq_cold", "seq_warm"] {
+    for kind in [
+        "nominal",
+        "blocked",
+        "infeasible",
+        "seq0",
+        "seq_cold",
+        "seq_warm",
+    ] {
         let rs: Vec<&Record> = recs.iter().filter(|r| r.kind == kind).collect();
         if rs.is_empty() {
             continue;
@@ -226,11 +265,18 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
                 r.status == Status::Solved && r.max_violation <= SUCCESS_TOL
             }
         };
-        wrong += rs.iter().filter(|r| r.status == Status::Solved && r.max_violation > SUCCESS_TOL).count();
+        wrong += rs
+            .iter()
+            .filter(|r| r.status == Status::Solved && r.max_violation > SUCCESS_TOL)
+            .count();
         let succ = rs.iter().filter(|r| ok(r)).count();
         let mut t: Vec<f64> = rs.iter().map(|r| r.time_us / 1e3).collect();
         let mut it: Vec<f64> = rs.iter().map(|r| r.iterations as f64).collect();
-        let reference = if kind == "seq_warm" { &ref_warm } else { &ref_cold };
+        let reference = if kind == "seq_warm" {
+            &ref_warm
+        } else {
+            &ref_cold
+        };
         let mut entry = json!({
             "n": rs.len(),
             "success": succ as f64 / rs.len() as f64,
@@ -244,33 +290,56 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
             }),
         });
         if let Some(rf) = reference {
-            let pairs: Vec<(&Record, RefLine)> =
-                rs.iter().filter_map(|r| rf.get(&(r.file.clone(), r.step)).map(|l| (*r, *l))).collect();
+            let pairs: Vec<(&Record, RefLine)> = rs
+                .iter()
+                .filter_map(|r| rf.get(&(r.file.clone(), r.step)).map(|l| (*r, *l)))
+                .collect();
             let mut ratios: Vec<f64> = pairs
                 .iter()
                 .filter(|(r, l)| ok(r) && l.solved && !infeasible_kind)
                 .map(|(r, l)| r.objective / l.objective)
                 .collect();
             let mut rt: Vec<f64> = pairs.iter().map(|(_, l)| l.time_us / 1e3).collect();
-            let ref_success = pairs.iter().filter(|(_, l)| l.solved != infeasible_kind).count();
+            let ref_success = pairs
+                .iter()
+                .filter(|(_, l)| l.solved != infeasible_kind)
+                .count();
             let rmed = quantile(&mut rt.clone(), 0.5);
             let rp95 = quantile(&mut rt, 0.95);
             let e = entry.as_object_mut().expect("object");
             e.insert("ref_n".into(), json!(pairs.len()));
-            e.insert("ref_success".into(), json!(ref_success as f64 / pairs.len().max(1) as f64));
+            e.insert(
+                "ref_success".into(),
+                json!(ref_success as f64 / pairs.len().max(1) as f64),
+            );
             e.insert("ref_median_ms".into(), json!(rmed));
             e.insert("ref_p95_ms".into(), json!(rp95));
-            e.insert("time_ratio_median".into(), json!(quantile(&mut t.clone(), 0.5) / rmed));
+            e.insert(
+                "time_ratio_median".into(),
+                json!(quantile(&mut t.clone(), 0.5) / rmed),
+            );
             if !ratios.is_empty() {
-                e.insert("median_objective_ratio".into(), json!(quantile(&mut ratios.clone(), 0.5)));
-                e.insert("max_objective_ratio".into(), json!(ratios.iter().cloned().fold(0.0, f64::max)));
-                e.insert("objective_ratio_within_1pct".into(), json!(ratios.iter().filter(|x| **x <= 1.01).count()));
+                e.insert(
+                    "median_objective_ratio".into(),
+                    json!(quantile(&mut ratios.clone(), 0.5)),
+                );
+                e.insert(
+                    "max_objective_ratio".into(),
+                    json!(ratios.iter().cloned().fold(0.0, f64::max)),
+                );
+                e.insert(
+                    "objective_ratio_within_1pct".into(),
+                    json!(ratios.iter().filter(|x| **x <= 1.01).count()),
+                );
                 e.insert("n_both_solved".into(), json!(ratios.len()));
                 let _ = &mut ratios;
             }
         }
         if let (Some(b), true) = (&best, kind == "nominal" || kind == "blocked") {
-            let within = rs.iter().filter(|r| ok(r) && b.get(&r.file).is_some_and(|bo| r.objective <= bo * 1.01)).count();
+            let within = rs
+                .iter()
+                .filter(|r| ok(r) && b.get(&r.file).is_some_and(|bo| r.objective <= bo * 1.01))
+                .count();
             let known = rs.iter().filter(|r| b.contains_key(&r.file)).count();
             let e = entry.as_object_mut().expect("object");
             e.insert("within_1pct_of_best_known".into(), json!(within));

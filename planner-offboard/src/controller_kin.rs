@@ -31,7 +31,12 @@ impl ControllerKin {
             }
         }
         let data = Data::new(&model);
-        Ok(Self { model, data, pk: PointKin::default(), ak: AxisKin::default() })
+        Ok(Self {
+            model,
+            data,
+            pk: PointKin::default(),
+            ak: AxisKin::default(),
+        })
     }
 
     /// Loads `robot.toml` (and the URDF it names).
@@ -43,8 +48,13 @@ impl ControllerKin {
     pub fn dinova() -> Result<Self, ModelError> {
         let cfg = RobotConfig::from_toml_str(DINOVA_TOML, "deploy/dinova/robot.toml")
             .map_err(|e| ModelError::Controller(e.to_string()))?;
-        let m = Model::from_urdf_str(crate::kin::DINOVA_URDF, "deploy/dinova/dingo_kinova.urdf", &cfg, "deploy/dinova/robot.toml")
-            .map_err(|e| ModelError::Controller(e.to_string()))?;
+        let m = Model::from_urdf_str(
+            crate::kin::DINOVA_URDF,
+            "deploy/dinova/dingo_kinova.urdf",
+            &cfg,
+            "deploy/dinova/robot.toml",
+        )
+        .map_err(|e| ModelError::Controller(e.to_string()))?;
         Self::new(m)
     }
 
@@ -69,7 +79,13 @@ impl Kinematics for ControllerKin {
         kinematics::forward(&self.model, &mut self.data, &q, &SVector::zeros());
     }
     fn point(&mut self, frame: usize, p: &mut Vector3<f64>, j: &mut Jac3) {
-        kinematics::point(&self.model, &self.data, frame, &Vector3::zeros(), &mut self.pk);
+        kinematics::point(
+            &self.model,
+            &self.data,
+            frame,
+            &Vector3::zeros(),
+            &mut self.pk,
+        );
         *p = self.pk.p;
         *j = self.pk.j;
     }
@@ -103,7 +119,12 @@ mod tests {
             b.update(&q);
             for name in ["chassis_link", "upper_wrist_link", "tool_frame"] {
                 let (fa, fb) = (a.frame_index(name).unwrap(), b.frame_index(name).unwrap());
-                let (mut pa, mut ja, mut pb, mut jb) = (Vector3::zeros(), Jac3::zeros(), Vector3::zeros(), Jac3::zeros());
+                let (mut pa, mut ja, mut pb, mut jb) = (
+                    Vector3::zeros(),
+                    Jac3::zeros(),
+                    Vector3::zeros(),
+                    Jac3::zeros(),
+                );
                 a.point(fa, &mut pa, &mut ja);
                 b.point(fb, &mut pb, &mut jb);
                 assert!((pa - pb).norm() < 1e-9 && (ja - jb).norm() < 1e-9, "{name}");

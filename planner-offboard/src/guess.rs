@@ -75,7 +75,10 @@ mod tests {
         let (mut p, mut j) = (Vector3::zeros(), crate::kin::Jac3::zeros());
         m.point(f, &mut p, &mut j);
         let r = m.rotation(f);
-        assert!((p - Vector3::new(REACH_XY[0], REACH_XY[1], 0.725)).norm() < 0.02, "{p}");
+        assert!(
+            (p - Vector3::new(REACH_XY[0], REACH_XY[1], 0.725)).norm() < 0.02,
+            "{p}"
+        );
         assert!(r.column(0).dot(&Vector3::z()) > 0.99);
         assert!(r.column(2).dot(&Vector3::x()) > 0.99);
     }

@@ -54,7 +54,8 @@ pub trait Kinematics {
 
 /// Planner joint order, the same as `deploy/dinova/robot.toml`.
 pub const JOINTS: [&str; NQ] = [
-    "base_x", "base_y", "base_yaw", "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+    "base_x", "base_y", "base_yaw", "joint_1", "joint_2", "joint_3", "joint_4", "joint_5",
+    "joint_6",
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,16 +159,29 @@ impl ChainModel {
                     links.len() - 1
                 }
             };
-            let p = idx(&names, &j.parent.link)
-                .ok_or_else(|| ModelError::Urdf(format!("joint `{}`: unknown parent link", j.name)))?;
+            let p = idx(&names, &j.parent.link).ok_or_else(|| {
+                ModelError::Urdf(format!("joint `{}`: unknown parent link", j.name))
+            })?;
             let qi = JOINTS.iter().position(|n| *n == j.name);
             let ax = Vector3::from(j.axis.xyz.0);
             let motion = match (&j.joint_type, qi) {
-                (urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous, Some(i)) => Motion::Revolute(i),
+                (urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous, Some(i)) => {
+                    Motion::Revolute(i)
+                }
                 (urdf_rs::JointType::Prismatic, Some(i)) => Motion::Prismatic(i),
                 (urdf_rs::JointType::Fixed, None) => Motion::Fixed,
-                (_, Some(_)) => return Err(ModelError::Joint(j.name.clone(), "must be revolute or prismatic")),
-                (_, None) => return Err(ModelError::Joint(j.name.clone(), "is movable but not a planner joint")),
+                (_, Some(_)) => {
+                    return Err(ModelError::Joint(
+                        j.name.clone(),
+                        "must be revolute or prismatic",
+                    ))
+                }
+                (_, None) => {
+                    return Err(ModelError::Joint(
+                        j.name.clone(),
+                        "is movable but not a planner joint",
+                    ))
+                }
             };
             if let Some(i) = qi {
                 lower[i] = j.limit.lower;
@@ -329,8 +343,12 @@ mod tests {
                 qp[k] += h;
                 let mut qm = q;
                 qm[k] -= h;
-                let (mut pp, mut pm, mut ep, mut em) =
-                    (Vector3::zeros(), Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+                let (mut pp, mut pm, mut ep, mut em) = (
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                );
                 let mut tmp = Jac3::zeros();
                 m.update(&qp);
                 m.point(f, &mut pp, &mut tmp);

@@ -6,6 +6,9 @@
 //! ([`sqp::Solution`]). [`receding::RecedingPlanner`] is the API the ROS 2 node and the
 //! simulator call; [`bench`] runs the benchmark over a problem folder.
 
+// Numeric kernels index several arrays in lockstep (blocks, joints, rows); range loops are clearer there.
+#![allow(clippy::needless_range_loop)]
+
 pub mod alloc_count;
 pub mod bench;
 pub mod controller_kin;
@@ -18,7 +21,7 @@ pub mod receding;
 pub mod sqp;
 
 pub use problem::{Problem, SolutionLine, Status};
-// pub use receding::{RecedingPlanner, Subgoal};
+pub use receding::{RecedingPlanner, Subgoal};
 pub use sqp::{Solution, Solver, SqpSettings, WarmStart};
 
 /// The solution line of `sol` for its problem.

@@ -1,3 +1,4 @@
+#![allow(clippy::needless_range_loop)]
 use clap::{Parser, Subcommand};
 use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::{problem, solution_line, Solver, SqpSettings};
@@ -8,7 +9,10 @@ use std::process::ExitCode;
 static ALLOC: rgf_planner::alloc_count::CountingAlloc = rgf_planner::alloc_count::CountingAlloc;
 
 #[derive(Parser)]
-#[command(name = "rgf-planner", about = "RGF grasp planner: grasp NLP by SQP on Clarabel")]
+#[command(
+    name = "rgf-planner",
+    about = "RGF grasp planner: grasp NLP by SQP on Clarabel"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -57,7 +61,11 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
-        Cmd::Solve { problem, cold, robot } => {
+        Cmd::Solve {
+            problem,
+            cold,
+            robot,
+        } => {
             let text = match std::fs::read_to_string(&problem) {
                 Ok(t) => t,
                 Err(e) => {
@@ -88,9 +96,15 @@ fn main() -> ExitCode {
             for p in &probs {
                 match solver.solve(p, if cold { None } else { warm.as_ref() }) {
                     Ok(sol) => {
-                        println!("{}", serde_json::to_string(&solution_line(&sol)).expect("serializable"));
+                        println!(
+                            "{}",
+                            serde_json::to_string(&solution_line(&sol)).expect("serializable")
+                        );
                         if sol.status != rgf_planner::Status::Solved {
-                            eprintln!("status {:?}: most violated {} ({:.3e})", sol.status, sol.worst, sol.max_violation);
+                            eprintln!(
+                                "status {:?}: most violated {} ({:.3e})",
+                                sol.status, sol.worst, sol.max_violation
+                            );
                         }
                         warm = (sol.status == rgf_planner::Status::Solved).then_some(sol.warm);
                     }
@@ -102,17 +116,34 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Cmd::Bench { dir, ref_cold, ref_warm, best, repeat, out, enough_solved } => {
+        Cmd::Bench {
+            dir,
+            ref_cold,
+            ref_warm,
+            best,
+            repeat,
+            out,
+            enough_solved,
+        } => {
             let mut settings = SqpSettings::default();
             if let Some(k) = enough_solved {
                 settings.enough_solved = k;
             }
             let a0 = rgf_planner::alloc_count::count();
-            let opt = rgf_planner::bench::BenchOptions { dir, ref_cold, ref_warm, best, repeat, out, settings };
+            let opt = rgf_planner::bench::BenchOptions {
+                dir,
+                ref_cold,
+                ref_warm,
+                best,
+                repeat,
+                out,
+                settings,
+            };
             match rgf_planner::bench::run(&opt) {
                 Ok((summary, _)) => {
                     let mut summary = summary;
-                    summary["allocations_total"] = serde_json::json!(rgf_planner::alloc_count::count() - a0);
+                    summary["allocations_total"] =
+                        serde_json::json!(rgf_planner::alloc_count::count() - a0);
                     println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
                     ExitCode::SUCCESS
                 }

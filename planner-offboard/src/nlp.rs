@@ -58,9 +58,16 @@ impl std::fmt::Display for Constraint {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Constraint::Start => write!(f, "start"),
-            Constraint::JointLimit { t, j } => write!(f, "joint_limits (waypoint {t}, joint {})", crate::kin::JOINTS[*j]),
+            Constraint::JointLimit { t, j } => write!(
+                f,
+                "joint_limits (waypoint {t}, joint {})",
+                crate::kin::JOINTS[*j]
+            ),
             Constraint::Collision { t, link, obstacle } => {
-                write!(f, "collision (waypoint {t}, link {link}, obstacle {obstacle})")
+                write!(
+                    f,
+                    "collision (waypoint {t}, link {link}, obstacle {obstacle})"
+                )
             }
             Constraint::Position(i) => write!(f, "position ({})", ["x", "y", "z"][*i]),
             Constraint::Align => write!(f, "align"),
@@ -181,10 +188,14 @@ impl GraspNlp {
     /// Binds a problem to a model.
     pub fn new(p: &Problem, kin: &impl Kinematics) -> Result<Self, NlpError> {
         let n_wp = p.waypoints;
-        let ee = kin.frame_index(&p.ee_frame).ok_or_else(|| NlpError::UnknownFrame("ee_frame", p.ee_frame.clone()))?;
+        let ee = kin
+            .frame_index(&p.ee_frame)
+            .ok_or_else(|| NlpError::UnknownFrame("ee_frame", p.ee_frame.clone()))?;
         let mut links = Vec::with_capacity(p.collision_links.len());
         for c in &p.collision_links {
-            let f = kin.frame_index(&c.link).ok_or_else(|| NlpError::UnknownFrame("collision_links.link", c.link.clone()))?;
+            let f = kin
+                .frame_index(&c.link)
+                .ok_or_else(|| NlpError::UnknownFrame("collision_links.link", c.link.clone()))?;
             links.push((f, c.radius));
         }
         let o = p.grasp.orientation;
@@ -206,7 +217,10 @@ impl GraspNlp {
                 full[i * n + j] = (0..n).map(|k| d[k * n + i] * d[k * n + j]).sum();
             }
         }
-        let m = (1..n).flat_map(|i| (1..n).map(move |j| (i, j))).map(|(i, j)| full[i * n + j]).collect();
+        let m = (1..n)
+            .flat_map(|i| (1..n).map(move |j| (i, j)))
+            .map(|(i, j)| full[i * n + j])
+            .collect();
         let m0 = (1..n).map(|i| full[i * n]).collect();
         let [a0, a1] = p.grasp.angle;
         Ok(Self {
@@ -372,7 +386,13 @@ impl GraspNlp {
     /// (joint indices in chain order, as in the planner's joint order). With `project`, each
     /// block is projected onto the PSD cone (negative eigenvalues clipped) so the QP stays
     /// convex; the exact cost Hessian is added by the QP.
-    pub fn constraint_hessian(&self, lin: &Linearization, z: &Multipliers, project: bool, blocks: &mut [[f64; 81]]) {
+    pub fn constraint_hessian(
+        &self,
+        lin: &Linearization,
+        z: &Multipliers,
+        project: bool,
+        blocks: &mut [[f64; 81]],
+    ) {
         let nl = self.links.len();
         let nb = self.n_wp - 1;
         let mut h = nalgebra::SMatrix::<f64, NQ, NQ>::zeros();
@@ -414,7 +434,9 @@ impl GraspNlp {
                 for v in d.iter_mut() {
                     *v = v.max(0.0);
                 }
-                h = e.eigenvectors * nalgebra::SMatrix::<f64, NQ, NQ>::from_diagonal(&d) * e.eigenvectors.transpose();
+                h = e.eigenvectors
+                    * nalgebra::SMatrix::<f64, NQ, NQ>::from_diagonal(&d)
+                    * e.eigenvectors.transpose();
             }
             for i in 0..NQ {
                 for k in 0..NQ {
@@ -453,14 +475,20 @@ impl GraspNlp {
         for t in 0..self.n_wp {
             let q = self.q_of(x, t);
             for j in 0..NQ {
-                upd((self.lower[j] - q[j]).max(q[j] - self.upper[j]), Constraint::JointLimit { t, j });
+                upd(
+                    (self.lower[j] - q[j]).max(q[j] - self.upper[j]),
+                    Constraint::JointLimit { t, j },
+                );
             }
         }
         for (i, row) in lin.pos.iter().enumerate() {
             upd(row.val.abs() - self.pos_tol, Constraint::Position(i));
         }
         // x_ee·a_g = 1 − ½‖x_ee − a_g‖² (unit vectors)
-        upd(self.cos_align - (1.0 - 0.5 * lin.align_v.norm_squared()), Constraint::Align);
+        upd(
+            self.cos_align - (1.0 - 0.5 * lin.align_v.norm_squared()),
+            Constraint::Align,
+        );
         let c = lin.approach.val;
         upd((self.cos_lo - c).max(c - self.cos_hi), Constraint::Approach);
         let per_t = self.links.len() * self.obstacles.len();
@@ -468,7 +496,11 @@ impl GraspNlp {
             let within = r % per_t.max(1);
             upd(
                 -row.val,
-                Constraint::Collision { t: row.t, link: within / self.obstacles.len(), obstacle: within % self.obstacles.len() },
+                Constraint::Collision {
+                    t: row.t,
+                    link: within / self.obstacles.len(),
+                    obstacle: within % self.obstacles.len(),
+                },
             );
         }
         worst
@@ -515,7 +547,7 @@ mod tests {
             "format": "rgf-grasp-problem/1", "waypoints": 5,
             "q_start": [0.1, -0.2, 0.3, 0.2, -0.3, 0.9, 0.4, -0.5, 0.2],
             "grasp": {"position": [1.2, 0.3, 0.72], "orientation": [0.1, 0.7, 0.05, 0.7],
-                      "align_axis": "x", "approach_axis": "z", "angle": [0.2, 1.5708]},
+                      "align_axis": "x", "approach_axis": "z", "angle": [0.2, 1.5]},
             "collision_links": [{"link": "chassis_link", "radius": 0.6}, {"link": "upper_wrist_link", "radius": 0.2}],
             "obstacles": [{"center": [1.5, 0.9, 0.3], "radius": 0.7}, {"center": [0.5, -0.4, 0.8], "radius": 0.2}]
         });
@@ -544,11 +576,17 @@ mod tests {
                 nlp.linearize(&mut kin, &xp, &mut lp);
                 nlp.linearize(&mut kin, &xm, &mut lm);
                 let fd = (lp.f - lm.f) / (2.0 * h);
-                assert!((fd - lin.grad[i]).abs() < 1e-6 * (1.0 + fd.abs()), "grad {i}");
+                assert!(
+                    (fd - lin.grad[i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "grad {i}"
+                );
                 let check = |a: &Row, b: &Row, c: &Row, what: &str| {
                     let fd = (b.val - c.val) / (2.0 * h);
                     let an = if a.t == t { a.grad[j] } else { 0.0 };
-                    assert!((fd - an).abs() < 1e-6, "{what} d/dx{i}: fd {fd} analytic {an}");
+                    assert!(
+                        (fd - an).abs() < 1e-6,
+                        "{what} d/dx{i}: fd {fd} analytic {an}"
+                    );
                 };
                 for r in 0..lin.coll.len() {
                     check(&lin.coll[r], &lp.coll[r], &lm.coll[r], "collision");
@@ -558,11 +596,17 @@ mod tests {
                 }
                 check(&lin.approach, &lp.approach, &lm.approach, "approach");
                 let fdv = (lp.align_v - lm.align_v) / (2.0 * h);
-                let an = if t == nlp.n_wp - 1 { lin.align_j.column(j).into_owned() } else { Vector3::zeros() };
+                let an = if t == nlp.n_wp - 1 {
+                    lin.align_j.column(j).into_owned()
+                } else {
+                    Vector3::zeros()
+                };
                 assert!((fdv - an).norm() < 1e-6, "align");
             }
             // constraint Hessian vs finite differences of the multiplier-weighted gradient
-            let zc: Vec<f64> = (0..lin.coll.len()).map(|_| rng.random_range(0.0..2.0)).collect();
+            let zc: Vec<f64> = (0..lin.coll.len())
+                .map(|_| rng.random_range(0.0..2.0))
+                .collect();
             let z = Multipliers {
                 coll: &zc,
                 pos: [(0.3, 1.1), (0.7, 0.0), (0.0, 2.0)],
@@ -604,8 +648,15 @@ mod tests {
                 let (gp, gm) = (lag_grad(&lp), lag_grad(&lm));
                 for k in 0..nlp.nx {
                     let fd = (gp[k] - gm[k]) / (2.0 * h);
-                    let an = if i / NQ == k / NQ { blocks[i / NQ][(i % NQ) * NQ + k % NQ] } else { 0.0 };
-                    assert!((fd - an).abs() < 1e-5 * (1.0 + fd.abs()), "hessian ({i},{k}): fd {fd} analytic {an}");
+                    let an = if i / NQ == k / NQ {
+                        blocks[i / NQ][(i % NQ) * NQ + k % NQ]
+                    } else {
+                        0.0
+                    };
+                    assert!(
+                        (fd - an).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "hessian ({i},{k}): fd {fd} analytic {an}"
+                    );
                 }
             }
             // Hessian of the cost: gradient differences are exact

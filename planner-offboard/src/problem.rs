@@ -142,7 +142,10 @@ pub struct ProblemError {
 
 impl ProblemError {
     fn new(context: &str, msg: impl Into<String>) -> Self {
-        Self { context: context.to_string(), msg: msg.into() }
+        Self {
+            context: context.to_string(),
+            msg: msg.into(),
+        }
     }
 }
 
@@ -150,7 +153,10 @@ fn finite(ctx: &str, name: &str, v: &[f64]) -> Result<(), ProblemError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(ProblemError::new(ctx, format!("field `{name}`: non-finite number")))
+        Err(ProblemError::new(
+            ctx,
+            format!("field `{name}`: non-finite number"),
+        ))
     }
 }
 
@@ -159,13 +165,22 @@ impl Problem {
     pub fn validate(&self, ctx: &str) -> Result<(), ProblemError> {
         let e = |m: String| Err(ProblemError::new(ctx, m));
         if self.format != PROBLEM_FORMAT {
-            return e(format!("field `format`: expected \"{PROBLEM_FORMAT}\", found \"{}\"", self.format));
+            return e(format!(
+                "field `format`: expected \"{PROBLEM_FORMAT}\", found \"{}\"",
+                self.format
+            ));
         }
         if self.waypoints < 3 {
-            return e(format!("field `waypoints`: must be >= 3, found {}", self.waypoints));
+            return e(format!(
+                "field `waypoints`: must be >= 3, found {}",
+                self.waypoints
+            ));
         }
         if self.waypoints > 64 {
-            return e(format!("field `waypoints`: at most 64 supported, found {}", self.waypoints));
+            return e(format!(
+                "field `waypoints`: at most 64 supported, found {}",
+                self.waypoints
+            ));
         }
         finite(ctx, "q_start", &self.q_start)?;
         let g = &self.grasp;
@@ -182,8 +197,11 @@ impl Problem {
             return e("fields `grasp.align_axis`/`grasp.approach_axis`: must differ".into());
         }
         let [a0, a1] = g.angle;
-        if !(0.0..=std::f64::consts::PI).contains(&a0) || !(a0..=std::f64::consts::PI).contains(&a1) {
-            return e(format!("field `grasp.angle`: need 0 <= min <= max <= pi, found [{a0}, {a1}]"));
+        if !(0.0..=std::f64::consts::PI).contains(&a0) || !(a0..=std::f64::consts::PI).contains(&a1)
+        {
+            return e(format!(
+                "field `grasp.angle`: need 0 <= min <= max <= pi, found [{a0}, {a1}]"
+            ));
         }
         if !(0.0..std::f64::consts::FRAC_PI_2).contains(&g.align_tolerance) {
             return e("field `grasp.align_tolerance`: must be in [0, pi/2)".into());
@@ -195,17 +213,24 @@ impl Problem {
             return e("field `clearance_tolerance`: must be >= 0".into());
         }
         if self.obstacles.len() > MAX_OBSTACLES {
-            return e(format!("field `obstacles`: at most {MAX_OBSTACLES}, found {}", self.obstacles.len()));
+            return e(format!(
+                "field `obstacles`: at most {MAX_OBSTACLES}, found {}",
+                self.obstacles.len()
+            ));
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             finite(ctx, &format!("obstacles[{i}].center"), &o.center)?;
             if !(o.radius.is_finite() && o.radius >= 0.0) {
-                return e(format!("field `obstacles[{i}].radius`: must be finite and >= 0"));
+                return e(format!(
+                    "field `obstacles[{i}].radius`: must be finite and >= 0"
+                ));
             }
         }
         for (i, c) in self.collision_links.iter().enumerate() {
             if !(c.radius.is_finite() && c.radius >= 0.0) {
-                return e(format!("field `collision_links[{i}].radius`: must be finite and >= 0"));
+                return e(format!(
+                    "field `collision_links[{i}].radius`: must be finite and >= 0"
+                ));
             }
         }
         Ok(())
@@ -215,27 +240,33 @@ impl Problem {
 /// Parses a problem file: one problem, or `{"format", "sequence": [...]}`.
 /// Returns the problems in order and whether the file was a sequence.
 pub fn parse_problems(text: &str) -> Result<(Vec<Problem>, bool), ProblemError> {
-    let v: serde_json::Value =
-        serde_json::from_str(text).map_err(|e| ProblemError::new("", format!("malformed JSON: {e}")))?;
+    let v: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| ProblemError::new("", format!("malformed JSON: {e}")))?;
     let is_seq = v.as_object().is_some_and(|o| o.contains_key("sequence"));
     if is_seq {
-        let s: SequenceFile = serde_json::from_value(v).map_err(|e| ProblemError::new("", e.to_string()))?;
+        let s: SequenceFile =
+            serde_json::from_value(v).map_err(|e| ProblemError::new("", e.to_string()))?;
         if s.format != PROBLEM_FORMAT {
             return Err(ProblemError::new(
                 "",
-                format!("field `format`: expected \"{PROBLEM_FORMAT}\", found \"{}\"", s.format),
+                format!(
+                    "field `format`: expected \"{PROBLEM_FORMAT}\", found \"{}\"",
+                    s.format
+                ),
             ));
         }
         let mut out = Vec::with_capacity(s.sequence.len());
         for (i, p) in s.sequence.into_iter().enumerate() {
             let ctx = format!("sequence[{i}]: ");
-            let p: Problem = serde_json::from_value(p).map_err(|e| ProblemError::new(&ctx, e.to_string()))?;
+            let p: Problem =
+                serde_json::from_value(p).map_err(|e| ProblemError::new(&ctx, e.to_string()))?;
             p.validate(&ctx)?;
             out.push(p);
         }
         Ok((out, true))
     } else {
-        let p: Problem = serde_json::from_value(v).map_err(|e| ProblemError::new("", e.to_string()))?;
+        let p: Problem =
+            serde_json::from_value(v).map_err(|e| ProblemError::new("", e.to_string()))?;
         p.validate("")?;
         Ok((vec![p], false))
     }
@@ -278,13 +309,16 @@ pub struct SolutionLine {
 mod tests {
     use super::*;
 
-    const DEV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/planner-set/dev");
+    const DEV: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/reference/planner-set/dev"
+    );
 
     fn base() -> serde_json::Value {
         serde_json::json!({
             "format": "rgf-grasp-problem/1", "waypoints": 5, "q_start": [0,0,0,0,0,0,0,0,0],
-            "grasp": {"position": [1.2, 0.3, 0.72], "orientation": [0, 0.7071, 0, 0.7071],
-                      "align_axis": "x", "approach_axis": "z", "angle": [0.0, 1.5708]},
+            "grasp": {"position": [1.2, 0.3, 0.72], "orientation": [0, 0.7, 0, 0.7],
+                      "align_axis": "x", "approach_axis": "z", "angle": [0.0, 1.5]},
             "collision_links": [{"link": "chassis_link", "radius": 0.6}],
             "obstacles": [{"center": [1.5, 0.9, 0.3], "radius": 0.7}],
             "meta": {"anything": [1, 2, {"x": null}]}
@@ -325,16 +359,28 @@ mod tests {
         assert!(parse_problems(&v.to_string()).is_err());
         let mut v = base();
         v["waypoints"] = serde_json::json!(2);
-        assert!(parse_problems(&v.to_string()).unwrap_err().to_string().contains("waypoints"));
+        assert!(parse_problems(&v.to_string())
+            .unwrap_err()
+            .to_string()
+            .contains("waypoints"));
         let mut v = base();
         v["format"] = serde_json::json!("rgf-grasp-problem/2");
-        assert!(parse_problems(&v.to_string()).unwrap_err().to_string().contains("format"));
+        assert!(parse_problems(&v.to_string())
+            .unwrap_err()
+            .to_string()
+            .contains("format"));
         let mut v = base();
         v["grasp"]["align_axis"] = serde_json::json!("w");
         assert!(parse_problems(&v.to_string()).is_err());
         let mut v = base();
-        v["obstacles"] = serde_json::json!(vec![serde_json::json!({"center": [0,0,0], "radius": 0.1}); 17]);
-        assert!(parse_problems(&v.to_string()).unwrap_err().to_string().contains("obstacles"));
+        v["obstacles"] = serde_json::json!(vec![
+            serde_json::json!({"center": [0,0,0], "radius": 0.1});
+            17
+        ]);
+        assert!(parse_problems(&v.to_string())
+            .unwrap_err()
+            .to_string()
+            .contains("obstacles"));
     }
 
     #[test]
@@ -342,9 +388,13 @@ mod tests {
         if !std::path::Path::new(DEV).exists() {
             return;
         }
-        let (p, seq) = parse_problems(&std::fs::read_to_string(format!("{DEV}/seq_00.json")).unwrap()).unwrap();
+        let (p, seq) =
+            parse_problems(&std::fs::read_to_string(format!("{DEV}/seq_00.json")).unwrap())
+                .unwrap();
         assert!(seq && p.len() == 20);
-        let (p, _) = parse_problems(&std::fs::read_to_string(format!("{DEV}/single_000.json")).unwrap()).unwrap();
+        let (p, _) =
+            parse_problems(&std::fs::read_to_string(format!("{DEV}/single_000.json")).unwrap())
+                .unwrap();
         assert_eq!(p[0].waypoints, 5);
     }
 }

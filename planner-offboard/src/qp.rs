@@ -19,7 +19,9 @@
 use crate::kin::NQ;
 use crate::nlp::{GraspNlp, Linearization};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 
 /// Shape of a QP: everything its sparsity depends on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -69,7 +71,9 @@ pub struct Qp {
 
 impl std::fmt::Debug for Qp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Qp").field("shape", &self.shape).finish_non_exhaustive()
+        f.debug_struct("Qp")
+            .field("shape", &self.shape)
+            .finish_non_exhaustive()
     }
 }
 
@@ -91,7 +95,10 @@ pub fn settings() -> DefaultSettings<f64> {
 }
 
 fn env_f(name: &str, default: f64) -> f64 {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 struct Triplets {
@@ -122,7 +129,10 @@ impl Triplets {
             colptr[c + 1] += colptr[c];
         }
         for w in order.windows(2) {
-            debug_assert!((self.cols[w[0]], self.rows[w[0]]) != (self.cols[w[1]], self.rows[w[1]]), "duplicate entry");
+            debug_assert!(
+                (self.cols[w[0]], self.rows[w[0]]) != (self.cols[w[1]], self.rows[w[1]]),
+                "duplicate entry"
+            );
         }
         (CscMatrix::new(m, n, colptr, rowval, vec![0.0; k]), pos)
     }
@@ -142,7 +152,10 @@ impl Qp {
         let s_app = s_pos + 3;
         let s_al = s_app + 1;
         // ---- P (upper triangle)
-        let mut pt = Triplets { rows: vec![], cols: vec![] };
+        let mut pt = Triplets {
+            rows: vec![],
+            cols: vec![],
+        };
         let mut p_block = vec![[usize::MAX; 81]; nb];
         let mut p_band = Vec::new();
         for a in 0..nb {
@@ -171,11 +184,18 @@ impl Qp {
             e.2 = p_pos[e.2];
         }
         // ---- A
-        let mut at = Triplets { rows: vec![], cols: vec![] };
+        let mut at = Triplets {
+            rows: vec![],
+            cols: vec![],
+        };
         let mut a_row: Vec<[usize; NQ]> = Vec::new();
         let mut row_t: Vec<usize> = Vec::new();
         let mut consts: Vec<(usize, f64)> = Vec::new();
-        let mut nl_row = |at: &mut Triplets, r: usize, t: usize, slack: Option<usize>, consts: &mut Vec<(usize, f64)>| {
+        let mut nl_row = |at: &mut Triplets,
+                          r: usize,
+                          t: usize,
+                          slack: Option<usize>,
+                          consts: &mut Vec<(usize, f64)>| {
             let mut idx = [0; NQ];
             for (j, e) in idx.iter_mut().enumerate() {
                 *e = at.push(r, NQ * (t - 1) + j);
@@ -244,14 +264,18 @@ impl Qp {
             }
         }
         p_mat.nzval.copy_from_slice(&p_vals);
-        let cones = [SupportedConeT::NonnegativeConeT(r_soc), SupportedConeT::SecondOrderConeT(4)];
+        let cones = [
+            SupportedConeT::NonnegativeConeT(r_soc),
+            SupportedConeT::SecondOrderConeT(4),
+        ];
         let q = vec![0.0; nz];
         let mut b = vec![0.0; m];
         for v in &mut b[r_box..r_soc] {
             *v = 1.0;
         }
         b[r_soc] = 1.0;
-        let solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings()).map_err(|e| e.to_string())?;
+        let solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings())
+            .map_err(|e| e.to_string())?;
         Ok(Self {
             shape: Shape { n_wp, n_coll },
             nx,
@@ -306,7 +330,14 @@ impl Qp {
     }
 
     /// Writes the linearization at the current iterate, the step bounds and the penalty μ.
-    pub fn set_linearization(&mut self, nlp: &GraspNlp, lin: &Linearization, lb: &[f64], ub: &[f64], mu: f64) {
+    pub fn set_linearization(
+        &mut self,
+        nlp: &GraspNlp,
+        lin: &Linearization,
+        lb: &[f64],
+        ub: &[f64],
+        mu: f64,
+    ) {
         let nx = self.nx;
         self.q[..nx].copy_from_slice(&lin.grad);
         for v in &mut self.q[nx..] {
@@ -321,13 +352,25 @@ impl Qp {
         for i in 0..3 {
             let row = &lin.pos[i];
             self.set_row(k, self.r_pos + 2 * i, 1.0, &row.grad, tol - row.val);
-            self.set_row(k + 1, self.r_pos + 2 * i + 1, -1.0, &row.grad, tol + row.val);
+            self.set_row(
+                k + 1,
+                self.r_pos + 2 * i + 1,
+                -1.0,
+                &row.grad,
+                tol + row.val,
+            );
             k += 2;
         }
         let ap = &lin.approach;
         self.set_row(k, self.r_app, -1.0, &ap.grad, ap.val - nlp.cos_lo);
         let relax = if nlp.has_upper { 0.0 } else { 2.0 };
-        self.set_row(k + 1, self.r_app + 1, 1.0, &ap.grad, nlp.cos_hi - ap.val + relax);
+        self.set_row(
+            k + 1,
+            self.r_app + 1,
+            1.0,
+            &ap.grad,
+            nlp.cos_hi - ap.val + relax,
+        );
         k += 2;
         for i in 0..self.ns {
             self.b[self.r_slack + i] = 0.0;

@@ -58,6 +58,8 @@ pub struct SqpSettings {
     pub enough_solved: usize,
     /// Try a second-order correction before rejecting a step.
     pub second_order_correction: bool,
+    /// Cold: give up after this many starts ended locally infeasible (nothing feasible found).
+    pub infeasible_starts: usize,
     /// Trust radius after a rejected step, as a fraction of the step's ∞-norm.
     pub shrink: f64,
 }
@@ -65,20 +67,21 @@ pub struct SqpSettings {
 impl Default for SqpSettings {
     fn default() -> Self {
         Self {
-            max_iter: 80,
-            time_budget: Duration::from_millis(50),
+            max_iter: 50,
+            time_budget: Duration::from_millis(20),
             feas_tol: 1e-7,
             opt_tol: 1e-7,
             delta0: 1.0,
             delta_warm: 0.3,
             delta_max: 4.0,
             mu0: 5.0,
-            mu_max: 1e6,
+            mu_max: 1e4,
             hessian: HessianMode::ExactProjected,
             thetas: vec![0.0, 0.6, -0.6, 1.0, -1.0, 1.4, -1.4],
             enough_solved: 3,
             second_order_correction: true,
             shrink: 0.5,
+            infeasible_starts: 2,
         }
     }
 }
@@ -121,6 +124,11 @@ pub struct Solution {
     pub ee_rotation: Matrix3<f64>,
     /// Data to warm-start the next solve.
     pub warm: WarmStart,
+    /// Allocations counted inside the SQP iterations of this solve (needs
+    /// [`crate::alloc_count::CountingAlloc`] as the global allocator; else 0).
+    pub iteration_allocations: u64,
+    /// Of those, inside Clarabel's `solve` and data updates.
+    pub qp_allocations: u64,
 }
 
 /// Reusable buffers (sized on first use for a shape; no allocation afterwards).
@@ -164,12 +172,23 @@ pub struct Solver<K: Kinematics> {
     buf: Buffers,
     lin: Option<(Linearization, Linearization, Linearization)>,
     qp_iters: u32,
+    iter_allocs: u64,
+    qp_allocs: u64,
 }
 
 impl<K: Kinematics> Solver<K> {
     /// A solver on a kinematic model.
     pub fn new(kin: K, settings: SqpSettings) -> Self {
-        Self { kin, settings, qps: Vec::new(), buf: Buffers::default(), lin: None, qp_iters: 0 }
+        Self {
+            kin,
+            settings,
+            qps: Vec::new(),
+            buf: Buffers::default(),
+            lin: None,
+            qp_iters: 0,
+            iter_allocs: 0,
+            qp_allocs: 0,
+        }
     }
 
     /// The kinematic model.
@@ -178,7 +197,10 @@ impl<K: Kinematics> Solver<K> {
     }
 
     fn qp_index(&mut self, nlp: &GraspNlp) -> Result<usize, NlpError> {
-        let shape = crate::qp::Shape { n_wp: nlp.n_wp, n_coll: nlp.n_coll() };
+        let shape = crate::qp::Shape {
+            n_wp: nlp.n_wp,
+            n_coll: nlp.n_coll(),
+        };
         if let Some(i) = self.qps.iter().position(|q| q.shape == shape) {
             return Ok(i);
         }
@@ -191,7 +213,17 @@ impl<K: Kinematics> Solver<K> {
         let n = nlp.nx;
         let b = &mut self.buf;
         if b.x.len() != n {
-            for v in [&mut b.x, &mut b.xt, &mut b.best_x, &mut b.d, &mut b.lb, &mut b.ub, &mut b.pd, &mut b.gc_old, &mut b.gc_new] {
+            for v in [
+                &mut b.x,
+                &mut b.xt,
+                &mut b.best_x,
+                &mut b.d,
+                &mut b.lb,
+                &mut b.ub,
+                &mut b.pd,
+                &mut b.gc_old,
+                &mut b.gc_new,
+            ] {
                 resize(v, n);
             }
             b.blocks = vec![[0.0; 81]; nlp.n_wp - 1];
@@ -208,18 +240,27 @@ impl<K: Kinematics> Solver<K> {
 
     /// Solves `problem`, warm-started from `warm` if given (falling back to the θ multi-start
     /// when the warm start does not solve).
-    pub fn solve(&mut self, problem: &Problem, warm: Option<&WarmStart>) -> Result<Solution, NlpError> {
+    pub fn solve(
+        &mut self,
+        problem: &Problem,
+        warm: Option<&WarmStart>,
+    ) -> Result<Solution, NlpError> {
         let t0 = Instant::now();
         let nlp = GraspNlp::new(problem, &self.kin)?;
         let qi = self.qp_index(&nlp)?;
         self.prepare(&nlp);
         self.qp_iters = 0;
+        self.iter_allocs = 0;
+        self.qp_allocs = 0;
         let deadline = t0 + self.settings.time_budget;
         let mut best: Option<(StartOutcome, Option<f64>)> = None;
         let mut best_q: Vec<f64> = vec![0.0; nlp.nx];
         let mut iterations = 0;
         let mut starts = 0;
-        let mut keep = |o: StartOutcome, th: Option<f64>, x: &[f64], best: &mut Option<(StartOutcome, Option<f64>)>| {
+        let mut keep = |o: StartOutcome,
+                        th: Option<f64>,
+                        x: &[f64],
+                        best: &mut Option<(StartOutcome, Option<f64>)>| {
             let better = match best {
                 None => true,
                 Some((b, _)) => rank(&o) < rank(b),
@@ -240,9 +281,20 @@ impl<K: Kinematics> Solver<K> {
             keep(o, None, &self.buf.best_x, &mut best);
         }
         let mut solved = 0;
-        if best.as_ref().is_none_or(|(b, _)| b.status != Status::Solved) {
+        let mut infeasible = 0;
+        if best
+            .as_ref()
+            .is_none_or(|(b, _)| b.status != Status::Solved)
+        {
             for k in 0..self.settings.thetas.len() {
                 if Instant::now() >= deadline || solved >= self.settings.enough_solved {
+                    break;
+                }
+                // two starts ending at infeasible stationary points with nothing feasible seen:
+                // the scene is taken as infeasible
+                if infeasible >= self.settings.infeasible_starts
+                    && best.as_ref().is_some_and(|(b, _)| rank(b).0 == 2)
+                {
                     break;
                 }
                 let th = self.settings.thetas[k];
@@ -254,10 +306,18 @@ impl<K: Kinematics> Solver<K> {
                 if o.status == Status::Solved {
                     solved += 1;
                 }
+                if o.status == Status::Infeasible || (o.status != Status::Solved && o.viol > 1e-3) {
+                    infeasible += 1;
+                }
                 keep(o, Some(th), &self.buf.best_x, &mut best);
             }
         }
-        let (o, theta) = best.expect("at least one start ran");
+        let (mut o, theta) = best.expect("at least one start ran");
+        if rank(&o).0 == 2 && infeasible >= self.settings.infeasible_starts {
+            // nothing feasible from any start, and the starts ended at (numerically) stationary
+            // points of the violation: report infeasible with the most violated constraint
+            o.status = Status::Infeasible;
+        }
         // final evaluation at the answer, recomputed from q
         let (lin, _, _) = self.lin.as_mut().expect("prepared");
         nlp.linearize(&mut self.kin, &best_q, lin);
@@ -280,13 +340,25 @@ impl<K: Kinematics> Solver<K> {
             solve_time: t0.elapsed(),
             ee_position: lin.ee_p,
             ee_rotation: lin.ee_r,
-            warm: WarmStart { q: q.clone(), mu: o.mu },
+            warm: WarmStart {
+                q: q.clone(),
+                mu: o.mu,
+            },
             q,
+            iteration_allocations: self.iter_allocs,
+            qp_allocations: self.qp_allocs,
         })
     }
 
     /// One SQP run from `buf.x`; the best point found is left in `buf.best_x`.
-    fn run_start(&mut self, nlp: &GraspNlp, qi: usize, delta0: f64, mu0: f64, deadline: Instant) -> StartOutcome {
+    fn run_start(
+        &mut self,
+        nlp: &GraspNlp,
+        qi: usize,
+        delta0: f64,
+        mu0: f64,
+        deadline: Instant,
+    ) -> StartOutcome {
         let st = &self.settings;
         let b = &mut self.buf;
         let (lin, lt, lc) = self.lin.as_mut().expect("prepared");
@@ -310,6 +382,8 @@ impl<K: Kinematics> Solver<K> {
         b.best_x.copy_from_slice(&b.x);
         let mut it = 0;
         let mut fails = 0;
+        let alloc0 = crate::alloc_count::count();
+        let mut qp_alloc = 0;
         while it < st.max_iter {
             if Instant::now() >= deadline {
                 break;
@@ -323,13 +397,18 @@ impl<K: Kinematics> Solver<K> {
             qp.set_hessian(nlp, &b.blocks);
             qp.set_linearization(nlp, lin, &b.lb, &b.ub, mu);
             let tq = Instant::now();
+            let a0 = crate::alloc_count::count();
             let qs = qp.solve(&mut b.d, &mut b.s);
+            qp_alloc += crate::alloc_count::count() - a0;
             let tq = tq.elapsed();
             self.qp_iters += qp.last_iterations;
             if qs != QpStatus::Solved {
                 fails += 1;
                 delta *= 0.25;
                 if fails > 4 || delta < 1e-10 {
+                    if mv > 1e-3 && mu >= st.mu_max {
+                        status = Status::Infeasible;
+                    }
                     break;
                 }
                 continue;
@@ -380,7 +459,10 @@ impl<K: Kinematics> Solver<K> {
                 // shifted to c(x + d) − ∇c(x)·d
                 shifted_linearization(lin, lt, &b.d, lc);
                 qp.set_linearization(nlp, lc, &b.lb, &b.ub, mu);
-                if qp.solve(&mut b.pd, &mut b.s) == QpStatus::Solved {
+                let a0 = crate::alloc_count::count();
+                let qs2 = qp.solve(&mut b.pd, &mut b.s);
+                qp_alloc += crate::alloc_count::count() - a0;
+                if qs2 == QpStatus::Solved {
                     self.qp_iters += qp.last_iterations;
                     for i in 0..n {
                         let j = i % NQ;
@@ -430,7 +512,11 @@ impl<K: Kinematics> Solver<K> {
             } else {
                 delta = st.shrink * dnorm;
                 if delta < 1e-9 {
-                    status = if mv <= st.feas_tol { Status::MaxIterations } else { Status::Infeasible };
+                    status = if mv <= st.feas_tol {
+                        Status::MaxIterations
+                    } else {
+                        Status::Infeasible
+                    };
                     break;
                 }
             }
@@ -439,11 +525,19 @@ impl<K: Kinematics> Solver<K> {
             }
         }
         let _ = nb;
+        self.iter_allocs += crate::alloc_count::count() - alloc0;
+        self.qp_allocs += qp_alloc;
         if status == Status::Solved {
             b.best_x.copy_from_slice(&b.x);
             best = (mv, lin.f);
         }
-        StartOutcome { status, f: best.1, viol: best.0, iterations: it, mu }
+        StartOutcome {
+            status,
+            f: best.1,
+            viol: best.0,
+            iterations: it,
+            mu,
+        }
     }
 }
 
@@ -471,10 +565,36 @@ fn rank(o: &StartOutcome) -> (u8, f64) {
     }
 }
 
+/// `dst` = `src` without allocating (the derived `clone_from` would reallocate).
+fn copy_linearization(src: &Linearization, dst: &mut Linearization) {
+    dst.f = src.f;
+    dst.grad.copy_from_slice(&src.grad);
+    dst.coll.copy_from_slice(&src.coll);
+    dst.pos = src.pos;
+    dst.approach = src.approach;
+    dst.align_v = src.align_v;
+    dst.align_j = src.align_j;
+    dst.ee_p = src.ee_p;
+    dst.ee_r = src.ee_r;
+    dst.link_j.copy_from_slice(&src.link_j);
+    dst.link_w.copy_from_slice(&src.link_w);
+    dst.coll_u.copy_from_slice(&src.coll_u);
+    dst.ee_j = src.ee_j;
+    dst.ee_w = src.ee_w;
+    dst.approach_j = src.approach_j;
+}
+
 /// `lc` = `lin` with constraint values c(x + d) − ∇c(x)·d (values of `lt` at the trial).
-fn shifted_linearization(lin: &Linearization, lt: &Linearization, d: &[f64], lc: &mut Linearization) {
-    lc.clone_from(lin);
-    let dot = |row: &crate::nlp::Row| -> f64 { (0..NQ).map(|j| row.grad[j] * d[NQ * (row.t - 1) + j]).sum() };
+fn shifted_linearization(
+    lin: &Linearization,
+    lt: &Linearization,
+    d: &[f64],
+    lc: &mut Linearization,
+) {
+    copy_linearization(lin, lc);
+    let dot = |row: &crate::nlp::Row| -> f64 {
+        (0..NQ).map(|j| row.grad[j] * d[NQ * (row.t - 1) + j]).sum()
+    };
     for (c, t) in lc.coll.iter_mut().zip(&lt.coll) {
         c.val = t.val - dot(c);
     }
@@ -538,7 +658,11 @@ fn damped_bfgs(bm: &mut [f64; 81], s: &[f64], g_old: &[f64], g_new: &[f64]) {
         sbs = g * ss;
     }
     // Powell damping: θ so that sᵀr ≥ 0.2 sᵀBs
-    let th = if sy < 0.2 * sbs { 0.8 * sbs / (sbs - sy) } else { 1.0 };
+    let th = if sy < 0.2 * sbs {
+        0.8 * sbs / (sbs - sy)
+    } else {
+        1.0
+    };
     let mut r = [0.0; NQ];
     for i in 0..NQ {
         r[i] = th * y[i] + (1.0 - th) * bs[i];

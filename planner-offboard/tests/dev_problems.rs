@@ -1,0 +1,182 @@
+//! Dev problems end to end: solved answers verified by an independent recomputation, infeasible
+//! ones refused, the CLI's output checked by the shared independent checker (if python3 and
+//! numpy are available), and allocations inside the SQP iterations counted.
+
+use rgf_planner::alloc_count::{count, CountingAlloc};
+use rgf_planner::bench::independent_violation;
+use rgf_planner::controller_kin::ControllerKin;
+use rgf_planner::kin::{ChainModel, DINOVA_URDF};
+use rgf_planner::problem::parse_problems;
+use rgf_planner::{Problem, Solver, SqpSettings, Status};
+use std::path::Path;
+use std::process::Command;
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+
+fn load(name: &str) -> Vec<Problem> {
+    parse_problems(&std::fs::read_to_string(format!("{DATA}/{name}")).unwrap())
+        .unwrap()
+        .0
+}
+
+fn solver() -> Solver<ControllerKin> {
+    Solver::new(ControllerKin::dinova().unwrap(), SqpSettings::default())
+}
+
+#[test]
+fn feasible_singles_solve_to_the_best_known_objective() {
+    let mut s = solver();
+    let mut check = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
+    // best-known objectives from the planner set's results/dev_multistart.tsv (for the
+    // blocked single_006: the reference's cold objective; its best known is 0.295693)
+    for (name, best) in [
+        ("single_000.json", 0.326412),
+        ("single_002.json", 0.274339),
+        ("single_006.json", 0.353173),
+    ] {
+        let p = &load(name)[0];
+        let sol = s.solve(p, None).unwrap();
+        assert_eq!(sol.status, Status::Solved, "{name}");
+        let mv = independent_violation(&mut check, p, &sol);
+        assert!(mv <= 1e-6, "{name}: independent max violation {mv}");
+        assert!(
+            (mv - sol.max_violation).abs() < 1e-9,
+            "{name}: reported {} vs {mv}",
+            sol.max_violation
+        );
+        assert!(
+            sol.objective <= best * 1.01,
+            "{name}: objective {} vs best known {best}",
+            sol.objective
+        );
+    }
+}
+
+#[test]
+fn blocked_single_rotates_the_grasp() {
+    let p = &load("single_006.json")[0];
+    let sol = solver().solve(p, None).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    let z_ee = sol.ee_rotation.column(2).into_owned();
+    let o = p.grasp.orientation;
+    let rg = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        o[3], o[0], o[1], o[2],
+    ));
+    let theta = z_ee
+        .dot(&(rg * nalgebra::Vector3::z()))
+        .clamp(-1.0, 1.0)
+        .acos();
+    assert!(
+        theta >= 0.9127 - 1e-6,
+        "approach angle {theta} below the proven bound"
+    );
+}
+
+#[test]
+fn infeasible_singles_are_not_solved() {
+    let mut s = solver();
+    for name in ["single_001.json", "single_026.json"] {
+        let sol = s.solve(&load(name)[0], None).unwrap();
+        assert_ne!(sol.status, Status::Solved, "{name}");
+        assert!(sol.max_violation > 1e-4, "{name}");
+    }
+}
+
+#[test]
+fn no_allocation_inside_sqp_iterations_after_first_solve() {
+    let p = &load("single_000.json")[0];
+    let mut s = solver();
+    s.solve(p, None).unwrap();
+    let a0 = count();
+    let sol = s.solve(p, None).unwrap();
+    let total = count() - a0;
+    eprintln!(
+        "second solve: {total} allocations in total, {} inside SQP iterations, {} of them inside Clarabel",
+        sol.iteration_allocations, sol.qp_allocations
+    );
+    assert_eq!(
+        sol.iteration_allocations - sol.qp_allocations,
+        0,
+        "planner code allocated inside iterations"
+    );
+}
+
+/// The CLI on a sequence, its output verified by tools/check.py of the planner set.
+#[test]
+fn cli_output_passes_the_independent_checker() {
+    let exe = env!("CARGO_BIN_EXE_rgf-planner");
+    let prob = format!("{DATA}/seq_00.json");
+    let out = Command::new(exe)
+        .args(["solve", "--problem", &prob])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 20);
+    for l in text.lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        assert_eq!(v["format"], "rgf-grasp-solution/1");
+        assert_eq!(v["status"], "solved");
+    }
+    let set = std::env::var("RGF_PLANNER_SET").unwrap_or_else(|_| {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/reference/planner-set"
+        )
+        .into()
+    });
+    let checker = Path::new(&set).join("tools/check.py");
+    let py_ok = Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !checker.exists() || !py_ok {
+        eprintln!(
+            "SKIPPED the checker: need python3 + numpy and {}",
+            checker.display()
+        );
+        return;
+    }
+    let sol = std::env::temp_dir().join(format!("rgf-planner-check-{}.jsonl", std::process::id()));
+    std::fs::write(&sol, &text).unwrap();
+    let o = Command::new("python3")
+        .arg(&checker)
+        .args(["--problem", &prob, "--solution"])
+        .arg(&sol)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&sol);
+    assert!(
+        o.status.success(),
+        "check.py: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn cli_rejects_unknown_fields_naming_them() {
+    let exe = env!("CARGO_BIN_EXE_rgf-planner");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{DATA}/single_000.json")).unwrap())
+            .unwrap();
+    v["grasp"]["aproach_axis"] = serde_json::json!("z");
+    let f = std::env::temp_dir().join(format!("rgf-planner-bad-{}.json", std::process::id()));
+    std::fs::write(&f, v.to_string()).unwrap();
+    let out = Command::new(exe)
+        .args(["solve", "--problem"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&f);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("aproach_axis"));
+}
