@@ -5,6 +5,7 @@
 //! and a mutable preallocated [`kinematics::Data`] workspace that every cyclic call fills
 //! without allocating.
 
+pub mod app;
 pub mod config;
 pub mod fabrics;
 pub mod golden;

@@ -148,3 +148,83 @@ pub fn run<const N: usize>(
     res.final_speed = st.qd.norm();
     res
 }
+
+/// Smallest clearance (m) over the model's self-collision sphere pairs at `q`
+/// (∞ without pairs). Leaves `data` at (q, 0).
+pub fn self_clearance<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &SVector<f64, N>,
+) -> f64 {
+    kinematics::forward(model, data, q, &SVector::zeros());
+    kinematics::spheres(model, data);
+    let s = model.spheres();
+    model
+        .self_pairs()
+        .iter()
+        .map(|&(a, b)| {
+            let (a, b) = (a as usize, b as usize);
+            (data.spheres[a].p - data.spheres[b].p).norm() - s[a].radius - s[b].radius
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// A [`random_q`] whose self-collision clearance is at least `margin` (m); gives up after
+/// 10 000 draws and returns the last one.
+pub fn random_free_q<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    margin: f64,
+    rng: &mut impl Rng,
+) -> SVector<f64, N> {
+    let mut q = random_q(model, rng);
+    for _ in 0..10_000 {
+        if self_clearance(model, data, &q) >= margin {
+            break;
+        }
+        q = random_q(model, rng);
+    }
+    q
+}
+
+/// `k` spheres (r ∈ [0.05, 0.3]) scattered around the robot: half near the tool-to-goal
+/// path ([`obstacles_near_path`]), the rest uniformly in the box ±1.5 m around the base,
+/// z ∈ [0, 1.5] m; each at least `margin` clear of every robot sphere at `q` and of the
+/// goal. Gives up on a sphere after 300 tries (may return fewer than `k`).
+#[allow(clippy::too_many_arguments)]
+pub fn obstacles_around<const N: usize>(
+    model: &Model<N>,
+    data: &mut Data<N>,
+    q: &SVector<f64, N>,
+    goal: &Vector3<f64>,
+    k: usize,
+    margin: f64,
+    rng: &mut impl Rng,
+) -> Vec<Obstacle> {
+    let mut out = obstacles_near_path(model, data, q, goal, k / 2, margin, rng);
+    // `data` holds the spheres at q from the call above.
+    'outer: while out.len() < k {
+        for _ in 0..300 {
+            let c = Vector3::new(
+                q[0] + rng.random_range(-1.5..1.5),
+                q[1] + rng.random_range(-1.5..1.5),
+                rng.random_range(0.0..1.5),
+            );
+            let r = rng.random_range(0.05..0.3);
+            let clear_robot = model
+                .spheres()
+                .iter()
+                .enumerate()
+                .all(|(i, s)| (data.spheres[i].p - c).norm() - r - s.radius >= margin);
+            if clear_robot && (goal - c).norm() >= r + 0.1 {
+                out.push(Obstacle::fixed(Shape::Sphere {
+                    center: c,
+                    radius: r,
+                }));
+                continue 'outer;
+            }
+        }
+        break;
+    }
+    out
+}

@@ -3,10 +3,59 @@
 //! `rgf-bench golden FILE.json [--json]` compares against a reference golden file;
 //! `rgf-bench fabrics --obstacles K [--spheres full|reference] [--json]` times the step.
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
+use nalgebra::SVector;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal, State};
 use rgf_controller::golden::Golden;
+use rgf_controller::model::Model;
+use rgf_controller::scenario;
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Counts every allocation and reallocation of this process (the `fabrics` bench reads it
+/// just before and after each step call).
+struct Counting;
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc_zeroed(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: same contract as ours.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as ours.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Which collision sphere set the `fabrics` bench uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Spheres {
+    /// The deploy model's 31 spheres with its self-collision pairs, our default params.
+    Full,
+    /// The golden files' 8 link-origin spheres, the reference's params.
+    Reference,
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -31,6 +80,27 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Time the fabric step in a closed-loop run among random obstacles.
+    Fabrics {
+        /// Number of obstacles (0..=32).
+        #[arg(long, default_value_t = 10)]
+        obstacles: usize,
+        /// Sphere set and parameters.
+        #[arg(long, value_enum, default_value_t = Spheres::Full)]
+        spheres: Spheres,
+        /// Timed steps (after 1000 untimed warm-up steps).
+        #[arg(long, default_value_t = 20_000)]
+        steps: usize,
+        /// New goal and obstacles every this many steps.
+        #[arg(long, default_value_t = 300)]
+        period: usize,
+        /// RNG seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn repo_root() -> PathBuf {
@@ -40,6 +110,20 @@ fn repo_root() -> PathBuf {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
+        Cmd::Fabrics {
+            obstacles,
+            spheres,
+            steps,
+            period,
+            seed,
+            json,
+        } => match bench_fabrics(obstacles, spheres, steps, period.max(1), seed, json) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Cmd::Golden {
             file,
             urdf_dir,
@@ -75,4 +159,129 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// Percentile (nearest rank) of sorted values.
+fn pct(sorted: &[u64], p: f64) -> u64 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let i = ((p / 100.0) * sorted.len() as f64).ceil() as usize;
+    sorted[i.clamp(1, sorted.len()) - 1]
+}
+
+/// The closed-loop workload: double integrator at dt = 0.01 s driven by the command's
+/// velocity, position goal, `k` spheres around the robot (half near the tool-to-goal
+/// path, the golden recipe; half scattered within 1.5 m), all re-drawn every `period`
+/// steps from the current state. A step error counts and resets to a random state free
+/// of self-collision. Only the step call is timed and its allocations counted.
+fn bench_fabrics(
+    k: usize,
+    which: Spheres,
+    steps: usize,
+    period: usize,
+    seed: u64,
+    json: bool,
+) -> Result<(), String> {
+    if k > rgf_controller::fabrics::MAX_OBSTACLES {
+        return Err(format!(
+            "--obstacles {k}: at most {}",
+            rgf_controller::fabrics::MAX_OBSTACLES
+        ));
+    }
+    let root = repo_root();
+    let (model, params): (Model<9>, FabricParams) = match which {
+        Spheres::Full => (
+            Model::load(&root.join("deploy/dinova/robot.toml")).map_err(|e| e.to_string())?,
+            FabricParams::default(),
+        ),
+        Spheres::Reference => {
+            let g = Golden::load(
+                &root.join("../shared/reference/golden/golden_obst2.json"),
+                &root.join("deploy/dinova"),
+            )?;
+            (g.model, FabricParams::reference())
+        }
+    };
+    let fabric = Fabric::new(params)?;
+    let mut data = FabricData::new(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let dt = 0.01;
+    let warmup = 1000;
+    let mut st = State {
+        q: scenario::random_free_q(&model, &mut data.kin, 0.02, &mut rng),
+        qd: SVector::zeros(),
+    };
+    let scene = |q: &SVector<f64, 9>, data: &mut FabricData<9>, rng: &mut ChaCha8Rng| loop {
+        let gp = scenario::random_goal(q, rng);
+        let obs = scenario::obstacles_around(&model, &mut data.kin, q, &gp, k, 0.02, rng);
+        if obs.len() == k {
+            return (Goal::pose(&model, &fabric.params, gp, None), obs);
+        }
+    };
+    let (mut goal, mut obs) = scene(&st.q, &mut data, &mut rng);
+    let mut times: Vec<u64> = Vec::with_capacity(steps);
+    let (mut allocs, mut errors, mut scenes, mut active) = (0u64, 0usize, 1usize, 0usize);
+    let mut min_clearance = f64::INFINITY;
+    for n in 0..warmup + steps {
+        if n > 0 && n % period == 0 {
+            (goal, obs) = scene(&st.q, &mut data, &mut rng);
+            scenes += 1;
+        }
+        let a0 = ALLOCS.load(Ordering::SeqCst);
+        let t0 = Instant::now();
+        let r = fabric.step(&model, &mut data, &st, &goal, &obs, dt);
+        let t1 = Instant::now();
+        let a1 = ALLOCS.load(Ordering::SeqCst);
+        let r = std::hint::black_box(r);
+        if n >= warmup {
+            times.push((t1 - t0).as_nanos() as u64);
+            allocs += a1 - a0;
+            active += data.active_leaves;
+            min_clearance = min_clearance.min(data.min_clearance);
+        }
+        match r {
+            Ok(c) => scenario::integrate(&mut st, &c, dt),
+            Err(_) => {
+                if n >= warmup {
+                    errors += 1;
+                }
+                st = State {
+                    q: scenario::random_free_q(&model, &mut data.kin, 0.02, &mut rng),
+                    qd: SVector::zeros(),
+                };
+                (goal, obs) = scene(&st.q, &mut data, &mut rng);
+                scenes += 1;
+            }
+        }
+    }
+    let mean = times.iter().sum::<u64>() as f64 / times.len().max(1) as f64;
+    times.sort_unstable();
+    let out = serde_json::json!({
+        "obstacles": k,
+        "spheres": model.spheres().len(),
+        "self_pairs": model.self_pairs().len(),
+        "params": match which { Spheres::Full => "default", Spheres::Reference => "reference" },
+        "steps": times.len(),
+        "step_ns_p50": pct(&times, 50.0),
+        "step_ns_p90": pct(&times, 90.0),
+        "step_ns_p99": pct(&times, 99.0),
+        "step_ns_p999": pct(&times, 99.9),
+        "step_ns_max": times.last().copied().unwrap_or(0),
+        "step_ns_mean": mean.round(),
+        "allocs_per_step": allocs as f64 / times.len().max(1) as f64,
+        "errors": errors,
+        "scenes": scenes,
+        "active_leaves_mean": active as f64 / times.len().max(1) as f64,
+        "min_clearance": min_clearance,
+    });
+    if json {
+        println!("{out}");
+    } else {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+        );
+    }
+    Ok(())
 }

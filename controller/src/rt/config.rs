@@ -118,7 +118,10 @@ impl ControllerConfig {
     pub fn validate(&self) -> Result<(), String> {
         let l = &self.rt;
         if !(l.rate_hz.is_finite() && l.rate_hz > 0.0 && l.rate_hz <= 10_000.0) {
-            return Err(format!("loop.rate_hz = {} must be in (0, 10000]", l.rate_hz));
+            return Err(format!(
+                "loop.rate_hz = {} must be in (0, 10000]",
+                l.rate_hz
+            ));
         }
         for (v, n) in [
             (l.subgoal_timeout_s, "loop.subgoal_timeout_s"),
@@ -157,7 +160,10 @@ impl ControllerConfig {
             ));
         }
         if self.ros.domain_id > 232 {
-            return Err(format!("ros.domain_id = {} must be in 0..=232", self.ros.domain_id));
+            return Err(format!(
+                "ros.domain_id = {} must be in 0..=232",
+                self.ros.domain_id
+            ));
         }
         self.fabrics.validate()
     }

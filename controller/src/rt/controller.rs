@@ -5,9 +5,7 @@
 use super::config::{InputConfig, LoopConfig};
 use super::input::{check_obstacles, check_subgoal, Input, InputLimits, Subgoal};
 use super::stats::LoopStats;
-use crate::fabrics::{
-    self, Fabric, FabricData, Goal, Obstacles, State, StepError,
-};
+use crate::fabrics::{self, Fabric, FabricData, Goal, Obstacles, State, StepError};
 use crate::model::Model;
 use nalgebra::SVector;
 use rgf_hal::{ErrorKind, RobotState, Time, ROBOT_DOF};
@@ -82,7 +80,12 @@ pub struct Controller {
 
 impl Controller {
     /// A controller in `Holding` mode (no subgoal yet).
-    pub fn new(model: Model<ROBOT_DOF>, fabric: Fabric, cfg: LoopConfig, input: InputConfig) -> Self {
+    pub fn new(
+        model: Model<ROBOT_DOF>,
+        fabric: Fabric,
+        cfg: LoopConfig,
+        input: InputConfig,
+    ) -> Self {
         let data = FabricData::new(&model);
         Self {
             model,

@@ -55,7 +55,9 @@ pub struct ObstacleSet {
     pub obstacles: heapless::Vec<Obstacle, MAX_OBSTACLES>,
 }
 
-/// What the non-RT side sends to the loop.
+/// What the non-RT side sends to the loop. Variants stay unboxed on purpose: the queue
+/// holds them inline, so nothing allocates.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Input {
     /// A new subgoal.
@@ -171,17 +173,35 @@ mod tests {
         assert_eq!(check_subgoal(&good, now, Some(4), &lim()), Ok(()));
         let mut s = good;
         s.position[1] = f64::NAN;
-        assert_eq!(check_subgoal(&s, now, None, &lim()), Err(Rejection::NonFinite));
-        assert_eq!(check_subgoal(&good, now, Some(5), &lim()), Err(Rejection::OutOfOrder));
+        assert_eq!(
+            check_subgoal(&s, now, None, &lim()),
+            Err(Rejection::NonFinite)
+        );
+        assert_eq!(
+            check_subgoal(&good, now, Some(5), &lim()),
+            Err(Rejection::OutOfOrder)
+        );
         let old = Subgoal::at(6, Time::from_secs_f64(8.0), 5.0, [1.0, 0.0, 0.5]);
-        assert_eq!(check_subgoal(&old, now, None, &lim()), Err(Rejection::Stale));
+        assert_eq!(
+            check_subgoal(&old, now, None, &lim()),
+            Err(Rejection::Stale)
+        );
         let expired = Subgoal::at(6, Time::from_secs_f64(9.8), 0.1, [1.0, 0.0, 0.5]);
-        assert_eq!(check_subgoal(&expired, now, None, &lim()), Err(Rejection::Stale));
+        assert_eq!(
+            check_subgoal(&expired, now, None, &lim()),
+            Err(Rejection::Stale)
+        );
         let far = Subgoal::at(6, now, 1.0, [1.0, 0.0, 2.5]);
-        assert_eq!(check_subgoal(&far, now, None, &lim()), Err(Rejection::OutOfWorkspace));
+        assert_eq!(
+            check_subgoal(&far, now, None, &lim()),
+            Err(Rejection::OutOfWorkspace)
+        );
         let mut q = good;
         q.orientation = Some([1.0, 1.0, 0.0, 0.0]);
-        assert_eq!(check_subgoal(&q, now, None, &lim()), Err(Rejection::BadOrientation));
+        assert_eq!(
+            check_subgoal(&q, now, None, &lim()),
+            Err(Rejection::BadOrientation)
+        );
         q.orientation = Some([0.0, 0.0, 0.0, 1.0]);
         assert_eq!(check_subgoal(&q, now, None, &lim()), Ok(()));
         let r = q.rotation().unwrap();

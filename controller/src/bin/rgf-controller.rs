@@ -1,0 +1,324 @@
+//! `rgf-controller`: the robot-side process. Runs the fabrics controller's real-time loop
+//! over a HAL (the mock robot, or the Dingo over SocketCAN + the Kinova arm), and checks
+//! deploy configs.
+//!
+//! ```text
+//! rgf-controller --config deploy/dinova/controller.toml --hal mock --subgoal 1.0,0.4,0.6 --duration 10
+//! rgf-controller --config deploy/dinova/controller.toml --hal mock --subgoal 1.0,0.4,0.6 --duration 10 --sim-time --json
+//! rgf-controller check-config deploy/dinova/controller.toml
+//! ```
+
+use clap::{Parser, Subcommand, ValueEnum};
+use heapless::spsc::Queue;
+use rgf_controller::app::Setup;
+use rgf_controller::rt::clock::{setup_realtime, MonotonicClock};
+use rgf_controller::rt::{run_loop, Controller, Input, LoopReport, RunOptions, Subgoal, Telemetry};
+use rgf_hal::mock::MockRobot;
+use rgf_hal::{Clock, Robot, SimClock, Time};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "rgf-controller",
+    about = "RGF whole-body fabrics controller (robot side)",
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Load and validate a controller config and everything it names; print a summary or
+    /// every error with its file and field. Exit 0 only when valid.
+    CheckConfig {
+        /// The controller config (controller.toml).
+        file: PathBuf,
+    },
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum HalKind {
+    /// The simulated Dingo + Gen3 Lite (real drivers over simulated devices).
+    Mock,
+    /// The real robot: Dingo over SocketCAN, Gen3 Lite through ros2_kortex.
+    DingoKinova,
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// The controller config.
+    #[arg(long, default_value = "deploy/dinova/controller.toml")]
+    config: PathBuf,
+    /// Which hardware to drive.
+    #[arg(long, value_enum, default_value = "mock")]
+    hal: HalKind,
+    /// A fixed end-effector subgoal X,Y,Z (world frame, m), re-sent at 10 Hz like a planner.
+    #[arg(long, value_parser = parse_xyz, allow_hyphen_values = true)]
+    subgoal: Option<[f64; 3]>,
+    /// Run for this long (s), then stop in a controlled way.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run on simulated time as fast as possible (mock HAL only).
+    #[arg(long)]
+    sim_time: bool,
+    /// Print one JSON object with the loop statistics at the end.
+    #[arg(long)]
+    json: bool,
+    /// Without ROS 2 (the default until the ROS 2 link is built in).
+    #[arg(long)]
+    no_ros: bool,
+}
+
+fn parse_xyz(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|a| a.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err("expected three finite numbers X,Y,Z".into()),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Some(Cmd::CheckConfig { file }) => check_config(&file),
+        None => run(&cli.run),
+    }
+}
+
+fn check_config(file: &std::path::Path) -> ExitCode {
+    match Setup::load(file) {
+        Ok(s) => {
+            println!("{}: valid", file.display());
+            println!("{}", s.summary());
+            ExitCode::SUCCESS
+        }
+        Err(errors) => {
+            for e in &errors {
+                eprintln!("error: {e}");
+            }
+            eprintln!(
+                "{}: {} error(s); the controller will not start",
+                file.display(),
+                errors.len()
+            );
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Subgoal validity when re-sent from the command line (s).
+const CLI_SUBGOAL_VALIDITY_S: f64 = 0.5;
+
+fn run(args: &RunArgs) -> ExitCode {
+    let setup = match Setup::load(&args.config) {
+        Ok(s) => s,
+        Err(errors) => {
+            for e in &errors {
+                eprintln!("error: {e}");
+            }
+            eprintln!("refusing to start on an invalid config");
+            return ExitCode::from(2);
+        }
+    };
+    if args.sim_time && args.hal != HalKind::Mock {
+        eprintln!("error: --sim-time needs --hal mock");
+        return ExitCode::from(2);
+    }
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            eprintln!("error: --duration must be a positive number of seconds");
+            return ExitCode::from(2);
+        }
+    }
+    let ctrl = setup.controller();
+    let report = match args.hal {
+        HalKind::Mock => {
+            let robot = MockRobot::from_config(&setup.hal);
+            if args.sim_time {
+                drive(ctrl, robot, SimClock::default(), args, &setup)
+            } else {
+                drive(ctrl, robot, MonotonicClock::new(), args, &setup)
+            }
+        }
+        HalKind::DingoKinova => {
+            eprintln!(
+                "error: --hal dingo-kinova needs the ROS 2 link to the Kinova driver (ros2_kortex), \
+                 which this build does not have yet; use --hal mock"
+            );
+            return ExitCode::from(2);
+        }
+    };
+    match report {
+        Ok(r) => {
+            if args.json {
+                println!("{}", serde_json::to_string(&r).expect("report serializes"));
+            } else {
+                print_report(&r);
+            }
+            if r.stop_reason == "duration" || r.stop_reason == "requested" {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn print_report(r: &LoopReport) {
+    println!("stopped: {}", r.stop_reason);
+    println!(
+        "ticks {} · overruns {} · period error p50/p99/max {:.0}/{:.0}/{:.0} µs · tick time p50/p99/max {:.0}/{:.0}/{:.0} µs",
+        r.ticks,
+        r.overruns,
+        r.period_err_us_p50,
+        r.period_err_us_p99,
+        r.period_err_us_max,
+        r.step_us_p50,
+        r.step_us_p99,
+        r.step_us_max
+    );
+    match r.final_ee_error_m {
+        Some(e) => println!(
+            "final end-effector error {:.4} m · min clearance {:.3} m",
+            e, r.min_clearance_m
+        ),
+        None => println!("no subgoal given: the robot held still"),
+    }
+    if r.rejected_inputs + r.step_errors + r.write_errors > 0 {
+        println!(
+            "rejected inputs {} · fabric step errors {} · HAL write errors {}",
+            r.rejected_inputs, r.step_errors, r.write_errors
+        );
+    }
+}
+
+fn drive<R: Robot, C: Clock>(
+    mut ctrl: Controller,
+    mut robot: R,
+    mut clock: C,
+    args: &RunArgs,
+    setup: &Setup,
+) -> Result<LoopReport, String> {
+    let cfg = &setup.loaded.config.rt;
+    if !args.sim_time && cfg.realtime {
+        let rt = setup_realtime(cfg.priority, cfg.lock_memory);
+        for w in &rt.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    robot
+        .configure(&mut clock)
+        .map_err(|e| format!("configure: {e}"))?;
+    robot
+        .activate(&mut clock)
+        .map_err(|e| format!("activate: {e}"))?;
+    let mut inputs: Queue<Input, { rgf_controller::rt::input::INPUT_QUEUE }> = Queue::new();
+    let (mut tx, mut rx) = inputs.split();
+    let mut telemetry: Queue<Telemetry, 64> = Queue::new();
+    let (mut tel_tx, mut tel_rx) = telemetry.split();
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc_like(move || stop.store(true, Ordering::Relaxed));
+    }
+    let start = clock.now();
+    let until = args.duration.map(|d| start + Duration::from_secs_f64(d));
+    let subgoal = args.subgoal;
+    let mut seq = 0u64;
+    let mut last_sent: Option<Time> = None;
+    let verbose = !args.json;
+    let mut last_print = start;
+    // The command-line subgoal is re-sent at 10 Hz through the same queue a planner uses;
+    // progress is printed once a second from the telemetry queue.
+    let mut hook = |now: Time, _c: &mut Controller| {
+        if let Some(p) = subgoal {
+            if last_sent.is_none_or(|t| now.secs_since(t) >= 0.1) {
+                seq += 1;
+                let _ = tx.enqueue(Input::Subgoal(Subgoal::at(
+                    seq,
+                    now,
+                    CLI_SUBGOAL_VALIDITY_S,
+                    p,
+                )));
+                last_sent = Some(now);
+            }
+        }
+        while let Some(t) = tel_rx.dequeue() {
+            if verbose && t.now.secs_since(last_print) >= 1.0 {
+                last_print = t.now;
+                let err = subgoal
+                    .map(|p| {
+                        let d: f64 = (0..3).map(|i| (t.ee[i] - p[i]).powi(2)).sum();
+                        format!(" · error {:.3} m", d.sqrt())
+                    })
+                    .unwrap_or_default();
+                println!(
+                    "t = {:5.1} s · {:?} · tool at ({:+.3}, {:+.3}, {:+.3}){err} · clearance {:.3} m",
+                    t.now.secs_since(start),
+                    t.mode,
+                    t.ee[0],
+                    t.ee[1],
+                    t.ee[2],
+                    t.min_clearance
+                );
+            }
+        }
+    };
+    let opts = RunOptions {
+        until,
+        stop: &stop,
+        sim_time: args.sim_time,
+    };
+    let report = run_loop(
+        &mut ctrl,
+        &mut robot,
+        &mut clock,
+        &mut rx,
+        Some(&mut tel_tx),
+        &mut hook,
+        &opts,
+    );
+    robot
+        .deactivate(&mut clock)
+        .map_err(|e| format!("deactivate: {e}"))?;
+    robot
+        .shutdown(&mut clock)
+        .map_err(|e| format!("shutdown: {e}"))?;
+    Ok(report)
+}
+
+/// Requests a controlled stop on SIGINT/SIGTERM. The handler only stores a flag.
+fn ctrlc_like(f: impl Fn() + Send + Sync + 'static) -> Result<(), String> {
+    use std::sync::OnceLock;
+    static HANDLER: OnceLock<Box<dyn Fn() + Send + Sync>> = OnceLock::new();
+    extern "C" fn on_signal(_: libc::c_int) {
+        if let Some(h) = HANDLER.get() {
+            h();
+        }
+    }
+    HANDLER
+        .set(Box::new(f))
+        .map_err(|_| "signal handler already set".to_string())?;
+    // SAFETY: installing a handler that only performs an atomic store through a
+    // pre-initialised OnceLock (async-signal-safe).
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    Ok(())
+}
