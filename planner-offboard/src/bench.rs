@@ -55,6 +55,12 @@ pub struct Record {
     pub time_us: f64,
     /// SQP iterations.
     pub iterations: u32,
+    /// QP solves.
+    pub qp_solves: u32,
+    /// Clarabel iterations.
+    pub qp_iterations: u32,
+    /// Allocations inside SQP iterations (counting allocator installed) / inside Clarabel.
+    pub allocations: (u64, u64),
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -180,6 +186,9 @@ impl Runner {
                 max_violation: mv,
                 time_us: s.solve_time.as_secs_f64() * 1e6,
                 iterations: s.iterations,
+                qp_solves: s.qp_solves,
+                qp_iterations: s.qp_iterations,
+                allocations: (s.iteration_allocations, s.qp_allocations),
             },
             s,
         )
@@ -284,6 +293,11 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
             "p95_ms": quantile(&mut t, 0.95),
             "max_ms": rs.iter().map(|r| r.time_us / 1e3).fold(0.0, f64::max),
             "median_iterations": quantile(&mut it, 0.5),
+            "median_qp_solves": quantile(&mut rs.iter().map(|r| r.qp_solves as f64).collect::<Vec<_>>(), 0.5),
+            "median_clarabel_iterations": quantile(&mut rs.iter().map(|r| r.qp_iterations as f64).collect::<Vec<_>>(), 0.5),
+            "us_per_qp_median": quantile(&mut rs.iter().map(|r| r.time_us / r.qp_solves.max(1) as f64).collect::<Vec<_>>(), 0.5),
+            "allocations_in_iterations_max": rs.iter().map(|r| r.allocations.0 - r.allocations.1).max().unwrap_or(0),
+            "allocations_in_clarabel_per_qp_max": rs.iter().map(|r| r.allocations.1 as f64 / r.qp_solves.max(1) as f64).fold(0.0, f64::max),
             "statuses": rs.iter().fold(HashMap::<String, usize>::new(), |mut m, r| {
                 *m.entry(format!("{:?}", r.status).to_lowercase()).or_default() += 1;
                 m

@@ -448,6 +448,12 @@ impl Qp {
         let _ = nlp;
     }
 
+    /// Whether a solve has completed (its duals are valid).
+    pub fn has_solution(&self) -> bool {
+        self.solver.solution.status == SolverStatus::Solved
+            || self.solver.solution.status == SolverStatus::AlmostSolved
+    }
+
     /// Multipliers of the nonlinear rows in the last solution.
     pub fn multipliers(&self) -> crate::nlp::Multipliers<'_> {
         let z = &self.solver.solution.z;

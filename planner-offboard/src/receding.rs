@@ -148,7 +148,7 @@ impl RecedingPlanner<ControllerKin> {
     }
 }
 
-impl<K: Kinematics> RecedingPlanner<K> {
+impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
     /// A planner on a kinematic model.
     pub fn new(kin: K, cfg: PlannerConfig) -> Self {
         Self {
@@ -242,7 +242,9 @@ mod tests {
     fn follows_a_sequence() {
         let (probs, _) =
             crate::problem::parse_problems(&std::fs::read_to_string(SEQ).unwrap()).unwrap();
-        let mut planner = RecedingPlanner::dinova(PlannerConfig::default()).unwrap();
+        let mut cfg = PlannerConfig::default();
+        cfg.settings.time_budget = Duration::from_secs(2); // shared CI machines
+        let mut planner = RecedingPlanner::dinova(cfg).unwrap();
         let mut check = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
         let ee = check.frame_index("tool_frame").unwrap();
         let mut warm = 0;

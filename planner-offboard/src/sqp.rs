@@ -11,10 +11,11 @@
 
 use crate::guess;
 use crate::kin::{Config, Kinematics, NQ};
-use crate::nlp::{Constraint, GraspNlp, Linearization, NlpError};
+use crate::nlp::{Constraint, GraspNlp, Linearization, NlpError, Row};
 use crate::problem::{Problem, Status};
 use crate::qp::{Qp, QpStatus};
 use nalgebra::{Matrix3, Vector3};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// Constraint-curvature model in the QP Hessian.
@@ -40,6 +41,8 @@ pub struct SqpSettings {
     pub feas_tol: f64,
     /// Relative stationarity tolerance on the predicted merit decrease.
     pub opt_tol: f64,
+    /// Stationarity tolerance checked right after an accepted step (saves the confirming QP).
+    pub opt_tol_step: f64,
     /// Initial trust radius (cold).
     pub delta0: f64,
     /// Initial trust radius (warm).
@@ -54,6 +57,8 @@ pub struct SqpSettings {
     pub hessian: HessianMode,
     /// Approach rotations θ tried, in order, on a cold start.
     pub thetas: Vec<f64>,
+    /// Threads for the cold multi-start (1: sequential).
+    pub threads: usize,
     /// Cold: stop trying further θ once this many starts solved.
     pub enough_solved: usize,
     /// Try a second-order correction before rejecting a step.
@@ -71,6 +76,7 @@ impl Default for SqpSettings {
             time_budget: Duration::from_millis(20),
             feas_tol: 1e-7,
             opt_tol: 1e-7,
+            opt_tol_step: 1e-6,
             delta0: 1.0,
             delta_warm: 0.3,
             delta_max: 4.0,
@@ -79,6 +85,7 @@ impl Default for SqpSettings {
             hessian: HessianMode::ExactProjected,
             thetas: vec![0.0, 0.6, -0.6, 1.0, -1.0, 1.4, -1.4],
             enough_solved: 3,
+            threads: 2,
             second_order_correction: true,
             shrink: 0.5,
             infeasible_starts: 2,
@@ -112,6 +119,8 @@ pub struct Solution {
     pub iterations: u32,
     /// Clarabel iterations, all QPs.
     pub qp_iterations: u32,
+    /// QPs solved (Clarabel calls).
+    pub qp_solves: u32,
     /// Starts run.
     pub starts: u32,
     /// θ of the start that produced the answer (None: warm start).
@@ -137,6 +146,7 @@ struct Buffers {
     x: Vec<f64>,
     xt: Vec<f64>,
     best_x: Vec<f64>,
+    keep_x: Vec<f64>,
     d: Vec<f64>,
     s: Vec<f64>,
     lb: Vec<f64>,
@@ -162,38 +172,263 @@ struct StartOutcome {
     mu: f64,
 }
 
-/// The planner's solver: the kinematic model, QP workspaces per shape, buffers.
+/// One thread's workspace: a kinematic model, QP workspaces per shape, buffers, counters.
 #[derive(Debug)]
-pub struct Solver<K: Kinematics> {
+struct Worker<K: Kinematics> {
     kin: K,
-    /// Settings.
-    pub settings: SqpSettings,
     qps: Vec<Qp>,
     buf: Buffers,
     lin: Option<(Linearization, Linearization, Linearization)>,
     qp_iters: u32,
+    qp_solves: u32,
     iter_allocs: u64,
     qp_allocs: u64,
+    /// Best start of the last multi-start on this worker: outcome, θ (x in `buf.keep_x`).
+    best: Option<(StartOutcome, Option<f64>)>,
+    iterations: u32,
+    starts: u32,
 }
 
-impl<K: Kinematics> Solver<K> {
+/// Counters shared by the multi-start workers.
+#[derive(Debug, Default)]
+struct Shared {
+    next: AtomicUsize,
+    solved: AtomicUsize,
+    infeasible: AtomicUsize,
+    feasible_seen: AtomicBool,
+}
+
+/// The planner's solver: settings and one workspace per thread (multi-start in parallel).
+#[derive(Debug)]
+pub struct Solver<K: Kinematics> {
+    /// Settings.
+    pub settings: SqpSettings,
+    main: Worker<K>,
+    helpers: Vec<Worker<K>>,
+}
+
+impl<K: Kinematics + Clone + Send> Solver<K> {
     /// A solver on a kinematic model.
     pub fn new(kin: K, settings: SqpSettings) -> Self {
+        let helpers = (1..settings.threads.max(1))
+            .map(|_| Worker::new(kin.clone()))
+            .collect();
         Self {
-            kin,
             settings,
-            qps: Vec::new(),
-            buf: Buffers::default(),
-            lin: None,
-            qp_iters: 0,
-            iter_allocs: 0,
-            qp_allocs: 0,
+            main: Worker::new(kin),
+            helpers,
         }
     }
 
     /// The kinematic model.
     pub fn kinematics(&mut self) -> &mut K {
-        &mut self.kin
+        &mut self.main.kin
+    }
+
+    /// Solves `problem`, warm-started from `warm` if given (falling back to the θ multi-start
+    /// when the warm start does not solve).
+    pub fn solve(
+        &mut self,
+        problem: &Problem,
+        warm: Option<&WarmStart>,
+    ) -> Result<Solution, NlpError> {
+        let t0 = Instant::now();
+        let st = &self.settings;
+        let nlp = GraspNlp::new(problem, &self.main.kin)?;
+        let deadline = t0 + st.time_budget;
+        let main = &mut self.main;
+        let qi = main.begin(&nlp)?;
+        for h in &mut self.helpers {
+            h.reset();
+        }
+        let mut warm_best: Option<StartOutcome> = None;
+        if let Some(w) = warm.filter(|w| w.q.len() == nlp.n_wp) {
+            for t in 1..nlp.n_wp {
+                main.buf.x[NQ * (t - 1)..NQ * t].copy_from_slice(&w.q[t]);
+            }
+            let mu = w.mu.clamp(st.mu0, st.mu_max);
+            let o = main.run_start(st, &nlp, qi, st.delta_warm, mu, deadline, true);
+            main.iterations += o.iterations;
+            main.starts += 1;
+            main.keep(o, None);
+            warm_best = Some(o);
+        }
+        let shared = Shared::default();
+        if warm_best.is_none_or(|b| b.status != Status::Solved) {
+            let mut qis = Vec::with_capacity(self.helpers.len());
+            for h in &mut self.helpers {
+                qis.push(h.begin(&nlp)?);
+            }
+            if self.helpers.is_empty() {
+                main.multistart(st, &nlp, qi, deadline, &shared);
+            } else {
+                std::thread::scope(|sc| {
+                    let nlp = &nlp;
+                    let shared = &shared;
+                    for (h, &hq) in self.helpers.iter_mut().zip(&qis) {
+                        sc.spawn(move || h.multistart(st, nlp, hq, deadline, shared));
+                    }
+                    main.multistart(st, nlp, qi, deadline, shared);
+                });
+            }
+        }
+        // the best over all workers
+        let mut wi: Option<usize> = None; // None: main, Some(i): helper i
+        let mut best = main.best;
+        for (i, h) in self.helpers.iter().enumerate() {
+            if let Some(hb) = h.best {
+                if best.is_none_or(|b| rank(&hb.0) < rank(&b.0)) {
+                    best = Some(hb);
+                    wi = Some(i);
+                }
+            }
+        }
+        let (mut o, theta) = best.expect("at least one start ran");
+        let infeasible = shared.infeasible.load(Ordering::Relaxed);
+        if rank(&o).0 == 2 && infeasible >= st.infeasible_starts {
+            // nothing feasible from any start, and the starts ended at (numerically) stationary
+            // points of the violation: report infeasible with the most violated constraint
+            o.status = Status::Infeasible;
+        }
+        let mut iterations = main.iterations;
+        let mut starts = main.starts;
+        let (mut qp_iters, mut qp_solves, mut ia, mut qa) = (
+            main.qp_iters,
+            main.qp_solves,
+            main.iter_allocs,
+            main.qp_allocs,
+        );
+        for h in &self.helpers {
+            iterations += h.iterations;
+            starts += h.starts;
+            qp_iters += h.qp_iters;
+            qp_solves += h.qp_solves;
+            ia += h.iter_allocs;
+            qa += h.qp_allocs;
+        }
+        if let Some(i) = wi {
+            let src = &self.helpers[i].buf.keep_x;
+            main.buf.keep_x.copy_from_slice(src);
+        }
+        // final evaluation at the answer, recomputed from q
+        let best_q = &main.buf.keep_x;
+        let (lin, _, _) = main.lin.as_mut().expect("prepared");
+        nlp.linearize(&mut main.kin, best_q, lin);
+        let (mv, worst) = nlp.max_violation(best_q, lin);
+        let status = match o.status {
+            Status::Solved if mv <= st.feas_tol.max(1e-6) => Status::Solved,
+            Status::Solved => Status::MaxIterations,
+            s => s,
+        };
+        let q = nlp.waypoints(best_q);
+        Ok(Solution {
+            status,
+            objective: lin.f,
+            max_violation: mv,
+            worst,
+            iterations,
+            qp_iterations: qp_iters,
+            qp_solves,
+            starts,
+            theta,
+            solve_time: t0.elapsed(),
+            ee_position: lin.ee_p,
+            ee_rotation: lin.ee_r,
+            warm: WarmStart {
+                q: q.clone(),
+                mu: o.mu,
+            },
+            q,
+            iteration_allocations: ia,
+            qp_allocations: qa,
+        })
+    }
+}
+
+impl<K: Kinematics> Worker<K> {
+    fn new(kin: K) -> Self {
+        Self {
+            kin,
+            qps: Vec::new(),
+            buf: Buffers::default(),
+            lin: None,
+            qp_iters: 0,
+            qp_solves: 0,
+            iter_allocs: 0,
+            qp_allocs: 0,
+            best: None,
+            iterations: 0,
+            starts: 0,
+        }
+    }
+
+    /// Sizes the buffers and finds (or builds) the QP for this shape; resets the counters.
+    fn begin(&mut self, nlp: &GraspNlp) -> Result<usize, NlpError> {
+        self.reset();
+        self.prepare(nlp);
+        self.qp_index(nlp)
+    }
+
+    /// Clears the per-solve counters and the best start.
+    fn reset(&mut self) {
+        self.qp_iters = 0;
+        self.qp_solves = 0;
+        self.iter_allocs = 0;
+        self.qp_allocs = 0;
+        self.best = None;
+        self.iterations = 0;
+        self.starts = 0;
+    }
+
+    /// Keeps `o` (x in `buf.best_x`) if it ranks better than this worker's best.
+    fn keep(&mut self, o: StartOutcome, th: Option<f64>) {
+        if self.best.is_none_or(|(b, _)| rank(&o) < rank(&b)) {
+            self.best = Some((o, th));
+            self.buf.keep_x.copy_from_slice(&self.buf.best_x);
+        }
+    }
+
+    /// Runs θ starts taken from the shared queue until done, budget, or enough solved.
+    fn multistart(
+        &mut self,
+        st: &SqpSettings,
+        nlp: &GraspNlp,
+        qi: usize,
+        deadline: Instant,
+        sh: &Shared,
+    ) {
+        loop {
+            if Instant::now() >= deadline || sh.solved.load(Ordering::Relaxed) >= st.enough_solved {
+                break;
+            }
+            // starts ending at infeasible stationary points with nothing feasible seen:
+            // the scene is taken as infeasible
+            if sh.infeasible.load(Ordering::Relaxed) >= st.infeasible_starts
+                && !sh.feasible_seen.load(Ordering::Relaxed)
+            {
+                break;
+            }
+            let k = sh.next.fetch_add(1, Ordering::Relaxed);
+            if k >= st.thetas.len() {
+                break;
+            }
+            let th = st.thetas[k];
+            let qt = guess::final_config(nlp, th);
+            guess::straight_line(nlp, &qt, &mut self.buf.x);
+            let o = self.run_start(st, nlp, qi, st.delta0, st.mu0, deadline, false);
+            self.iterations += o.iterations;
+            self.starts += 1;
+            if o.status == Status::Solved {
+                sh.solved.fetch_add(1, Ordering::Relaxed);
+            }
+            if rank(&o).0 < 2 {
+                sh.feasible_seen.store(true, Ordering::Relaxed);
+            }
+            if o.status == Status::Infeasible || (o.status != Status::Solved && o.viol > 1e-3) {
+                sh.infeasible.fetch_add(1, Ordering::Relaxed);
+            }
+            self.keep(o, Some(th));
+        }
     }
 
     fn qp_index(&mut self, nlp: &GraspNlp) -> Result<usize, NlpError> {
@@ -217,6 +452,7 @@ impl<K: Kinematics> Solver<K> {
                 &mut b.x,
                 &mut b.xt,
                 &mut b.best_x,
+                &mut b.keep_x,
                 &mut b.d,
                 &mut b.lb,
                 &mut b.ub,
@@ -238,128 +474,18 @@ impl<K: Kinematics> Solver<K> {
         }
     }
 
-    /// Solves `problem`, warm-started from `warm` if given (falling back to the θ multi-start
-    /// when the warm start does not solve).
-    pub fn solve(
-        &mut self,
-        problem: &Problem,
-        warm: Option<&WarmStart>,
-    ) -> Result<Solution, NlpError> {
-        let t0 = Instant::now();
-        let nlp = GraspNlp::new(problem, &self.kin)?;
-        let qi = self.qp_index(&nlp)?;
-        self.prepare(&nlp);
-        self.qp_iters = 0;
-        self.iter_allocs = 0;
-        self.qp_allocs = 0;
-        let deadline = t0 + self.settings.time_budget;
-        let mut best: Option<(StartOutcome, Option<f64>)> = None;
-        let mut best_q: Vec<f64> = vec![0.0; nlp.nx];
-        let mut iterations = 0;
-        let mut starts = 0;
-        let mut keep = |o: StartOutcome,
-                        th: Option<f64>,
-                        x: &[f64],
-                        best: &mut Option<(StartOutcome, Option<f64>)>| {
-            let better = match best {
-                None => true,
-                Some((b, _)) => rank(&o) < rank(b),
-            };
-            if better {
-                *best = Some((o, th));
-                best_q.copy_from_slice(x);
-            }
-        };
-        if let Some(w) = warm.filter(|w| w.q.len() == nlp.n_wp) {
-            for t in 1..nlp.n_wp {
-                self.buf.x[NQ * (t - 1)..NQ * t].copy_from_slice(&w.q[t]);
-            }
-            let mu = w.mu.clamp(self.settings.mu0, self.settings.mu_max);
-            let o = self.run_start(&nlp, qi, self.settings.delta_warm, mu, deadline);
-            iterations += o.iterations;
-            starts += 1;
-            keep(o, None, &self.buf.best_x, &mut best);
-        }
-        let mut solved = 0;
-        let mut infeasible = 0;
-        if best
-            .as_ref()
-            .is_none_or(|(b, _)| b.status != Status::Solved)
-        {
-            for k in 0..self.settings.thetas.len() {
-                if Instant::now() >= deadline || solved >= self.settings.enough_solved {
-                    break;
-                }
-                // two starts ending at infeasible stationary points with nothing feasible seen:
-                // the scene is taken as infeasible
-                if infeasible >= self.settings.infeasible_starts
-                    && best.as_ref().is_some_and(|(b, _)| rank(b).0 == 2)
-                {
-                    break;
-                }
-                let th = self.settings.thetas[k];
-                let qt = guess::final_config(&nlp, th);
-                guess::straight_line(&nlp, &qt, &mut self.buf.x);
-                let o = self.run_start(&nlp, qi, self.settings.delta0, self.settings.mu0, deadline);
-                iterations += o.iterations;
-                starts += 1;
-                if o.status == Status::Solved {
-                    solved += 1;
-                }
-                if o.status == Status::Infeasible || (o.status != Status::Solved && o.viol > 1e-3) {
-                    infeasible += 1;
-                }
-                keep(o, Some(th), &self.buf.best_x, &mut best);
-            }
-        }
-        let (mut o, theta) = best.expect("at least one start ran");
-        if rank(&o).0 == 2 && infeasible >= self.settings.infeasible_starts {
-            // nothing feasible from any start, and the starts ended at (numerically) stationary
-            // points of the violation: report infeasible with the most violated constraint
-            o.status = Status::Infeasible;
-        }
-        // final evaluation at the answer, recomputed from q
-        let (lin, _, _) = self.lin.as_mut().expect("prepared");
-        nlp.linearize(&mut self.kin, &best_q, lin);
-        let (mv, worst) = nlp.max_violation(&best_q, lin);
-        let status = match o.status {
-            Status::Solved if mv <= self.settings.feas_tol.max(1e-6) => Status::Solved,
-            Status::Solved => Status::MaxIterations,
-            s => s,
-        };
-        let q = nlp.waypoints(&best_q);
-        Ok(Solution {
-            status,
-            objective: lin.f,
-            max_violation: mv,
-            worst,
-            iterations,
-            qp_iterations: self.qp_iters,
-            starts,
-            theta,
-            solve_time: t0.elapsed(),
-            ee_position: lin.ee_p,
-            ee_rotation: lin.ee_r,
-            warm: WarmStart {
-                q: q.clone(),
-                mu: o.mu,
-            },
-            q,
-            iteration_allocations: self.iter_allocs,
-            qp_allocations: self.qp_allocs,
-        })
-    }
-
     /// One SQP run from `buf.x`; the best point found is left in `buf.best_x`.
+    #[allow(clippy::too_many_arguments)]
     fn run_start(
         &mut self,
+        st: &SqpSettings,
         nlp: &GraspNlp,
         qi: usize,
         delta0: f64,
         mu0: f64,
         deadline: Instant,
+        warm: bool,
     ) -> StartOutcome {
-        let st = &self.settings;
         let b = &mut self.buf;
         let (lin, lt, lc) = self.lin.as_mut().expect("prepared");
         let qp = &mut self.qps[qi];
@@ -369,10 +495,16 @@ impl<K: Kinematics> Solver<K> {
             let j = i % NQ;
             b.x[i] = b.x[i].clamp(nlp.lower[j], nlp.upper[j]);
         }
-        for blk in &mut b.blocks {
-            blk.fill(0.0);
-        }
         nlp.linearize(&mut self.kin, &b.x, lin);
+        if warm && st.hessian == HessianMode::ExactProjected && qp.has_solution() {
+            // warm: the constraint curvature at the new point with the previous cycle's
+            // final multipliers (same QP workspace, so its duals are still there)
+            nlp.constraint_hessian(lin, &qp.multipliers(), true, &mut b.blocks);
+        } else {
+            for blk in &mut b.blocks {
+                blk.fill(0.0);
+            }
+        }
         let mut v1 = nlp.l1_violation(lin);
         let mut mv = nlp.max_violation(&b.x, lin).0;
         let mut mu = mu0;
@@ -400,6 +532,7 @@ impl<K: Kinematics> Solver<K> {
             let a0 = crate::alloc_count::count();
             let qs = qp.solve(&mut b.d, &mut b.s);
             qp_alloc += crate::alloc_count::count() - a0;
+            self.qp_solves += 1;
             let tq = tq.elapsed();
             self.qp_iters += qp.last_iterations;
             if qs != QpStatus::Solved {
@@ -454,6 +587,26 @@ impl<K: Kinematics> Solver<K> {
                     lin.f, qp.last_iterations, tq.as_micros()
                 );
             }
+            if ratio <= 1e-4
+                && st.second_order_correction
+                && projection_correction(nlp, lin, lt, &qp.multipliers(), &b.x, &b.d, &mut b.xt)
+            {
+                // cheap second-order correction first (no QP)
+                nlp.linearize(&mut self.kin, &b.xt, lc);
+                let v = nlp.l1_violation(lc);
+                let a2 = (lin.f + mu * v1) - (lc.f + mu * v);
+                if trace() {
+                    eprintln!("    projection ratio {:.3}", a2 / pred);
+                }
+                if a2 / pred > 1e-4 {
+                    for i in 0..n {
+                        b.d[i] = b.xt[i] - b.x[i];
+                    }
+                    ratio = a2 / pred;
+                    v1t = v;
+                    std::mem::swap(lt, lc);
+                }
+            }
             if ratio <= 1e-4 && st.second_order_correction {
                 // second-order correction (Maratos effect): same model, constraint values
                 // shifted to c(x + d) − ∇c(x)·d
@@ -462,6 +615,7 @@ impl<K: Kinematics> Solver<K> {
                 let a0 = crate::alloc_count::count();
                 let qs2 = qp.solve(&mut b.pd, &mut b.s);
                 qp_alloc += crate::alloc_count::count() - a0;
+                self.qp_solves += 1;
                 if qs2 == QpStatus::Solved {
                     self.qp_iters += qp.last_iterations;
                     for i in 0..n {
@@ -508,6 +662,12 @@ impl<K: Kinematics> Solver<K> {
                 if better(mv, lin.f, best, st.feas_tol) {
                     best = (mv, lin.f);
                     b.best_x.copy_from_slice(&b.x);
+                }
+                // converged after the step: feasible, and the step's predicted merit decrease
+                // was already below the (looser) stationarity tolerance
+                if mv <= st.feas_tol && pred <= st.opt_tol_step * (1.0 + lin.f.abs()) {
+                    status = Status::Solved;
+                    break;
                 }
             } else {
                 delta = st.shrink * dnorm;
@@ -563,6 +723,139 @@ fn rank(o: &StartOutcome) -> (u8, f64) {
         _ if o.viol <= 1e-6 => (1, o.f),
         _ => (2, o.viol),
     }
+}
+
+/// Most active rows the cheap second-order correction handles (else it is skipped).
+const MAX_ACTIVE: usize = 24;
+
+/// Cheap second-order correction: the least-norm step δ = −Gᵀ(GGᵀ)⁻¹c that moves the
+/// constraints active in the last QP (and those violated at the trial) back onto their
+/// boundaries, with G their Jacobian at x and c their values at the trial x + d. Writes
+/// x + d + δ (clamped to the limits) into `xt`. Returns false when it does not apply.
+fn projection_correction(
+    nlp: &GraspNlp,
+    lin: &Linearization,
+    lt: &Linearization,
+    z: &crate::nlp::Multipliers,
+    x: &[f64],
+    d: &[f64],
+    xt: &mut [f64],
+) -> bool {
+    let mut rows = [Row::default(); MAX_ACTIVE];
+    let mut k = 0;
+    let zmax = z.coll.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1.0);
+    let thr = 1e-7 * zmax;
+    let mut push = |t: usize, g: &[f64; NQ], res: f64| -> bool {
+        if k == MAX_ACTIVE {
+            return false;
+        }
+        rows[k] = Row {
+            t,
+            val: res,
+            grad: *g,
+        };
+        k += 1;
+        true
+    };
+    let tn = nlp.n_wp - 1;
+    for i in 0..3 {
+        let r = lt.pos[i].val;
+        let active = z.pos[i].0.abs() + z.pos[i].1.abs() > thr;
+        if (active || r.abs() > nlp.pos_tol)
+            && !push(tn, &lin.pos[i].grad, r - r.clamp(-nlp.pos_tol, nlp.pos_tol))
+        {
+            return false;
+        }
+    }
+    let va = lt.align_v.norm();
+    let za = z.align[0].abs() + z.align[1].abs() + z.align[2].abs();
+    if (za > thr || va > nlp.rho) && va > 1e-12 {
+        let u = lt.align_v / va;
+        let g = lin.align_j.tr_mul(&u);
+        let mut gr = [0.0; NQ];
+        gr.copy_from_slice(g.as_slice());
+        if !push(tn, &gr, va - nlp.rho) {
+            return false;
+        }
+    }
+    let c = lt.approach.val;
+    if (z.approach.0 > thr || c < nlp.cos_lo) && !push(tn, &lin.approach.grad, c - nlp.cos_lo) {
+        return false;
+    }
+    if nlp.has_upper
+        && (z.approach.1 > thr || c > nlp.cos_hi)
+        && !push(tn, &lin.approach.grad, c - nlp.cos_hi)
+    {
+        return false;
+    }
+    for (r, row) in lin.coll.iter().enumerate() {
+        let g = lt.coll[r].val;
+        if (z.coll[r] > thr || g < 0.0) && !push(row.t, &row.grad, g) {
+            return false;
+        }
+    }
+    if k == 0 {
+        return false;
+    }
+    // K = G Gᵀ (+ tiny regularization), Cholesky, y = K⁻¹ c
+    let mut m = [[0.0f64; MAX_ACTIVE]; MAX_ACTIVE];
+    for a in 0..k {
+        for b in 0..=a {
+            let v = if rows[a].t == rows[b].t {
+                (0..NQ).map(|j| rows[a].grad[j] * rows[b].grad[j]).sum()
+            } else {
+                0.0
+            };
+            m[a][b] = v;
+        }
+        m[a][a] += 1e-10;
+    }
+    for a in 0..k {
+        for b in 0..a {
+            let mut s = m[a][b];
+            for c in 0..b {
+                s -= m[a][c] * m[b][c];
+            }
+            m[a][b] = s / m[b][b];
+        }
+        let mut s = m[a][a];
+        for c in 0..a {
+            s -= m[a][c] * m[a][c];
+        }
+        if s <= 1e-14 {
+            return false;
+        }
+        m[a][a] = s.sqrt();
+    }
+    let mut y = [0.0f64; MAX_ACTIVE];
+    for a in 0..k {
+        let mut s = rows[a].val;
+        for c in 0..a {
+            s -= m[a][c] * y[c];
+        }
+        y[a] = s / m[a][a];
+    }
+    for a in (0..k).rev() {
+        let mut s = y[a];
+        for c in a + 1..k {
+            s -= m[c][a] * y[c];
+        }
+        y[a] = s / m[a][a];
+    }
+    for i in 0..nlp.nx {
+        xt[i] = x[i] + d[i];
+    }
+    for a in 0..k {
+        let o = NQ * (rows[a].t - 1);
+        for j in 0..NQ {
+            xt[o + j] -= rows[a].grad[j] * y[a];
+        }
+    }
+    for i in 0..nlp.nx {
+        let j = i % NQ;
+        xt[i] = xt[i].clamp(nlp.lower[j], nlp.upper[j]);
+    }
+    true
 }
 
 /// `dst` = `src` without allocating (the derived `clone_from` would reallocate).

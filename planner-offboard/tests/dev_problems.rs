@@ -22,8 +22,13 @@ fn load(name: &str) -> Vec<Problem> {
         .0
 }
 
+/// Generous budget: CI machines are shared, and these tests check answers, not speed.
 fn solver() -> Solver<ControllerKin> {
-    Solver::new(ControllerKin::dinova().unwrap(), SqpSettings::default())
+    let settings = SqpSettings {
+        time_budget: std::time::Duration::from_secs(2),
+        ..SqpSettings::default()
+    };
+    Solver::new(ControllerKin::dinova().unwrap(), settings)
 }
 
 #[test]
@@ -88,7 +93,13 @@ fn infeasible_singles_are_not_solved() {
 #[test]
 fn no_allocation_inside_sqp_iterations_after_first_solve() {
     let p = &load("single_000.json")[0];
-    let mut s = solver();
+    // one thread: the counter is global, a helper thread's spawn would be counted too
+    let settings = SqpSettings {
+        threads: 1,
+        time_budget: std::time::Duration::from_secs(2),
+        ..SqpSettings::default()
+    };
+    let mut s = Solver::new(ControllerKin::dinova().unwrap(), settings);
     s.solve(p, None).unwrap();
     let a0 = count();
     let sol = s.solve(p, None).unwrap();

@@ -1,0 +1,753 @@
+//! `rgf-planner node`: the receding-horizon planner as a ROS 2 node.
+//!
+//! Subscribes the robot's joint states, the grasp candidate, the obstacles and the other
+//! robots' collision spheres; at `cycle.rate_hz` solves the grasp NLP from the latest state
+//! (warm-started) and publishes the end-effector subgoal (`rgf_msgs/Subgoal` for the
+//! controller, `geometry_msgs/PoseStamped` for everyone), the waypoints
+//! (`trajectory_msgs/JointTrajectory`), RViz markers and diagnostics. Topic names and QoS
+//! are in `deploy/dinova/planner.toml` and the README.
+
+use crate::controller_kin::ControllerKin;
+use crate::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
+use crate::problem::{AxisName, CollisionLink, Obstacle};
+use crate::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState};
+use crate::sqp::SqpSettings;
+use rgf_controller::ros::mio::{Events, Interest, Poll, Token};
+use nalgebra::Vector3;
+use rgf_controller::ros::msgs::builtin::{self, system_now_ns};
+use rgf_controller::ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
+use rgf_controller::ros::msgs::rgf::{CollisionSpheres, Obstacle as ObstacleMsg, ObstacleArray, Subgoal};
+use rgf_controller::ros::msgs::sensor_msgs::JointState;
+use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
+use rgf_controller::ros::msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
+use rgf_controller::ros::msgs::visualization_msgs::{Marker, MarkerArray};
+use rgf_controller::ros::msgs::{builtin::Duration as RosDuration, geometry_msgs::Vector3 as V3Msg};
+use rgf_controller::ros::node::{domain_id, qos, RosNode};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Command-line arguments of `rgf-planner node`.
+#[derive(clap::Args, Debug)]
+pub struct NodeArgs {
+    /// The planner config.
+    #[arg(long, default_value = "deploy/dinova/planner.toml")]
+    pub config: PathBuf,
+    /// This robot's namespace (overrides `[ros] namespace`).
+    #[arg(long)]
+    pub ns: Option<String>,
+    /// Another robot whose collision spheres are obstacles (repeatable; adds to `[ros] peers`).
+    #[arg(long = "peer")]
+    pub peers: Vec<String>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Print one JSON summary at the end.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `planner.toml`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeConfig {
+    /// `[cycle]`.
+    pub cycle: CycleConfig,
+    /// `[nlp]`.
+    pub nlp: NlpConfig,
+    /// `[solver]`.
+    pub solver: SolverConfig,
+    /// `[ros]`.
+    pub ros: RosConfig,
+    /// `[topics]`.
+    #[serde(default)]
+    pub topics: Topics,
+}
+
+/// `[cycle]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CycleConfig {
+    /// Planning rate (Hz).
+    pub rate_hz: f64,
+    /// Subgoal validity (s).
+    pub subgoal_validity_s: f64,
+    /// Joint states older than this: no plan (s).
+    pub state_timeout_s: f64,
+    /// Candidates older than this are dropped; 0 keeps them (s).
+    pub candidate_timeout_s: f64,
+    /// Whether the controller tracks the orientation.
+    pub orientation_constrained: bool,
+}
+
+/// `[nlp]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NlpConfig {
+    /// Waypoints.
+    pub waypoints: usize,
+    /// End-effector frame.
+    pub ee_frame: String,
+    /// Aligned axis.
+    pub align_axis: AxisName,
+    /// Approach axis.
+    pub approach_axis: AxisName,
+    /// Approach-angle interval.
+    pub angle: [f64; 2],
+    /// Alignment tolerance.
+    pub align_tolerance: f64,
+    /// Position tolerance.
+    pub position_tolerance: f64,
+    /// Clearance tolerance.
+    pub clearance_tolerance: f64,
+    /// Nearest obstacle spheres kept.
+    pub max_obstacles: usize,
+    /// Links kept clear.
+    pub collision_links: Vec<CollisionLink>,
+}
+
+/// `[solver]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverConfig {
+    /// Budget of one solve (ms).
+    pub time_budget_ms: u64,
+    /// Iterations per start.
+    pub max_iter: u32,
+}
+
+/// `[ros]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RosConfig {
+    /// Namespace.
+    pub namespace: String,
+    /// Domain when ROS_DOMAIN_ID is unset.
+    pub domain_id: u16,
+    /// Peers.
+    #[serde(default)]
+    pub peers: Vec<String>,
+}
+
+/// `[topics]` (relative to the namespace unless absolute).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Topics {
+    /// In: robot state.
+    pub joint_states: String,
+    /// In: grasp candidate.
+    pub grasp_candidate: String,
+    /// In: obstacles.
+    pub obstacles: String,
+    /// Out: subgoal for the controller.
+    pub subgoal: String,
+    /// Out: subgoal pose.
+    pub ee_subgoal: String,
+    /// Out: waypoints.
+    pub planned_trajectory: String,
+    /// Out: markers.
+    pub markers: String,
+    /// Out: diagnostics.
+    pub diagnostics: String,
+}
+
+impl Default for Topics {
+    fn default() -> Self {
+        use rgf_controller::ros::topics as t;
+        Self {
+            joint_states: t::JOINT_STATES.into(),
+            grasp_candidate: t::GRASP_CANDIDATE.into(),
+            obstacles: t::OBSTACLES.into(),
+            subgoal: t::SUBGOAL.into(),
+            ee_subgoal: t::EE_SUBGOAL.into(),
+            planned_trajectory: t::PLANNED_TRAJECTORY.into(),
+            markers: t::MARKERS.into(),
+            diagnostics: t::DIAGNOSTICS.into(),
+        }
+    }
+}
+
+impl NodeConfig {
+    /// Reads and checks a file.
+    pub fn load(path: &Path) -> Result<Self, String> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let c: Self = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        c.validate().map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(c)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let c = &self.cycle;
+        if !(c.rate_hz.is_finite() && c.rate_hz > 0.0 && c.rate_hz <= 1000.0) {
+            return Err(format!("cycle.rate_hz = {} must be in (0, 1000]", c.rate_hz));
+        }
+        for (v, n) in [
+            (c.subgoal_validity_s, "cycle.subgoal_validity_s"),
+            (c.state_timeout_s, "cycle.state_timeout_s"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{n} = {v} must be finite and > 0"));
+            }
+        }
+        if !(c.candidate_timeout_s.is_finite() && c.candidate_timeout_s >= 0.0) {
+            return Err("cycle.candidate_timeout_s must be finite and >= 0".into());
+        }
+        if self.nlp.waypoints < 3 {
+            return Err("nlp.waypoints must be >= 3".into());
+        }
+        if self.nlp.max_obstacles > 16 {
+            return Err("nlp.max_obstacles must be <= 16 (the NLP's limit)".into());
+        }
+        if self.ros.domain_id > 232 {
+            return Err("ros.domain_id must be in 0..=232".into());
+        }
+        Ok(())
+    }
+
+    /// The receding-horizon planner's config.
+    pub fn planner(&self) -> PlannerConfig {
+        let n = &self.nlp;
+        let mut settings = SqpSettings::default();
+        settings.time_budget = Duration::from_millis(self.solver.time_budget_ms);
+        settings.max_iter = self.solver.max_iter;
+        PlannerConfig {
+            waypoints: n.waypoints,
+            ee_frame: n.ee_frame.clone(),
+            collision_links: n.collision_links.clone(),
+            align_axis: n.align_axis,
+            approach_axis: n.approach_axis,
+            angle: n.angle,
+            align_tolerance: n.align_tolerance,
+            position_tolerance: n.position_tolerance,
+            clearance_tolerance: n.clearance_tolerance,
+            settings,
+        }
+    }
+}
+
+/// What the node did, printed at the end with `--json`.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct NodeReport {
+    /// Namespace.
+    pub namespace: String,
+    /// Domain.
+    pub domain_id: u16,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles skipped: no fresh state.
+    pub no_state: u64,
+    /// Cycles skipped: no candidate.
+    pub no_candidate: u64,
+    /// Subgoals published.
+    pub subgoals: u64,
+    /// Cycles where the solver failed.
+    pub failures: u64,
+    /// Inputs rejected (non-finite, bad names, bad quaternion, wrong frame).
+    pub rejected_inputs: u64,
+    /// Solve time p50 (ms).
+    pub solve_ms_p50: f64,
+    /// Solve time max (ms).
+    pub solve_ms_max: f64,
+    /// Last seq.
+    pub last_seq: u64,
+}
+
+fn color(r: f32, g: f32, b: f32, a: f32) -> ColorRGBA {
+    ColorRGBA { r, g, b, a }
+}
+
+fn pt(v: &Vector3<f64>) -> Point {
+    Point {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+fn kv(k: &str, v: impl ToString) -> KeyValue {
+    KeyValue {
+        key: k.into(),
+        value: v.to_string(),
+    }
+}
+
+fn valid_frame(f: &str) -> bool {
+    f.is_empty() || f == "world" || f == "/world"
+}
+
+/// Joint positions in planner order from a JointState (by name).
+fn state_from(js: &JointState) -> Option<Config> {
+    let mut q = [f64::NAN; NQ];
+    for (k, name) in JOINTS.iter().enumerate() {
+        let i = js.name.iter().position(|n| n == name)?;
+        q[k] = *js.position.get(i)?;
+    }
+    q.iter().all(|v| v.is_finite()).then_some(q)
+}
+
+fn candidate_from(p: &PoseStamped) -> Option<GraspCandidate> {
+    let (a, o) = (p.pose.position, p.pose.orientation);
+    let n = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
+    let ok = [a.x, a.y, a.z, o.x, o.y, o.z, o.w].iter().all(|v| v.is_finite())
+        && (n - 1.0).abs() < 1e-3
+        && valid_frame(&p.header.frame_id);
+    ok.then_some(GraspCandidate {
+        position: [a.x, a.y, a.z],
+        orientation: [o.x, o.y, o.z, o.w],
+    })
+}
+
+/// Obstacles the NLP understands (spheres; capsules as spheres along the axis). Boxes and
+/// planes are left to the controller's fabric.
+fn spheres_from(m: &ObstacleArray, out: &mut Vec<Obstacle>) -> bool {
+    for o in &m.obstacles {
+        let c = [o.pose.position.x, o.pose.position.y, o.pose.position.z];
+        if !c.iter().chain([o.radius].iter()).all(|v| v.is_finite()) || o.radius < 0.0 {
+            return false;
+        }
+        match o.type_ {
+            ObstacleMsg::SPHERE => out.push(Obstacle {
+                center: c,
+                radius: o.radius,
+            }),
+            ObstacleMsg::CAPSULE => {
+                let a = Vector3::from(c);
+                let b = Vector3::new(o.point_b.x, o.point_b.y, o.point_b.z);
+                let n = (((b - a).norm() / o.radius.max(0.05)).ceil() as usize).clamp(1, 8);
+                for i in 0..=n {
+                    let p = a + (b - a) * (i as f64 / n as f64);
+                    out.push(Obstacle {
+                        center: [p.x, p.y, p.z],
+                        radius: o.radius,
+                    });
+                }
+            }
+            _ => {}
+        }
+    }
+    true
+}
+
+/// Runs the node until `--duration` elapses or SIGINT/SIGTERM.
+pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
+    let cfg = NodeConfig::load(&args.config)?;
+    let ns = args.ns.clone().unwrap_or_else(|| cfg.ros.namespace.clone());
+    let mut peers = cfg.ros.peers.clone();
+    peers.extend(args.peers.iter().cloned());
+    let domain = domain_id(cfg.ros.domain_id)?;
+    let mut planner = RecedingPlanner::dinova(cfg.planner()).map_err(|e| e.to_string())?;
+    let mut kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
+    let ee = kin
+        .frame_index(&cfg.nlp.ee_frame)
+        .ok_or_else(|| format!("no frame {}", cfg.nlp.ee_frame))?;
+    let links: Vec<(usize, f64)> = cfg
+        .nlp
+        .collision_links
+        .iter()
+        .map(|l| kin.frame_index(&l.link).map(|f| (f, l.radius)))
+        .collect::<Option<_>>()
+        .ok_or("a collision link is not in the model")?;
+    let t = &cfg.topics;
+    let mut node = RosNode::new(&ns, "rgf_planner", domain)?;
+    let mut state_sub = node.subscription::<JointState>(&t.joint_states, qos::sensor(1))?;
+    let mut cand_sub = node.subscription::<PoseStamped>(&t.grasp_candidate, qos::reliable(1))?;
+    let mut obs_sub = node.subscription::<ObstacleArray>(&t.obstacles, qos::sensor(1))?;
+    let mut peer_subs = peers
+        .iter()
+        .map(|p| {
+            node.subscription::<CollisionSpheres>(
+                &format!("/{}/collision_spheres", p.trim_matches('/')),
+                qos::sensor(1),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let sub_pub = node.publisher::<Subgoal>(&t.subgoal, qos::reliable(10))?;
+    let ee_pub = node.publisher::<PoseStamped>(&t.ee_subgoal, qos::latched(1))?;
+    let traj_pub = node.publisher::<JointTrajectory>(&t.planned_trajectory, qos::latched(1))?;
+    let mark_pub = node.publisher::<MarkerArray>(&t.markers, qos::latched(1))?;
+    let diag_pub = node.publisher::<DiagnosticArray>(&t.diagnostics, qos::reliable(10))?;
+
+    let mut poll = Poll::new().map_err(|e| e.to_string())?;
+    poll.registry()
+        .register(&mut state_sub, Token(0), Interest::READABLE)
+        .map_err(|e| e.to_string())?;
+    poll.registry()
+        .register(&mut cand_sub, Token(1), Interest::READABLE)
+        .map_err(|e| e.to_string())?;
+    poll.registry()
+        .register(&mut obs_sub, Token(2), Interest::READABLE)
+        .map_err(|e| e.to_string())?;
+    for (i, s) in peer_subs.iter_mut().enumerate() {
+        poll.registry()
+            .register(s, Token(3 + i), Interest::READABLE)
+            .map_err(|e| e.to_string())?;
+    }
+    let mut events = Events::with_capacity(16);
+
+    if !args.json {
+        println!(
+            "rgf-planner node: {} on domain {domain}, {} Hz, peers {peers:?}",
+            node.namespace, cfg.cycle.rate_hz
+        );
+    }
+    // Sequence numbers keep increasing across restarts: they start at the start time (µs).
+    let mut seq = (system_now_ns() / 1000) as u64;
+    let mut rep = NodeReport {
+        namespace: ns.clone(),
+        domain_id: domain,
+        ..Default::default()
+    };
+    let mut solve_ms: Vec<f64> = Vec::new();
+    let mut state: Option<(Config, Instant)> = None;
+    let mut cand: Option<(GraspCandidate, Instant, PoseStamped)> = None;
+    let mut perception: Vec<Obstacle> = Vec::new();
+    let mut peer_obs: Vec<Option<(Vec<Obstacle>, Instant)>> = vec![None; peer_subs.len()];
+    let period = Duration::from_secs_f64(1.0 / cfg.cycle.rate_hz);
+    let started = Instant::now();
+    let until = args.duration.map(|d| started + Duration::from_secs_f64(d));
+    let mut next = Instant::now() + period;
+    let mut last_status = String::from("starting");
+    while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| Instant::now() < u) {
+        let _ = poll.poll(
+            &mut events,
+            Some(next.saturating_duration_since(Instant::now())),
+        );
+        while let Ok(Some((js, _))) = state_sub.take() {
+            match state_from(&js) {
+                Some(q) => state = Some((q, Instant::now())),
+                None => rep.rejected_inputs += 1,
+            }
+        }
+        while let Ok(Some((p, _))) = cand_sub.take() {
+            match candidate_from(&p) {
+                Some(c) => cand = Some((c, Instant::now(), p)),
+                None => rep.rejected_inputs += 1,
+            }
+        }
+        while let Ok(Some((m, _))) = obs_sub.take() {
+            let mut v = Vec::new();
+            if valid_frame(&m.header.frame_id) && spheres_from(&m, &mut v) {
+                perception = v;
+            } else {
+                rep.rejected_inputs += 1;
+            }
+        }
+        for (i, s) in peer_subs.iter().enumerate() {
+            while let Ok(Some((m, _))) = s.take() {
+                let ok = m.radii.len() == m.centers.len()
+                    && m.centers
+                        .iter()
+                        .zip(&m.radii)
+                        .all(|(c, r)| [c.x, c.y, c.z, *r].iter().all(|v| v.is_finite()) && *r >= 0.0);
+                if ok {
+                    let v = m
+                        .centers
+                        .iter()
+                        .zip(&m.radii)
+                        .map(|(c, r)| Obstacle {
+                            center: [c.x, c.y, c.z],
+                            radius: *r,
+                        })
+                        .collect();
+                    peer_obs[i] = Some((v, Instant::now()));
+                } else {
+                    rep.rejected_inputs += 1;
+                }
+            }
+        }
+        if Instant::now() < next {
+            continue;
+        }
+        next += period;
+        if next < Instant::now() {
+            next = Instant::now() + period;
+        }
+        rep.cycles += 1;
+        let fresh_state = state.filter(|(_, t)| t.elapsed().as_secs_f64() <= cfg.cycle.state_timeout_s);
+        let Some((q, _)) = fresh_state else {
+            rep.no_state += 1;
+            last_status = "no fresh joint state".into();
+            publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
+            continue;
+        };
+        if cfg.cycle.candidate_timeout_s > 0.0 {
+            cand = cand.filter(|(_, t, _)| t.elapsed().as_secs_f64() <= cfg.cycle.candidate_timeout_s);
+        }
+        let Some((c, _, cand_msg)) = cand.clone() else {
+            rep.no_candidate += 1;
+            last_status = "no grasp candidate".into();
+            publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
+            continue;
+        };
+        // Obstacles: perception's spheres and the fresh peer spheres, nearest first.
+        let mut obs: Vec<Obstacle> = perception.clone();
+        for (v, t) in peer_obs.iter().flatten() {
+            if t.elapsed().as_secs_f64() <= 0.5 {
+                obs.extend(v.iter().cloned());
+            }
+        }
+        let base = Vector3::new(q[0], q[1], 0.3);
+        obs.sort_by(|a, b| {
+            let da = (Vector3::from(a.center) - base).norm() - a.radius;
+            let db = (Vector3::from(b.center) - base).norm() - b.radius;
+            da.total_cmp(&db)
+        });
+        obs.truncate(cfg.nlp.max_obstacles);
+        let t0 = Instant::now();
+        match planner.update(&RobotState { q }, &c, &obs) {
+            Ok(sg) => {
+                solve_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                seq += 1;
+                let stamp = builtin::Time::now();
+                let valid = builtin::Time::from_nanos(
+                    stamp.to_nanos() + (cfg.cycle.subgoal_validity_s * 1e9) as i64,
+                );
+                let o = sg.ee_orientation;
+                let pose = Pose {
+                    position: pt(&sg.ee_position),
+                    orientation: Quaternion {
+                        x: o.i,
+                        y: o.j,
+                        z: o.k,
+                        w: o.w,
+                    },
+                };
+                let msg = Subgoal {
+                    header: Header::new(stamp, "world"),
+                    seq,
+                    valid_until: valid,
+                    pose,
+                    orientation_constrained: cfg.cycle.orientation_constrained,
+                    joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
+                    q_final: sg.q_final.to_vec(),
+                };
+                if sub_pub.publish(msg).is_ok() {
+                    rep.subgoals += 1;
+                    rep.last_seq = seq;
+                }
+                let _ = ee_pub.publish(PoseStamped {
+                    header: Header::new(stamp, "world"),
+                    pose,
+                });
+                let dt = 1.0 / (sg.waypoints.len().max(2) - 1) as f64;
+                let _ = traj_pub.publish(JointTrajectory {
+                    header: Header::new(stamp, ""),
+                    joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
+                    points: sg
+                        .waypoints
+                        .iter()
+                        .enumerate()
+                        .map(|(i, w)| JointTrajectoryPoint {
+                            positions: w.to_vec(),
+                            time_from_start: RosDuration::from_secs_f64(i as f64 * dt),
+                            ..Default::default()
+                        })
+                        .collect(),
+                });
+                let markers = markers(&mut kin, ee, &links, &sg.waypoints, &cand_msg, &pose, &obs, stamp);
+                let _ = mark_pub.publish(markers);
+                last_status = format!(
+                    "planned in {:.1} ms ({})",
+                    solve_ms.last().unwrap(),
+                    if sg.warm_started { "warm" } else { "cold" }
+                );
+                rep.solve_ms_p50 = quantile(&solve_ms, 0.5);
+                rep.solve_ms_max = solve_ms.iter().cloned().fold(0.0, f64::max);
+                publish_diag(&diag_pub, &ns, DiagnosticStatus::OK, &last_status, &rep);
+            }
+            Err(e) => {
+                rep.failures += 1;
+                last_status = format!("no plan: {e}");
+                publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
+            }
+        }
+    }
+    rep.solve_ms_p50 = quantile(&solve_ms, 0.5);
+    let _ = last_status;
+    Ok(rep)
+}
+
+fn quantile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * p).round() as usize]
+}
+
+fn publish_diag(
+    p: &rgf_controller::ros::node::Publisher<DiagnosticArray>,
+    ns: &str,
+    level: u8,
+    message: &str,
+    r: &NodeReport,
+) {
+    let _ = p.publish(DiagnosticArray {
+        header: Header::new(builtin::Time::now(), ""),
+        status: vec![DiagnosticStatus {
+            level,
+            name: format!("{ns}/rgf_planner: receding horizon"),
+            message: message.into(),
+            hardware_id: ns.into(),
+            values: vec![
+                kv("cycles", r.cycles),
+                kv("subgoals", r.subgoals),
+                kv("failures", r.failures),
+                kv("no_state", r.no_state),
+                kv("no_candidate", r.no_candidate),
+                kv("rejected_inputs", r.rejected_inputs),
+                kv("solve_ms_p50", r.solve_ms_p50),
+                kv("solve_ms_max", r.solve_ms_max),
+                kv("last_seq", r.last_seq),
+            ],
+        }],
+    });
+}
+
+#[allow(clippy::too_many_arguments)]
+fn markers(
+    kin: &mut ControllerKin,
+    ee: usize,
+    links: &[(usize, f64)],
+    waypoints: &[Config],
+    cand: &PoseStamped,
+    goal: &Pose,
+    obs: &[Obstacle],
+    stamp: builtin::Time,
+) -> MarkerArray {
+    let header = Header::new(stamp, "world");
+    let base = Marker {
+        header: header.clone(),
+        ns: "rgf".into(),
+        action: Marker::ADD,
+        pose: Pose::default(),
+        ..Default::default()
+    };
+    let (mut p, mut j) = (Vector3::zeros(), Jac3::zeros());
+    let mut path = Vec::new();
+    for w in waypoints {
+        kin.update(w);
+        kin.point(ee, &mut p, &mut j);
+        path.push(pt(&p));
+    }
+    let mut spheres = Vec::new();
+    let mut radii = Vec::new();
+    if let Some(q0) = waypoints.first() {
+        kin.update(q0);
+        for (f, r) in links {
+            kin.point(*f, &mut p, &mut j);
+            spheres.push(pt(&p));
+            radii.push(*r);
+        }
+    }
+    let mut m = vec![
+        Marker {
+            ns: "candidate".into(),
+            id: 0,
+            type_: Marker::ARROW,
+            pose: cand.pose,
+            scale: V3Msg { x: 0.15, y: 0.02, z: 0.02 },
+            color: color(1.0, 0.6, 0.0, 1.0),
+            ..base.clone()
+        },
+        Marker {
+            ns: "grasp".into(),
+            id: 0,
+            type_: Marker::ARROW,
+            pose: *goal,
+            scale: V3Msg { x: 0.15, y: 0.02, z: 0.02 },
+            color: color(0.0, 0.8, 0.2, 1.0),
+            ..base.clone()
+        },
+        Marker {
+            ns: "waypoints".into(),
+            id: 0,
+            type_: Marker::LINE_STRIP,
+            scale: V3Msg { x: 0.01, y: 0.0, z: 0.0 },
+            color: color(0.2, 0.4, 1.0, 1.0),
+            points: path.clone(),
+            ..base.clone()
+        },
+        Marker {
+            ns: "waypoints".into(),
+            id: 1,
+            type_: Marker::SPHERE_LIST,
+            scale: V3Msg { x: 0.04, y: 0.04, z: 0.04 },
+            color: color(0.2, 0.4, 1.0, 1.0),
+            points: path,
+            ..base.clone()
+        },
+    ];
+    for (i, (c, r)) in spheres.iter().zip(&radii).enumerate() {
+        m.push(Marker {
+            ns: "collision_spheres".into(),
+            id: i as i32,
+            type_: Marker::SPHERE,
+            pose: Pose {
+                position: *c,
+                orientation: Quaternion::default(),
+            },
+            scale: V3Msg { x: 2.0 * r, y: 2.0 * r, z: 2.0 * r },
+            color: color(0.5, 0.5, 0.5, 0.3),
+            ..base.clone()
+        });
+    }
+    for (i, o) in obs.iter().enumerate() {
+        m.push(Marker {
+            ns: "obstacles".into(),
+            id: i as i32,
+            type_: Marker::SPHERE,
+            pose: Pose {
+                position: o.center.into(),
+                orientation: Quaternion::default(),
+            },
+            scale: V3Msg {
+                x: 2.0 * o.radius,
+                y: 2.0 * o.radius,
+                z: 2.0 * o.radius,
+            },
+            color: color(1.0, 0.0, 0.0, 0.4),
+            ..base.clone()
+        });
+    }
+    // Clear markers of earlier cycles first (obstacle count changes).
+    let mut all = vec![Marker {
+        action: Marker::DELETEALL,
+        ..base
+    }];
+    all.extend(m);
+    MarkerArray { markers: all }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deploy_config_loads() {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/planner.toml");
+        let c = NodeConfig::load(Path::new(p)).unwrap();
+        assert_eq!(c.cycle.rate_hz, 10.0);
+        assert_eq!(c.planner().waypoints, 5);
+        assert_eq!(c.topics.subgoal, "subgoal");
+    }
+
+    #[test]
+    fn state_by_name() {
+        let mut js = JointState {
+            name: JOINTS.iter().rev().map(|s| s.to_string()).collect(),
+            position: (0..NQ).map(|i| i as f64).collect(),
+            ..Default::default()
+        };
+        let q = state_from(&js).unwrap();
+        assert_eq!(q[0], (NQ - 1) as f64);
+        js.position[0] = f64::NAN;
+        assert!(state_from(&js).is_none());
+        js.name.pop();
+        assert!(state_from(&js).is_none());
+    }
+}
