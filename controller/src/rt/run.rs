@@ -34,7 +34,8 @@ pub struct Telemetry {
 pub struct LoopReport {
     /// Ticks run.
     pub ticks: u64,
-    /// Ticks that finished after the next deadline.
+    /// Ticks that finished after the next deadline (simulated time: whose compute time
+    /// exceeded the period).
     pub overruns: u64,
     /// Wake-up lateness p50 (µs).
     pub period_err_us_p50: f64,
@@ -145,7 +146,13 @@ pub fn run_loop<R: Robot, C: Clock>(
             clock.now().saturating_since(wake)
         };
         ctrl.stats.step.record(elapsed.as_secs_f64() * 1e6);
-        if !opts.sim_time {
+        if opts.sim_time {
+            // Simulated time does not pass while computing: a tick overruns when its
+            // compute time alone exceeds the period.
+            if elapsed > period {
+                ctrl.stats.overruns += 1;
+            }
+        } else {
             let now = clock.now();
             if now > next + period {
                 ctrl.stats.overruns += 1;
