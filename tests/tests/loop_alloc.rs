@@ -1,0 +1,84 @@
+//! Zero heap allocations per tick of the real-time loop (controller + mock HAL + input
+//! queue), proven with a counting global allocator. This file is its own test binary with a
+//! single test, so no other thread allocates meanwhile.
+
+use heapless::spsc::Queue;
+use rgf_controller::fabrics::{Obstacle, Shape};
+use rgf_controller::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Subgoal, Telemetry};
+use rgf_hal::mock::MockRobot;
+use rgf_hal::{Clock, Lifecycle, SimClock, Time};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn loop_ticks_do_not_allocate() {
+    let s = rgf_system_tests::setup();
+    let mut ctrl = s.controller();
+    let mut robot = MockRobot::from_config(&s.hal);
+    let mut clock = SimClock::default();
+    robot.configure(&mut clock).unwrap();
+    robot.activate(&mut clock).unwrap();
+    let mut q: Queue<Input, 16> = Queue::new();
+    let (mut tx, mut rx) = q.split();
+    let mut tq: Queue<Telemetry, 64> = Queue::new();
+    let (mut ttx, mut trx) = tq.split();
+    let stop = AtomicBool::new(false);
+    let start = clock.now();
+    let mut obstacles = heapless::Vec::new();
+    for k in 0..8 {
+        let _ = obstacles.push(Obstacle::fixed(Shape::Sphere {
+            center: [0.3 + 0.2 * k as f64, -0.8, 0.5].into(),
+            radius: 0.1,
+        }));
+    }
+    let mut tick = 0u64;
+    let (mut at_10, mut at_end) = (0, 0);
+    let mut hook = |now: Time, _c: &mut Controller| {
+        tick += 1;
+        // Inputs and telemetry flow every tick, as in the real process.
+        let _ = tx.enqueue(Input::Subgoal(Subgoal::at(tick, now, 0.5, [1.0, 0.4, 0.6])));
+        if tick % 5 == 0 {
+            let _ = tx.enqueue(Input::Obstacles(ObstacleSet {
+                stamp: now,
+                obstacles: obstacles.clone(),
+            }));
+        }
+        while trx.dequeue().is_some() {}
+        if tick == 10 {
+            at_10 = ALLOCS.load(Ordering::SeqCst);
+        }
+        if tick == 750 {
+            at_end = ALLOCS.load(Ordering::SeqCst);
+        }
+    };
+    let opts = RunOptions {
+        until: Some(start + Duration::from_secs(30)),
+        stop: &stop,
+        sim_time: true,
+    };
+    let rep = run_loop(&mut ctrl, &mut robot, &mut clock, &mut rx, Some(&mut ttx), &mut hook, &opts);
+    assert_eq!(rep.stop_reason, "duration");
+    assert!(at_end > 0, "the run was shorter than 750 ticks");
+    assert_eq!(at_end - at_10, 0, "{} allocations in 740 ticks", at_end - at_10);
+}
