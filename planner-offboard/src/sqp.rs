@@ -73,7 +73,7 @@ impl Default for SqpSettings {
     fn default() -> Self {
         Self {
             max_iter: 50,
-            time_budget: Duration::from_millis(20),
+            time_budget: Duration::from_millis(100),
             feas_tol: 1e-7,
             opt_tol: 1e-7,
             opt_tol_step: 1e-6,
@@ -88,7 +88,7 @@ impl Default for SqpSettings {
             threads: 2,
             second_order_correction: true,
             shrink: 0.5,
-            infeasible_starts: 2,
+            infeasible_starts: 4,
         }
     }
 }

@@ -1,0 +1,22 @@
+#!/bin/sh
+# Benchmark rgf-planner beside the CasADi + IPOPT reference, in the same session.
+#   planner-offboard/bench/run.sh [PLANNER_SET_DIR] [OUT_DIR] [REPEAT]
+# Needs: python3 with casadi + numpy (pip install casadi numpy), a release build of rgf-planner
+# (cargo build -p rgf-planner --release; CARGO_TARGET_DIR honoured).
+# Writes OUT_DIR/{ref_cold,ref_warm}.{jsonl,tsv}, OUT_DIR/planner.jsonl, OUT_DIR/summary.json.
+set -eu
+SET=${1:-$(dirname "$0")/../../../shared/reference/planner-set}
+OUT=${2:-/tmp/rgf-planner-bench}
+REPEAT=${3:-3}
+BIN=${RGF_PLANNER_BIN:-${CARGO_TARGET_DIR:-$(dirname "$0")/../../target}/release/rgf-planner}
+mkdir -p "$OUT"
+rm -f "$OUT"/ref_cold.tsv "$OUT"/ref_warm.tsv
+cd "$SET"
+echo "load before: $(cat /proc/loadavg)" >&2
+python3 tools/ipopt_ref.py --problem dev/single_*.json dev/seq_*.json --repeat "$REPEAT" --log "$OUT/ref_cold.tsv" > "$OUT/ref_cold.jsonl"
+python3 tools/ipopt_ref.py --problem dev/seq_*.json --warm --repeat "$REPEAT" --log "$OUT/ref_warm.tsv" > "$OUT/ref_warm.jsonl"
+echo "load after reference: $(cat /proc/loadavg)" >&2
+"$BIN" bench --dir dev --ref-cold "$OUT/ref_cold.jsonl" --ref-warm "$OUT/ref_warm.jsonl" \
+    --best results/dev_multistart.tsv --repeat "$REPEAT" --out "$OUT/planner.jsonl" > "$OUT/summary.json"
+echo "load after planner: $(cat /proc/loadavg)" >&2
+cat "$OUT/summary.json"

@@ -1,0 +1,756 @@
+//! Scenario files (TOML, `deny_unknown_fields`): robots, tables, objects with their grasp
+//! candidates, people walking waypoint paths, static spheres, duration, success tolerances
+//! and the per-seed randomization ranges of a batch. [`Scenario::load`] parses and checks
+//! every value (errors name the file and the field); [`Scenario::instantiate`] draws one
+//! seeded variation as a concrete [`Scene`].
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use std::path::Path;
+
+fn d_duration() -> f64 {
+    30.0
+}
+fn d_pos_tol() -> f64 {
+    0.02
+}
+fn d_ang_tol() -> f64 {
+    0.1
+}
+fn d_hold() -> f64 {
+    0.2
+}
+fn d_stall() -> f64 {
+    5.0
+}
+fn d_stall_speed() -> f64 {
+    0.01
+}
+fn d_angle() -> [f64; 2] {
+    [0.0, 0.0]
+}
+fn d_height() -> f64 {
+    1.75
+}
+fn d_person_radius() -> f64 {
+    0.25
+}
+fn d_one() -> f64 {
+    1.0
+}
+fn d_true() -> bool {
+    true
+}
+
+/// A scenario file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name (default: the file stem).
+    #[serde(default)]
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Simulated duration (s).
+    #[serde(default = "d_duration")]
+    pub duration_s: f64,
+    /// Success tolerances.
+    #[serde(default)]
+    pub success: Success,
+    /// Per-seed randomization ranges.
+    #[serde(default)]
+    pub randomize: Randomize,
+    /// Robots (at least one).
+    #[serde(rename = "robot")]
+    pub robots: Vec<RobotSpec>,
+    /// Tables (boxes standing on the floor).
+    #[serde(default, rename = "table")]
+    pub tables: Vec<TableSpec>,
+    /// Objects with their grasp candidates.
+    #[serde(rename = "object")]
+    pub objects: Vec<ObjectSpec>,
+    /// People walking waypoint paths.
+    #[serde(default, rename = "person")]
+    pub people: Vec<PersonSpec>,
+    /// Static spheres.
+    #[serde(default, rename = "sphere")]
+    pub spheres: Vec<SphereSpec>,
+}
+
+/// `[success]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Success {
+    /// Tool-frame distance to the grasp point (m).
+    #[serde(default = "d_pos_tol")]
+    pub position_tolerance_m: f64,
+    /// Orientation tolerance: free-axis misalignment and approach angle outside the
+    /// object's interval (rad).
+    #[serde(default = "d_ang_tol")]
+    pub angle_tolerance_rad: f64,
+    /// The grasp pose must be held this long (s).
+    #[serde(default = "d_hold")]
+    pub hold_s: f64,
+    /// End the run early (remaining robots: deadlock) when no robot that has not grasped
+    /// moved faster than `stall_speed_mps` for this long and every person has stopped (s).
+    #[serde(default = "d_stall")]
+    pub stall_s: f64,
+    /// Speed below which a robot counts as stalled (tool and base, m/s).
+    #[serde(default = "d_stall_speed")]
+    pub stall_speed_mps: f64,
+}
+
+impl Default for Success {
+    fn default() -> Self {
+        Self {
+            position_tolerance_m: d_pos_tol(),
+            angle_tolerance_rad: d_ang_tol(),
+            hold_s: d_hold(),
+            stall_s: d_stall(),
+            stall_speed_mps: d_stall_speed(),
+        }
+    }
+}
+
+/// `[randomize]`: every value is a half-width of a uniform perturbation drawn per seed.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Randomize {
+    /// Robot start x and y (m).
+    #[serde(default)]
+    pub robot_xy_m: f64,
+    /// Robot start yaw (rad).
+    #[serde(default)]
+    pub robot_yaw_rad: f64,
+    /// Object x and y (m), the grasp candidate moves with it.
+    #[serde(default)]
+    pub object_xy_m: f64,
+    /// Rotation of each grasp candidate about the world vertical (rad).
+    #[serde(default)]
+    pub object_yaw_rad: f64,
+    /// Relative change of each person's speed (fraction, e.g. 0.2 = ±20 %).
+    #[serde(default)]
+    pub person_speed_frac: f64,
+    /// Person start delay added, uniform in [0, this] (s).
+    #[serde(default)]
+    pub person_delay_s: f64,
+}
+
+/// `[[robot]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// ROS 2 namespace (unique), e.g. "robot1".
+    pub namespace: String,
+    /// Start pose of the base [x, y, yaw] (m, m, rad), world frame.
+    pub start: [f64; 3],
+    /// Arm joints at start (rad); default: the mock HAL's `initial_positions`.
+    #[serde(default)]
+    pub arm: Option<[f64; 6]>,
+    /// Name of the object this robot grasps.
+    pub object: String,
+}
+
+/// `[[table]]`: a box standing on the floor.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Centre of the footprint [x, y] (m).
+    pub center: [f64; 2],
+    /// Footprint [length along the table's x, width] (m).
+    pub size: [f64; 2],
+    /// Height of the top (m).
+    pub height: f64,
+    /// Rotation about the vertical (rad).
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+/// `[[object]]`: a grasp point with its candidate frame.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    /// Name (unique), referenced by robots.
+    pub name: String,
+    /// Grasp point (world, m).
+    pub position: [f64; 3],
+    /// The candidate's approach axis (its z, the direction the gripper moves into the
+    /// object), world frame; normalized.
+    pub approach: [f64; 3],
+    /// The candidate's free axis (its x): the gripper's x stays aligned with it and the
+    /// approach may rotate about it; must be perpendicular to `approach`; normalized.
+    pub free_axis: [f64; 3],
+    /// Approach-angle interval [min, max] (rad) about the free axis, 0 = the candidate.
+    #[serde(default = "d_angle")]
+    pub angle: [f64; 2],
+}
+
+/// `[[person]]`: a person walking a polyline at constant speed, then standing still.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PersonSpec {
+    /// Waypoints [x, y] (m); at least two.
+    pub path: Vec<[f64; 2]>,
+    /// Walking speed (m/s).
+    pub speed_mps: f64,
+    /// Whether the path closes (last waypoint back to the first).
+    #[serde(default = "d_true")]
+    pub closed: bool,
+    /// How many times the path is walked before stopping (fractional allowed).
+    #[serde(default = "d_one")]
+    pub laps: f64,
+    /// Standing still before walking (s).
+    #[serde(default)]
+    pub start_delay_s: f64,
+    /// Body radius (m).
+    #[serde(default = "d_person_radius")]
+    pub radius: f64,
+    /// Height (m).
+    #[serde(default = "d_height")]
+    pub height: f64,
+    /// "capsule" (one capsule) or "spheres" (a stack of spheres).
+    #[serde(default)]
+    pub shape: PersonShape,
+}
+
+/// How a person is modelled.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PersonShape {
+    /// One vertical capsule.
+    #[default]
+    Capsule,
+    /// Stacked spheres of the person's radius.
+    Spheres,
+}
+
+/// `[[sphere]]`: a static sphere.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereSpec {
+    /// Centre (m).
+    pub center: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+}
+
+/// A scenario error naming the file and the field.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {msg}")]
+pub struct ScenarioError {
+    file: String,
+    msg: String,
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl Scenario {
+    /// Reads, parses and validates a file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            msg: e.to_string(),
+        })?;
+        let mut s = Self::from_toml_str(&text, &file)?;
+        if s.name.is_empty() {
+            s.name = path
+                .file_stem()
+                .map(|x| x.to_string_lossy().into_owned())
+                .unwrap_or_default();
+        }
+        Ok(s)
+    }
+
+    /// Parses and validates TOML text; `file` names it in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
+        let s: Self = toml::from_str(text).map_err(|e| ScenarioError {
+            file: file.into(),
+            msg: e.to_string().trim_end().to_owned(),
+        })?;
+        s.validate().map_err(|msg| ScenarioError {
+            file: file.into(),
+            msg,
+        })?;
+        Ok(s)
+    }
+
+    /// Checks every value; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+            return Err(format!(
+                "duration_s = {} must be in (0, 3600]",
+                self.duration_s
+            ));
+        }
+        let su = &self.success;
+        for (v, n) in [
+            (su.position_tolerance_m, "success.position_tolerance_m"),
+            (su.angle_tolerance_rad, "success.angle_tolerance_rad"),
+            (su.stall_s, "success.stall_s"),
+            (su.stall_speed_mps, "success.stall_speed_mps"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{n} = {v} must be finite and > 0"));
+            }
+        }
+        if !(su.hold_s.is_finite() && su.hold_s >= 0.0) {
+            return Err(format!("success.hold_s = {} must be >= 0", su.hold_s));
+        }
+        let r = &self.randomize;
+        for (v, n) in [
+            (r.robot_xy_m, "randomize.robot_xy_m"),
+            (r.robot_yaw_rad, "randomize.robot_yaw_rad"),
+            (r.object_xy_m, "randomize.object_xy_m"),
+            (r.object_yaw_rad, "randomize.object_yaw_rad"),
+            (r.person_speed_frac, "randomize.person_speed_frac"),
+            (r.person_delay_s, "randomize.person_delay_s"),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{n} = {v} must be finite and >= 0"));
+            }
+        }
+        if r.person_speed_frac >= 1.0 {
+            return Err("randomize.person_speed_frac must be < 1".into());
+        }
+        if self.robots.is_empty() {
+            return Err("at least one [[robot]] is required".into());
+        }
+        if self.robots.len() > 8 {
+            return Err(format!(
+                "at most 8 robots are supported, found {}",
+                self.robots.len()
+            ));
+        }
+        for (i, o) in self.objects.iter().enumerate() {
+            let f = |m: &str| format!("object[{i}] ({}): {m}", o.name);
+            if o.name.is_empty() {
+                return Err(format!("object[{i}].name must not be empty"));
+            }
+            if self.objects[..i].iter().any(|p| p.name == o.name) {
+                return Err(f("duplicate name"));
+            }
+            if !finite(&o.position) || !finite(&o.approach) || !finite(&o.free_axis) {
+                return Err(f("non-finite number"));
+            }
+            let a = Vector3::from(o.approach);
+            let x = Vector3::from(o.free_axis);
+            if a.norm() < 1e-9 || x.norm() < 1e-9 {
+                return Err(f("`approach` and `free_axis` must be non-zero"));
+            }
+            if (a.normalize().dot(&x.normalize())).abs() > 1e-3 {
+                return Err(f("`approach` and `free_axis` must be perpendicular"));
+            }
+            let [a0, a1] = o.angle;
+            if !(finite(&o.angle) && 0.0 <= a0 && a0 <= a1 && a1 <= std::f64::consts::PI) {
+                return Err(f(&format!(
+                    "`angle` = [{a0}, {a1}]: need 0 <= min <= max <= pi"
+                )));
+            }
+        }
+        for (i, rb) in self.robots.iter().enumerate() {
+            let f = |m: &str| format!("robot[{i}] ({}): {m}", rb.namespace);
+            if rb.namespace.is_empty()
+                || !rb
+                    .namespace
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_')
+            {
+                return Err(format!(
+                    "robot[{i}].namespace = {:?} must be a non-empty ROS name ([A-Za-z0-9_])",
+                    rb.namespace
+                ));
+            }
+            if self.robots[..i].iter().any(|p| p.namespace == rb.namespace) {
+                return Err(f("duplicate namespace"));
+            }
+            if !finite(&rb.start) || rb.arm.is_some_and(|a| !finite(&a)) {
+                return Err(f("non-finite number"));
+            }
+            if rb.start[0].abs() > 9.0 || rb.start[1].abs() > 9.0 {
+                return Err(f("`start` must be within ±9 m (the base joints' range)"));
+            }
+            if !self.objects.iter().any(|o| o.name == rb.object) {
+                return Err(f(&format!("`object` = {:?} names no [[object]]", rb.object)));
+            }
+        }
+        for (i, t) in self.tables.iter().enumerate() {
+            if !(finite(&t.center) && finite(&t.size) && t.height.is_finite() && t.yaw.is_finite())
+            {
+                return Err(format!("table[{i}]: non-finite number"));
+            }
+            if !(t.size[0] > 0.0 && t.size[1] > 0.0 && t.height > 0.0) {
+                return Err(format!("table[{i}]: `size` and `height` must be > 0"));
+            }
+        }
+        for (i, p) in self.people.iter().enumerate() {
+            if p.path.len() < 2 {
+                return Err(format!("person[{i}].path: at least two waypoints"));
+            }
+            if p.path.iter().any(|w| !finite(w)) {
+                return Err(format!("person[{i}].path: non-finite number"));
+            }
+            for (v, n) in [
+                (p.speed_mps, "speed_mps"),
+                (p.radius, "radius"),
+                (p.height, "height"),
+            ] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!("person[{i}].{n} = {v} must be finite and > 0"));
+                }
+            }
+            if p.height < 2.0 * p.radius {
+                return Err(format!("person[{i}]: height must be >= 2 radius"));
+            }
+            for (v, n) in [(p.laps, "laps"), (p.start_delay_s, "start_delay_s")] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!("person[{i}].{n} = {v} must be finite and >= 0"));
+                }
+            }
+        }
+        for (i, s) in self.spheres.iter().enumerate() {
+            if !(finite(&s.center) && s.radius.is_finite() && s.radius > 0.0) {
+                return Err(format!(
+                    "sphere[{i}]: centre must be finite and radius > 0"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// One seeded variation (every `[randomize]` range drawn from `seed`).
+    pub fn instantiate(&self, seed: u64) -> Scene {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_5CE4E);
+        let r = &self.randomize;
+        let mut u = |h: f64| if h > 0.0 { rng.random_range(-h..h) } else { 0.0 };
+        let robots_xy: Vec<[f64; 3]> = self
+            .robots
+            .iter()
+            .map(|_| [u(r.robot_xy_m), u(r.robot_xy_m), u(r.robot_yaw_rad)])
+            .collect();
+        let objects_d: Vec<[f64; 3]> = self
+            .objects
+            .iter()
+            .map(|_| [u(r.object_xy_m), u(r.object_xy_m), u(r.object_yaw_rad)])
+            .collect();
+        let people_d: Vec<[f64; 2]> = self
+            .people
+            .iter()
+            .map(|_| {
+                [
+                    u(r.person_speed_frac),
+                    0.5 * r.person_delay_s + u(0.5 * r.person_delay_s),
+                ]
+            })
+            .collect();
+        let objects: Vec<SceneObject> = self
+            .objects
+            .iter()
+            .zip(&objects_d)
+            .map(|(o, d)| {
+                let yaw = Rotation3::from_axis_angle(&Vector3::z_axis(), d[2]);
+                let z = yaw * Vector3::from(o.approach).normalize();
+                let x = yaw * Vector3::from(o.free_axis).normalize();
+                let x = (x - z * x.dot(&z)).normalize();
+                let rot = Matrix3::from_columns(&[x, z.cross(&x), z]);
+                SceneObject {
+                    name: o.name.clone(),
+                    position: Vector3::new(o.position[0] + d[0], o.position[1] + d[1], o.position[2]),
+                    rotation: rot,
+                    angle: o.angle,
+                }
+            })
+            .collect();
+        Scene {
+            name: self.name.clone(),
+            seed,
+            duration_s: self.duration_s,
+            success: self.success.clone(),
+            robots: self
+                .robots
+                .iter()
+                .zip(&robots_xy)
+                .map(|(rb, d)| SceneRobot {
+                    namespace: rb.namespace.clone(),
+                    start: [rb.start[0] + d[0], rb.start[1] + d[1], rb.start[2] + d[2]],
+                    arm: rb.arm,
+                    object: self
+                        .objects
+                        .iter()
+                        .position(|o| o.name == rb.object)
+                        .expect("validated"),
+                })
+                .collect(),
+            tables: self
+                .tables
+                .iter()
+                .map(|t| SceneTable {
+                    center: Vector3::new(t.center[0], t.center[1], 0.5 * t.height),
+                    half_extents: Vector3::new(0.5 * t.size[0], 0.5 * t.size[1], 0.5 * t.height),
+                    yaw: t.yaw,
+                })
+                .collect(),
+            objects,
+            people: self
+                .people
+                .iter()
+                .zip(&people_d)
+                .map(|(p, d)| ScenePerson {
+                    path: p.path.clone(),
+                    closed: p.closed,
+                    laps: p.laps,
+                    speed: p.speed_mps * (1.0 + d[0]),
+                    start_delay_s: p.start_delay_s + d[1],
+                    radius: p.radius,
+                    height: p.height,
+                    shape: p.shape,
+                })
+                .collect(),
+            spheres: self
+                .spheres
+                .iter()
+                .map(|s| (Vector3::from(s.center), s.radius))
+                .collect(),
+        }
+    }
+}
+
+/// One concrete variation of a scenario.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Scenario name.
+    pub name: String,
+    /// The seed it was drawn with.
+    pub seed: u64,
+    /// Duration (s).
+    pub duration_s: f64,
+    /// Success tolerances.
+    pub success: Success,
+    /// Robots.
+    pub robots: Vec<SceneRobot>,
+    /// Tables.
+    pub tables: Vec<SceneTable>,
+    /// Objects.
+    pub objects: Vec<SceneObject>,
+    /// People.
+    pub people: Vec<ScenePerson>,
+    /// Static spheres (centre, radius).
+    pub spheres: Vec<(Vector3<f64>, f64)>,
+}
+
+/// A robot of a scene.
+#[derive(Debug, Clone)]
+pub struct SceneRobot {
+    /// Namespace.
+    pub namespace: String,
+    /// Start [x, y, yaw].
+    pub start: [f64; 3],
+    /// Arm start, if not the mock's default.
+    pub arm: Option<[f64; 6]>,
+    /// Index of its object.
+    pub object: usize,
+}
+
+/// A table of a scene (a box on the floor).
+#[derive(Debug, Clone, Copy)]
+pub struct SceneTable {
+    /// Box centre.
+    pub center: Vector3<f64>,
+    /// Half extents.
+    pub half_extents: Vector3<f64>,
+    /// Yaw.
+    pub yaw: f64,
+}
+
+impl SceneTable {
+    /// Box-to-world rotation.
+    pub fn rotation(&self) -> Matrix3<f64> {
+        *Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw).matrix()
+    }
+    /// Footprint corners (x, y), counter-clockwise.
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        let r = self.rotation();
+        let h = self.half_extents;
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(a, b)| {
+            let p = self.center + r * Vector3::new(a * h.x, b * h.y, 0.0);
+            [p.x, p.y]
+        })
+    }
+}
+
+/// An object of a scene.
+#[derive(Debug, Clone)]
+pub struct SceneObject {
+    /// Name.
+    pub name: String,
+    /// Grasp point.
+    pub position: Vector3<f64>,
+    /// Candidate frame (columns: free axis x, y, approach z).
+    pub rotation: Matrix3<f64>,
+    /// Approach-angle interval (rad).
+    pub angle: [f64; 2],
+}
+
+impl SceneObject {
+    /// The candidate orientation, quaternion [x, y, z, w].
+    pub fn quat_xyzw(&self) -> [f64; 4] {
+        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            self.rotation,
+        ));
+        [q.i, q.j, q.k, q.w]
+    }
+}
+
+/// A person of a scene.
+#[derive(Debug, Clone)]
+pub struct ScenePerson {
+    /// Waypoints.
+    pub path: Vec<[f64; 2]>,
+    /// Closed path.
+    pub closed: bool,
+    /// Laps before stopping.
+    pub laps: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Delay (s).
+    pub start_delay_s: f64,
+    /// Radius (m).
+    pub radius: f64,
+    /// Height (m).
+    pub height: f64,
+    /// Shape.
+    pub shape: PersonShape,
+}
+
+impl ScenePerson {
+    fn segments(&self) -> Vec<([f64; 2], [f64; 2])> {
+        let n = self.path.len();
+        let mut s: Vec<_> = (0..n - 1).map(|i| (self.path[i], self.path[i + 1])).collect();
+        if self.closed {
+            s.push((self.path[n - 1], self.path[0]));
+        }
+        s
+    }
+
+    /// Length of one traversal of the path (m).
+    pub fn path_length(&self) -> f64 {
+        self.segments()
+            .iter()
+            .map(|(a, b)| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt())
+            .sum()
+    }
+
+    /// When the person stops (s).
+    pub fn stop_time(&self) -> f64 {
+        self.start_delay_s + self.laps * self.path_length() / self.speed
+    }
+
+    /// Position [x, y] and velocity [vx, vy] at time `t` (s since the run's start).
+    pub fn at(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        let len = self.path_length();
+        let total = self.laps * len;
+        let s_raw = ((t - self.start_delay_s) * self.speed).max(0.0);
+        let moving = s_raw > 0.0 && s_raw < total && len > 0.0;
+        let mut s = s_raw.min(total);
+        if self.closed && len > 0.0 {
+            s %= len;
+            if s_raw >= total && total > 0.0 && (total % len) == 0.0 {
+                s = 0.0;
+            }
+        } else {
+            s = s.min(len);
+        }
+        for (a, b) in self.segments() {
+            let l = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            if s <= l || l == 0.0 {
+                let f = if l > 0.0 { s / l } else { 0.0 };
+                let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+                let v = if moving && l > 0.0 {
+                    [
+                        self.speed * (b[0] - a[0]) / l,
+                        self.speed * (b[1] - a[1]) / l,
+                    ]
+                } else {
+                    [0.0, 0.0]
+                };
+                return (p, v);
+            }
+            s -= l;
+        }
+        let last = *self.path.last().expect(">= 2 waypoints");
+        let p = if self.closed { self.path[0] } else { last };
+        (p, [0.0, 0.0])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = r#"
+        [[robot]]
+        namespace = "robot1"
+        start = [-1.5, 0.0, 0.0]
+        object = "cup"
+        [[object]]
+        name = "cup"
+        position = [0.0, 0.0, 0.55]
+        approach = [0.0, 0.0, -1.0]
+        free_axis = [1.0, 0.0, 0.0]
+    "#;
+
+    #[test]
+    fn minimal_file_parses_with_defaults() {
+        let s = Scenario::from_toml_str(MIN, "min.toml").unwrap();
+        assert_eq!(s.duration_s, 30.0);
+        let sc = s.instantiate(3);
+        assert_eq!(sc.robots[0].start, [-1.5, 0.0, 0.0]);
+        let r = sc.objects[0].rotation;
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+        assert!((r.column(2) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let e = Scenario::from_toml_str(&format!("{MIN}\nduraton_s = 3"), "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("duraton_s") && e.contains("x.toml"), "{e}");
+        let bad = MIN.replace("object = \"cup\"", "object = \"mug\"");
+        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        assert!(e.contains("mug"), "{e}");
+        let bad = MIN.replace("free_axis = [1.0, 0.0, 0.0]", "free_axis = [0.0, 0.0, 1.0]");
+        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        assert!(e.contains("perpendicular"), "{e}");
+        let bad = format!("{MIN}\n[[person]]\npath = [[0.0, 0.0]]\nspeed_mps = 1.0");
+        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        assert!(e.contains("person[0].path"), "{e}");
+    }
+
+    #[test]
+    fn person_walks_then_stops() {
+        let p = ScenePerson {
+            path: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            closed: true,
+            laps: 1.5,
+            speed: 1.0,
+            start_delay_s: 1.0,
+            radius: 0.25,
+            height: 1.7,
+            shape: PersonShape::Capsule,
+        };
+        assert_eq!(p.at(0.5).0, [0.0, 0.0]);
+        let (pos, v) = p.at(2.5);
+        assert!((pos[0] - 1.0).abs() < 1e-12 && (pos[1] - 0.5).abs() < 1e-12);
+        assert!((v[1] - 1.0).abs() < 1e-12);
+        assert!((p.stop_time() - 7.0).abs() < 1e-12);
+        let (pos, v) = p.at(100.0);
+        assert!((pos[0] - 1.0).abs() < 1e-9 && (pos[1] - 1.0).abs() < 1e-9, "{pos:?}");
+        assert_eq!(v, [0.0, 0.0]);
+    }
+}
