@@ -11,6 +11,8 @@ pub mod fabrics;
 pub mod golden;
 pub mod kinematics;
 pub mod model;
+#[cfg(feature = "ros2")]
+pub mod ros;
 pub mod rt;
 pub mod scenario;
 

@@ -6,7 +6,14 @@
 //! rgf-controller --config deploy/dinova/controller.toml --hal mock --subgoal 1.0,0.4,0.6 --duration 10
 //! rgf-controller --config deploy/dinova/controller.toml --hal mock --subgoal 1.0,0.4,0.6 --duration 10 --sim-time --json
 //! rgf-controller check-config deploy/dinova/controller.toml
+//! rgf-controller --config deploy/dinova/controller.toml --ns robot2 --peer robot1   # subgoals over ROS 2
 //! ```
+//!
+//! With ROS 2 (the default unless `--no-ros` or `--sim-time`), a bridge thread subscribes
+//! `/<ns>/subgoal` and `/<ns>/obstacles` (and `/<peer>/collision_spheres`), validates them
+//! and feeds the RT loop through its lock-free queue, and publishes the loop's telemetry as
+//! `/<ns>/joint_states`, `/<ns>/ee_pose`, `/<ns>/collision_spheres` and `/<ns>/diagnostics`.
+//! `ROS_DOMAIN_ID` overrides `[ros] domain_id`. The RT thread never touches DDS.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use heapless::spsc::Queue;
@@ -72,9 +79,15 @@ struct RunArgs {
     /// Print one JSON object with the loop statistics at the end.
     #[arg(long)]
     json: bool,
-    /// Without ROS 2 (the default until the ROS 2 link is built in).
+    /// Without ROS 2 (e.g. under qemu user-mode emulation, which lacks IP_MULTICAST_IF).
     #[arg(long)]
     no_ros: bool,
+    /// ROS 2 namespace of this robot (overrides `[ros] namespace`).
+    #[arg(long)]
+    ns: Option<String>,
+    /// Another robot's namespace whose collision spheres are obstacles here (repeatable).
+    #[arg(long = "peer")]
+    peers: Vec<String>,
 }
 
 fn parse_xyz(s: &str) -> Result<[f64; 3], String> {
@@ -141,14 +154,31 @@ fn run(args: &RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     }
+    for n in args.ns.iter().chain(args.peers.iter()) {
+        if n.is_empty()
+            || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+            || n.starts_with(|c: char| c.is_ascii_digit())
+        {
+            eprintln!("error: namespace {n:?} must be a ROS 2 name token (letters, digits, _)");
+            return ExitCode::from(2);
+        }
+    }
+    let ros = !args.no_ros && cfg!(feature = "ros2");
+    if ros && args.sim_time {
+        eprintln!("note: --sim-time runs without ROS 2 (simulated time has no ROS time)");
+    }
+    let ros = ros && !args.sim_time;
     let ctrl = setup.controller();
     let report = match args.hal {
         HalKind::Mock => {
             let robot = MockRobot::from_config(&setup.hal);
             if args.sim_time {
-                drive(ctrl, robot, SimClock::default(), args, &setup)
+                drive(ctrl, robot, SimClock::default(), None, args, &setup)
             } else {
-                drive(ctrl, robot, MonotonicClock::new(), args, &setup)
+                let clock = MonotonicClock::new();
+                let now = move || clock.now();
+                let loop_now: Option<&(dyn Fn() -> Time + Sync)> = ros.then_some(&now);
+                drive(ctrl, robot, clock, loop_now, args, &setup)
             }
         }
         HalKind::DingoKinova => {
@@ -160,11 +190,18 @@ fn run(args: &RunArgs) -> ExitCode {
         }
     };
     match report {
-        Ok(r) => {
+        Ok((r, bridge)) => {
             if args.json {
-                println!("{}", serde_json::to_string(&r).expect("report serializes"));
+                let out = Output {
+                    report: &r,
+                    ros: bridge.as_ref(),
+                };
+                println!("{}", serde_json::to_string(&out).expect("report serializes"));
             } else {
                 print_report(&r);
+                if let Some(b) = &bridge {
+                    print_bridge(b);
+                }
             }
             if r.stop_reason == "duration" || r.stop_reason == "requested" {
                 ExitCode::SUCCESS
@@ -178,6 +215,41 @@ fn run(args: &RunArgs) -> ExitCode {
         }
     }
 }
+
+#[cfg(feature = "ros2")]
+type BridgeReport = rgf_controller::ros::bridge::BridgeReport;
+#[cfg(not(feature = "ros2"))]
+type BridgeReport = ();
+
+#[derive(serde::Serialize)]
+struct Output<'a> {
+    #[serde(flatten)]
+    report: &'a LoopReport,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ros: Option<&'a BridgeReport>,
+}
+
+#[cfg(feature = "ros2")]
+fn print_bridge(b: &BridgeReport) {
+    let c = &b.counters;
+    println!(
+        "ROS 2 /{} (domain {}): subgoals {} received, {} accepted, {} rejected; obstacle sets {}; \
+         subgoal latency p50/p99/max {:.0}/{:.0}/{:.0} µs; {} joint states published",
+        b.namespace,
+        b.domain_id,
+        c.subgoals_received,
+        c.subgoals_accepted,
+        c.rejected(),
+        c.obstacle_sets_sent,
+        b.subgoal_latency.p50_us,
+        b.subgoal_latency.p99_us,
+        b.subgoal_latency.max_us,
+        b.joint_states_published
+    );
+}
+
+#[cfg(not(feature = "ros2"))]
+fn print_bridge(_: &BridgeReport) {}
 
 fn print_report(r: &LoopReport) {
     println!("stopped: {}", r.stop_reason);
@@ -207,13 +279,26 @@ fn print_report(r: &LoopReport) {
     }
 }
 
+/// Runs the loop; with `ros_clock` (the loop clock, readable from another thread) the ROS 2
+/// bridge runs beside it on its own, non-RT thread.
 fn drive<R: Robot, C: Clock>(
-    mut ctrl: Controller,
-    mut robot: R,
-    mut clock: C,
+    ctrl: Controller,
+    robot: R,
+    clock: C,
+    ros_clock: Option<&(dyn Fn() -> Time + Sync)>,
     args: &RunArgs,
     setup: &Setup,
-) -> Result<LoopReport, String> {
+) -> Result<(LoopReport, Option<BridgeReport>), String> {
+    #[cfg(feature = "ros2")]
+    if let Some(loop_now) = ros_clock {
+        return drive_ros(ctrl, robot, clock, loop_now, args, setup)
+            .map(|(r, b)| (r, Some(b)));
+    }
+    let _ = ros_clock;
+    drive_local(ctrl, robot, clock, args, setup).map(|r| (r, None))
+}
+
+fn realtime(args: &RunArgs, setup: &Setup) {
     let cfg = &setup.loaded.config.rt;
     if !args.sim_time && cfg.realtime {
         let rt = setup_realtime(cfg.priority, cfg.lock_memory);
@@ -221,6 +306,121 @@ fn drive<R: Robot, C: Clock>(
             eprintln!("warning: {w}");
         }
     }
+}
+
+fn start<R: Robot, C: Clock>(robot: &mut R, clock: &mut C) -> Result<(), String> {
+    robot
+        .configure(clock)
+        .map_err(|e| format!("configure: {e}"))?;
+    robot
+        .activate(clock)
+        .map_err(|e| format!("activate: {e}"))
+}
+
+fn finish<R: Robot, C: Clock>(robot: &mut R, clock: &mut C) -> Result<(), String> {
+    robot
+        .deactivate(clock)
+        .map_err(|e| format!("deactivate: {e}"))?;
+    robot
+        .shutdown(clock)
+        .map_err(|e| format!("shutdown: {e}"))
+}
+
+/// The loop with the ROS 2 bridge on a second thread; the bridge is up (its DDS threads
+/// started) before the RT setup, so none of them inherits SCHED_FIFO.
+#[cfg(feature = "ros2")]
+fn drive_ros<R: Robot, C: Clock>(
+    mut ctrl: Controller,
+    mut robot: R,
+    mut clock: C,
+    loop_now: &(dyn Fn() -> Time + Sync),
+    args: &RunArgs,
+    setup: &Setup,
+) -> Result<(LoopReport, BridgeReport), String> {
+    use rgf_controller::ros::{bridge, node};
+    let rc = &setup.loaded.config;
+    let bcfg = bridge::BridgeConfig {
+        namespace: args.ns.clone().unwrap_or_else(|| rc.ros.namespace.clone()),
+        domain_id: node::domain_id(rc.ros.domain_id)?,
+        peers: args.peers.clone(),
+        limits: rgf_controller::rt::input::InputLimits {
+            workspace_min: rc.input.workspace_min,
+            workspace_max: rc.input.workspace_max,
+            max_age_s: rc.input.max_age_s,
+        },
+        fixed_subgoal: args.subgoal,
+        fixed_validity_s: CLI_SUBGOAL_VALIDITY_S,
+        diagnostics_period_s: 0.5,
+    };
+    let mut inputs: Queue<Input, { rgf_controller::rt::input::INPUT_QUEUE }> = Queue::new();
+    let (mut tx, mut rx) = inputs.split();
+    let mut telemetry: Queue<Telemetry, 64> = Queue::new();
+    let (mut tel_tx, mut tel_rx) = telemetry.split();
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc_like(move || stop.store(true, Ordering::Relaxed));
+    }
+    let done = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
+        let (bcfg, model, done) = (&bcfg, &setup.model, &done);
+        let h = std::thread::Builder::new()
+            .name("ros-bridge".into())
+            .spawn_scoped(s, move || {
+                bridge::run(bcfg, model, &mut tx, &mut tel_rx, loop_now, done, ready_tx)
+            })
+            .map_err(|e| format!("bridge thread: {e}"))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                let _ = h.join();
+                return Err(format!("ROS 2: {e} (run with --no-ros to go without)"));
+            }
+            Err(_) => return Err("ROS 2 bridge thread died".into()),
+        }
+        if !args.json {
+            println!(
+                "ROS 2: /{} on domain {}, peers {:?}",
+                bcfg.namespace, bcfg.domain_id, bcfg.peers
+            );
+        }
+        realtime(args, setup);
+        let result = start(&mut robot, &mut clock).map(|()| {
+            let until = args
+                .duration
+                .map(|d| clock.now() + Duration::from_secs_f64(d));
+            let opts = RunOptions {
+                until,
+                stop: &stop,
+                sim_time: false,
+            };
+            run_loop(
+                &mut ctrl,
+                &mut robot,
+                &mut clock,
+                &mut rx,
+                Some(&mut tel_tx),
+                &mut |_, _| {},
+                &opts,
+            )
+        });
+        done.store(true, Ordering::Release);
+        let b = h.join().map_err(|_| "ROS 2 bridge thread panicked".to_string())?;
+        let report = result?;
+        finish(&mut robot, &mut clock)?;
+        Ok((report, b))
+    })
+}
+
+fn drive_local<R: Robot, C: Clock>(
+    mut ctrl: Controller,
+    mut robot: R,
+    mut clock: C,
+    args: &RunArgs,
+    setup: &Setup,
+) -> Result<LoopReport, String> {
+    realtime(args, setup);
     robot
         .configure(&mut clock)
         .map_err(|e| format!("configure: {e}"))?;

@@ -1,0 +1,533 @@
+//! Validation and conversion of incoming ROS 2 messages into RT-loop inputs, and of loop
+//! telemetry into ROS 2 time. Pure functions (no DDS), so every rejection is unit-tested.
+//!
+//! ROS time is the system clock (nanoseconds since the Unix epoch); loop time is the RT
+//! loop's monotonic clock. A [`TimeMap`] taken at receipt maps one onto the other.
+
+use super::msgs::{builtin, geometry_msgs, rgf};
+use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
+use crate::rt::input::{check_obstacles, check_subgoal, InputLimits, ObstacleSet, Rejection, Subgoal};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use rgf_hal::Time;
+use serde::Serialize;
+
+/// How far a stamp may lie in the future (clock skew between laptop and robot), s.
+pub const FUTURE_TOLERANCE_S: f64 = 0.1;
+
+/// The world frame's name; empty `frame_id`s are taken as this too.
+pub const WORLD_FRAME: &str = "world";
+
+/// ROS time ↔ loop time at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct TimeMap {
+    /// ROS time now (ns since the epoch).
+    pub ros_now_ns: i64,
+    /// Loop time now.
+    pub loop_now: Time,
+}
+
+impl TimeMap {
+    /// The map at (ROS now, loop now).
+    pub fn new(ros_now_ns: i64, loop_now: Time) -> Self {
+        Self {
+            ros_now_ns,
+            loop_now,
+        }
+    }
+
+    /// A ROS stamp on the loop clock; `None` before the loop clock's epoch (ancient).
+    pub fn to_loop(&self, t: builtin::Time) -> Option<Time> {
+        let loop_ns = self.loop_now.as_duration().as_nanos() as i128
+            + (t.to_nanos() as i128 - self.ros_now_ns as i128);
+        (loop_ns >= 0).then(|| Time::from_nanos(loop_ns.min(u64::MAX as i128) as u64))
+    }
+
+    /// A loop time as a ROS stamp.
+    pub fn to_ros(&self, t: Time) -> builtin::Time {
+        let d = t.as_duration().as_nanos() as i128 - self.loop_now.as_duration().as_nanos() as i128;
+        builtin::Time::from_nanos((self.ros_now_ns as i128 + d) as i64)
+    }
+
+    /// Seconds from `t` (ROS) to now; negative for stamps in the future.
+    pub fn age_s(&self, t: builtin::Time) -> f64 {
+        (self.ros_now_ns - t.to_nanos()) as f64 * 1e-9
+    }
+}
+
+/// Why the bridge dropped a message before it reached the RT loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reject {
+    /// One of the loop's own checks.
+    Input(Rejection),
+    /// Stamped further in the future than [`FUTURE_TOLERANCE_S`].
+    Future,
+    /// A frame other than the world frame.
+    WrongFrame,
+    /// More obstacles than the loop holds.
+    TooMany,
+    /// Array lengths that do not match, unknown obstacle type, bad stamp field.
+    Malformed,
+}
+
+impl From<Rejection> for Reject {
+    fn from(r: Rejection) -> Self {
+        Reject::Input(r)
+    }
+}
+
+/// Counters of what the bridge received, accepted and rejected (by reason).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Counters {
+    /// Subgoal messages received.
+    pub subgoals_received: u64,
+    /// Subgoals handed to the loop.
+    pub subgoals_accepted: u64,
+    /// Obstacle arrays received.
+    pub obstacles_received: u64,
+    /// Obstacle arrays accepted.
+    pub obstacles_accepted: u64,
+    /// Peer sphere messages received.
+    pub peer_spheres_received: u64,
+    /// Peer sphere messages accepted.
+    pub peer_spheres_accepted: u64,
+    /// Obstacle sets handed to the loop.
+    pub obstacle_sets_sent: u64,
+    /// Rejected: NaN or ±∞.
+    pub rejected_non_finite: u64,
+    /// Rejected: stale or already expired.
+    pub rejected_stale: u64,
+    /// Rejected: stamped in the future.
+    pub rejected_future: u64,
+    /// Rejected: sequence number not increasing.
+    pub rejected_out_of_order: u64,
+    /// Rejected: outside the workspace box.
+    pub rejected_out_of_workspace: u64,
+    /// Rejected: quaternion not unit.
+    pub rejected_bad_orientation: u64,
+    /// Rejected: invalid obstacle.
+    pub rejected_bad_obstacle: u64,
+    /// Rejected: too many obstacles.
+    pub rejected_too_many: u64,
+    /// Rejected: wrong frame.
+    pub rejected_wrong_frame: u64,
+    /// Rejected: malformed.
+    pub rejected_malformed: u64,
+    /// Dropped: the input queue was full.
+    pub queue_full: u64,
+}
+
+impl Counters {
+    /// Counts one rejection.
+    pub fn count(&mut self, r: Reject) {
+        let c = match r {
+            Reject::Input(Rejection::NonFinite) => &mut self.rejected_non_finite,
+            Reject::Input(Rejection::Stale) => &mut self.rejected_stale,
+            Reject::Input(Rejection::OutOfOrder) => &mut self.rejected_out_of_order,
+            Reject::Input(Rejection::OutOfWorkspace) => &mut self.rejected_out_of_workspace,
+            Reject::Input(Rejection::BadOrientation) => &mut self.rejected_bad_orientation,
+            Reject::Input(Rejection::BadObstacle) => &mut self.rejected_bad_obstacle,
+            Reject::Future => &mut self.rejected_future,
+            Reject::WrongFrame => &mut self.rejected_wrong_frame,
+            Reject::TooMany => &mut self.rejected_too_many,
+            Reject::Malformed => &mut self.rejected_malformed,
+        };
+        *c += 1;
+    }
+
+    /// All rejections.
+    pub fn rejected(&self) -> u64 {
+        self.rejected_non_finite
+            + self.rejected_stale
+            + self.rejected_future
+            + self.rejected_out_of_order
+            + self.rejected_out_of_workspace
+            + self.rejected_bad_orientation
+            + self.rejected_bad_obstacle
+            + self.rejected_too_many
+            + self.rejected_wrong_frame
+            + self.rejected_malformed
+    }
+}
+
+fn check_frame(frame: &str) -> Result<(), Reject> {
+    if frame.is_empty() || frame == WORLD_FRAME || frame == "/world" {
+        Ok(())
+    } else {
+        Err(Reject::WrongFrame)
+    }
+}
+
+/// The loop time of a stamp, refusing future and malformed stamps; stamps slightly in the
+/// future (within the tolerance) are taken as now.
+fn stamp_to_loop(t: builtin::Time, map: &TimeMap) -> Result<Time, Reject> {
+    if !t.is_valid() {
+        return Err(Reject::Malformed);
+    }
+    if map.age_s(t) < -FUTURE_TOLERANCE_S {
+        return Err(Reject::Future);
+    }
+    let l = map.to_loop(t).ok_or(Reject::Input(Rejection::Stale))?;
+    Ok(l.min(map.loop_now))
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn pose_finite(p: &geometry_msgs::Pose) -> bool {
+    let (a, q) = (p.position, p.orientation);
+    finite(&[a.x, a.y, a.z, q.x, q.y, q.z, q.w])
+}
+
+/// A subgoal message as a loop [`Subgoal`], with every check of the loop done here first.
+pub fn subgoal(
+    m: &rgf::Subgoal,
+    map: &TimeMap,
+    last_seq: Option<u64>,
+    lim: &InputLimits,
+) -> Result<Subgoal, Reject> {
+    if !pose_finite(&m.pose) || !finite(&m.q_final) {
+        return Err(Rejection::NonFinite.into());
+    }
+    check_frame(&m.header.frame_id)?;
+    if !m.q_final.is_empty() && !m.joint_names.is_empty() && m.q_final.len() != m.joint_names.len() {
+        return Err(Reject::Malformed);
+    }
+    let stamp = stamp_to_loop(m.header.stamp, map)?;
+    if !m.valid_until.is_valid() {
+        return Err(Reject::Malformed);
+    }
+    let valid_until = map
+        .to_loop(m.valid_until)
+        .ok_or(Reject::Input(Rejection::Stale))?;
+    let o = m.pose.orientation;
+    let s = Subgoal {
+        seq: m.seq,
+        stamp,
+        valid_until,
+        position: m.pose.position.into(),
+        orientation: m.orientation_constrained.then_some([o.w, o.x, o.y, o.z]),
+    };
+    check_subgoal(&s, map.loop_now, last_seq, lim)?;
+    Ok(s)
+}
+
+fn v3(v: geometry_msgs::Vector3) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+fn p3(v: geometry_msgs::Point) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+fn rotation(q: geometry_msgs::Quaternion) -> Result<Matrix3<f64>, Reject> {
+    let n = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(Rejection::BadOrientation.into());
+    }
+    Ok(*UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z))
+        .to_rotation_matrix()
+        .matrix())
+}
+
+/// One `rgf_msgs/Obstacle` as a fabric obstacle.
+pub fn obstacle(o: &rgf::Obstacle) -> Result<Obstacle, Reject> {
+    let nums = [
+        o.pose.position.x,
+        o.pose.position.y,
+        o.pose.position.z,
+        o.pose.orientation.x,
+        o.pose.orientation.y,
+        o.pose.orientation.z,
+        o.pose.orientation.w,
+        o.half_extents.x,
+        o.half_extents.y,
+        o.half_extents.z,
+        o.radius,
+        o.point_b.x,
+        o.point_b.y,
+        o.point_b.z,
+        o.normal.x,
+        o.normal.y,
+        o.normal.z,
+        o.offset,
+        o.velocity.x,
+        o.velocity.y,
+        o.velocity.z,
+        o.acceleration.x,
+        o.acceleration.y,
+        o.acceleration.z,
+    ];
+    if !finite(&nums) {
+        return Err(Rejection::NonFinite.into());
+    }
+    let c = p3(o.pose.position);
+    let shape = match o.type_ {
+        rgf::Obstacle::SPHERE => Shape::Sphere {
+            center: c,
+            radius: o.radius,
+        },
+        rgf::Obstacle::BOX => Shape::Box {
+            center: c,
+            rotation: rotation(o.pose.orientation)?,
+            half_extents: v3(o.half_extents),
+        },
+        rgf::Obstacle::CAPSULE => Shape::Capsule {
+            a: c,
+            b: p3(o.point_b),
+            radius: o.radius,
+        },
+        rgf::Obstacle::PLANE => Shape::Plane {
+            normal: v3(o.normal),
+            offset: o.offset,
+        },
+        _ => return Err(Reject::Malformed),
+    };
+    let ob = Obstacle {
+        shape,
+        velocity: v3(o.velocity),
+        acceleration: v3(o.acceleration),
+    };
+    if !ob.is_valid() {
+        return Err(Rejection::BadObstacle.into());
+    }
+    Ok(ob)
+}
+
+/// An obstacle array: its loop stamp and obstacles.
+pub fn obstacles(
+    m: &rgf::ObstacleArray,
+    map: &TimeMap,
+    lim: &InputLimits,
+) -> Result<(Time, Vec<Obstacle>), Reject> {
+    check_frame(&m.header.frame_id)?;
+    let stamp = stamp_to_loop(m.header.stamp, map)?;
+    if map.loop_now.secs_since(stamp) > lim.max_age_s {
+        return Err(Rejection::Stale.into());
+    }
+    if m.obstacles.len() > MAX_OBSTACLES {
+        return Err(Reject::TooMany);
+    }
+    let v = m.obstacles.iter().map(obstacle).collect::<Result<Vec<_>, _>>()?;
+    Ok((stamp, v))
+}
+
+/// Another robot's collision spheres as moving sphere obstacles.
+pub fn peer_spheres(
+    m: &rgf::CollisionSpheres,
+    map: &TimeMap,
+    lim: &InputLimits,
+) -> Result<(Time, Vec<Obstacle>), Reject> {
+    check_frame(&m.header.frame_id)?;
+    let stamp = stamp_to_loop(m.header.stamp, map)?;
+    if map.loop_now.secs_since(stamp) > lim.max_age_s {
+        return Err(Rejection::Stale.into());
+    }
+    let n = m.centers.len();
+    if m.radii.len() != n || !(m.velocities.is_empty() || m.velocities.len() == n) {
+        return Err(Reject::Malformed);
+    }
+    if n > MAX_OBSTACLES {
+        return Err(Reject::TooMany);
+    }
+    let mut v = Vec::with_capacity(n);
+    for i in 0..n {
+        let vel = m.velocities.get(i).copied().unwrap_or_default();
+        let ob = Obstacle {
+            shape: Shape::Sphere {
+                center: p3(m.centers[i]),
+                radius: m.radii[i],
+            },
+            velocity: v3(vel),
+            acceleration: Vector3::zeros(),
+        };
+        if !finite(&[m.centers[i].x, m.centers[i].y, m.centers[i].z, m.radii[i], vel.x, vel.y, vel.z]) {
+            return Err(Rejection::NonFinite.into());
+        }
+        if !ob.is_valid() {
+            return Err(Rejection::BadObstacle.into());
+        }
+        v.push(ob);
+    }
+    Ok((stamp, v))
+}
+
+/// One obstacle snapshot for the loop from the sources still fresh at `map.loop_now`
+/// (perception's array, each peer's spheres); stamped with the oldest source included.
+pub fn merge<'a>(
+    sources: impl IntoIterator<Item = &'a (Time, Vec<Obstacle>)>,
+    map: &TimeMap,
+    lim: &InputLimits,
+) -> Result<ObstacleSet, Reject> {
+    let mut set = ObstacleSet {
+        stamp: map.loop_now,
+        obstacles: heapless::Vec::new(),
+    };
+    for (stamp, obs) in sources {
+        if map.loop_now.secs_since(*stamp) > lim.max_age_s {
+            continue;
+        }
+        set.stamp = set.stamp.min(*stamp);
+        for o in obs {
+            set.obstacles.push(*o).map_err(|_| Reject::TooMany)?;
+        }
+    }
+    check_obstacles(&set, map.loop_now, lim)?;
+    Ok(set)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::std_msgs::Header;
+
+    const NOW_NS: i64 = 1_800_000_000_000_000_000;
+
+    fn map() -> TimeMap {
+        TimeMap::new(NOW_NS, Time::from_secs_f64(100.0))
+    }
+
+    fn lim() -> InputLimits {
+        InputLimits {
+            workspace_min: [-10.0, -10.0, 0.0],
+            workspace_max: [10.0, 10.0, 1.5],
+            max_age_s: 0.5,
+        }
+    }
+
+    fn at(offset_s: f64) -> builtin::Time {
+        builtin::Time::from_nanos(NOW_NS + (offset_s * 1e9) as i64)
+    }
+
+    fn good() -> rgf::Subgoal {
+        rgf::Subgoal {
+            header: Header::new(at(-0.01), "world"),
+            seq: 7,
+            valid_until: at(0.5),
+            pose: geometry_msgs::Pose {
+                position: [1.0, 0.4, 0.6].into(),
+                orientation: Default::default(),
+            },
+            orientation_constrained: false,
+            joint_names: vec![],
+            q_final: vec![],
+        }
+    }
+
+    #[test]
+    fn converts_times() {
+        let m = map();
+        let l = m.to_loop(at(-0.25)).unwrap();
+        assert!((l.as_secs_f64() - 99.75).abs() < 1e-9);
+        assert_eq!(m.to_ros(l), at(-0.25));
+        assert_eq!(m.to_loop(at(-200.0)), None);
+    }
+
+    #[test]
+    fn accepts_a_good_subgoal() {
+        let s = subgoal(&good(), &map(), Some(6), &lim()).unwrap();
+        assert_eq!(s.seq, 7);
+        assert_eq!(s.position, [1.0, 0.4, 0.6]);
+        assert!((s.valid_until.as_secs_f64() - 100.5).abs() < 1e-6);
+        assert_eq!(s.orientation, None);
+        let mut c = good();
+        c.orientation_constrained = true;
+        c.pose.orientation = geometry_msgs::Quaternion { x: 0.0, y: 1.0, z: 0.0, w: 0.0 };
+        let s = subgoal(&c, &map(), None, &lim()).unwrap();
+        assert_eq!(s.orientation, Some([0.0, 0.0, 1.0, 0.0]));
+    }
+
+    #[test]
+    fn rejects_each_kind_of_bad_subgoal() {
+        let r = |m: rgf::Subgoal, last: Option<u64>| subgoal(&m, &map(), last, &lim()).unwrap_err();
+        let mut m = good();
+        m.pose.position.y = f64::NAN;
+        assert_eq!(r(m, None), Reject::Input(Rejection::NonFinite));
+        let mut m = good();
+        m.pose.orientation.w = f64::INFINITY;
+        assert_eq!(r(m, None), Reject::Input(Rejection::NonFinite));
+        assert_eq!(r(good(), Some(7)), Reject::Input(Rejection::OutOfOrder));
+        let mut m = good();
+        m.header.stamp = at(-2.0);
+        assert_eq!(r(m, None), Reject::Input(Rejection::Stale));
+        let mut m = good();
+        m.valid_until = at(-0.001);
+        assert_eq!(r(m, None), Reject::Input(Rejection::Stale));
+        let mut m = good();
+        m.header.stamp = at(1.0);
+        assert_eq!(r(m, None), Reject::Future);
+        let mut m = good();
+        m.pose.position.z = 3.0;
+        assert_eq!(r(m, None), Reject::Input(Rejection::OutOfWorkspace));
+        let mut m = good();
+        m.orientation_constrained = true;
+        m.pose.orientation.x = 1.0;
+        assert_eq!(r(m, None), Reject::Input(Rejection::BadOrientation));
+        let mut m = good();
+        m.header.frame_id = "base_link".into();
+        assert_eq!(r(m, None), Reject::WrongFrame);
+        let mut c = Counters::default();
+        c.count(Reject::Future);
+        c.count(Reject::Input(Rejection::Stale));
+        assert_eq!((c.rejected_future, c.rejected_stale, c.rejected()), (1, 1, 2));
+    }
+
+    #[test]
+    fn converts_and_checks_obstacles() {
+        let sphere = rgf::Obstacle {
+            type_: rgf::Obstacle::SPHERE,
+            pose: geometry_msgs::Pose {
+                position: [2.0, 0.0, 0.5].into(),
+                orientation: Default::default(),
+            },
+            radius: 0.2,
+            velocity: [0.1, 0.0, 0.0].into(),
+            ..Default::default()
+        };
+        let table = rgf::Obstacle {
+            type_: rgf::Obstacle::BOX,
+            pose: geometry_msgs::Pose::default(),
+            half_extents: [0.5, 0.4, 0.35].into(),
+            ..Default::default()
+        };
+        let arr = rgf::ObstacleArray {
+            header: Header::new(at(-0.05), ""),
+            obstacles: vec![sphere.clone(), table],
+        };
+        let (_, v) = obstacles(&arr, &map(), &lim()).unwrap();
+        assert_eq!(v.len(), 2);
+        let mut bad = arr.clone();
+        bad.obstacles[0].radius = -1.0;
+        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::Input(Rejection::BadObstacle));
+        let mut bad = arr.clone();
+        bad.obstacles[1].pose.orientation.w = 2.0;
+        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::Input(Rejection::BadOrientation));
+        let mut bad = arr.clone();
+        bad.obstacles[0].type_ = 9;
+        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::Malformed);
+        let mut bad = arr.clone();
+        bad.obstacles = vec![sphere; MAX_OBSTACLES + 1];
+        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::TooMany);
+        let mut old = arr.clone();
+        old.header.stamp = at(-1.0);
+        assert_eq!(obstacles(&old, &map(), &lim()).unwrap_err(), Reject::Input(Rejection::Stale));
+
+        let peer = rgf::CollisionSpheres {
+            header: Header::new(at(-0.02), "world"),
+            robot: "robot2".into(),
+            centers: vec![[3.0, 0.0, 0.3].into()],
+            radii: vec![0.4],
+            velocities: vec![],
+        };
+        let p = peer_spheres(&peer, &map(), &lim()).unwrap();
+        let mut badp = peer.clone();
+        badp.radii.push(1.0);
+        assert_eq!(peer_spheres(&badp, &map(), &lim()).unwrap_err(), Reject::Malformed);
+        // Merge: stale sources are left out; the set is stamped with the oldest included.
+        let a = obstacles(&arr, &map(), &lim()).unwrap();
+        let stale = (Time::from_secs_f64(10.0), v.clone());
+        let set = merge([&a, &p, &stale], &map(), &lim()).unwrap();
+        assert_eq!(set.obstacles.len(), 3);
+        assert_eq!(set.stamp, a.0);
+    }
+}

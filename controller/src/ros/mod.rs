@@ -1,0 +1,47 @@
+//! The ROS 2 link (feature `ros2`): message types ([`msgs`], standard messages and
+//! `rgf_msgs`), validation and time conversion ([`convert`]), node and QoS helpers
+//! ([`node`]) and the controller's bridge thread ([`bridge`]).
+//!
+//! Topics of robot `<ns>` (all under `/<ns>/`):
+//!
+//! | topic | type | QoS | controller |
+//! |---|---|---|---|
+//! | `subgoal` | `rgf_msgs/Subgoal` | reliable, keep-last 10, volatile | in |
+//! | `obstacles` | `rgf_msgs/ObstacleArray` | reliable, keep-last 1, volatile | in |
+//! | `/<peer>/collision_spheres` | `rgf_msgs/CollisionSpheres` | best effort, keep-last 1 | in |
+//! | `joint_states` | `sensor_msgs/JointState` | best effort, keep-last 1 | out |
+//! | `ee_pose` | `geometry_msgs/PoseStamped` | best effort, keep-last 1 | out |
+//! | `collision_spheres` | `rgf_msgs/CollisionSpheres` | best effort, keep-last 1 | out |
+//! | `diagnostics` | `diagnostic_msgs/DiagnosticArray` | reliable, keep-last 10 | out |
+
+pub mod bridge;
+pub mod convert;
+pub mod msgs;
+pub mod node;
+
+/// The mio (1.x) that ros2-client's subscriptions register with.
+pub use mio;
+
+/// Topic names (relative to the robot's namespace).
+pub mod topics {
+    /// Planner → controller subgoals.
+    pub const SUBGOAL: &str = "subgoal";
+    /// Perception → planner, controller obstacles.
+    pub const OBSTACLES: &str = "obstacles";
+    /// Robot state.
+    pub const JOINT_STATES: &str = "joint_states";
+    /// Tool pose.
+    pub const EE_POSE: &str = "ee_pose";
+    /// This robot's collision spheres, for the others.
+    pub const COLLISION_SPHERES: &str = "collision_spheres";
+    /// Health.
+    pub const DIAGNOSTICS: &str = "diagnostics";
+    /// Perception → planner grasp candidate.
+    pub const GRASP_CANDIDATE: &str = "grasp_candidate";
+    /// Planner → RViz etc.: the subgoal pose.
+    pub const EE_SUBGOAL: &str = "ee_subgoal";
+    /// Planner waypoints.
+    pub const PLANNED_TRAJECTORY: &str = "planned_trajectory";
+    /// Planner markers.
+    pub const MARKERS: &str = "planner_markers";
+}

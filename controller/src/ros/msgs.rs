@@ -1,0 +1,623 @@
+//! ROS 2 message types as serde structs, field for field in `.msg` order (the CDR wire order).
+//!
+//! Standard messages (`builtin_interfaces`, `std_msgs`, `geometry_msgs`, `sensor_msgs`,
+//! `trajectory_msgs`, `visualization_msgs`, `diagnostic_msgs`) and this project's
+//! `rgf_msgs` (`deploy/ros/rgf_msgs/msg/*.msg`, buildable with colcon). Each type names its
+//! ROS 2 package and type through [`RosType`], from which the DDS type name
+//! `pkg::msg::dds_::Name_` follows.
+//!
+//! Distro differences: `visualization_msgs/Marker` gained `texture_resource`, `texture`,
+//! `uv_coordinates` and `mesh_file` after Humble; they are on the wire only with the
+//! `jazzy` feature.
+
+use ros2_client::Message;
+use serde::{Deserialize, Serialize};
+
+/// A message type with its ROS 2 package and name.
+pub trait RosType: Message + Send + 'static {
+    /// ROS 2 package, e.g. `sensor_msgs`.
+    const PACKAGE: &'static str;
+    /// Type name, e.g. `JointState`.
+    const NAME: &'static str;
+    /// The DDS type name, `pkg::msg::dds_::Name_`.
+    fn dds_type_name() -> String {
+        format!("{}::msg::dds_::{}_", Self::PACKAGE, Self::NAME)
+    }
+}
+
+macro_rules! ros_type {
+    ($t:ty, $pkg:literal, $name:literal) => {
+        impl Message for $t {}
+        impl RosType for $t {
+            const PACKAGE: &'static str = $pkg;
+            const NAME: &'static str = $name;
+        }
+    };
+}
+
+/// `builtin_interfaces/Time` and `Duration`.
+pub mod builtin {
+    use super::*;
+
+    /// `builtin_interfaces/Time`: seconds and nanoseconds since the Unix epoch (ROS time).
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+    pub struct Time {
+        /// Seconds.
+        pub sec: i32,
+        /// Nanoseconds, < 1e9.
+        pub nanosec: u32,
+    }
+
+    impl Time {
+        /// From nanoseconds since the epoch (saturating at the i32 second range).
+        pub fn from_nanos(ns: i64) -> Self {
+            let sec = ns.div_euclid(1_000_000_000);
+            let nanosec = ns.rem_euclid(1_000_000_000) as u32;
+            Self {
+                sec: sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32,
+                nanosec,
+            }
+        }
+        /// Nanoseconds since the epoch.
+        pub fn to_nanos(self) -> i64 {
+            self.sec as i64 * 1_000_000_000 + self.nanosec as i64
+        }
+        /// Whether `nanosec` is in range.
+        pub fn is_valid(self) -> bool {
+            self.nanosec < 1_000_000_000
+        }
+        /// The system clock now (ROS time without simulation).
+        pub fn now() -> Self {
+            Self::from_nanos(system_now_ns())
+        }
+    }
+
+    /// `builtin_interfaces/Duration`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+    pub struct Duration {
+        /// Seconds.
+        pub sec: i32,
+        /// Nanoseconds, < 1e9.
+        pub nanosec: u32,
+    }
+
+    impl Duration {
+        /// From seconds.
+        pub fn from_secs_f64(s: f64) -> Self {
+            let t = Time::from_nanos((s * 1e9) as i64);
+            Self {
+                sec: t.sec,
+                nanosec: t.nanosec,
+            }
+        }
+    }
+
+    /// The system clock (CLOCK_REALTIME) in nanoseconds since the epoch.
+    pub fn system_now_ns() -> i64 {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as i64)
+            .unwrap_or(0)
+    }
+}
+
+/// `std_msgs`.
+pub mod std_msgs {
+    use super::*;
+
+    /// `std_msgs/Header`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Header {
+        /// Stamp (ROS time).
+        pub stamp: builtin::Time,
+        /// Frame.
+        pub frame_id: String,
+    }
+    ros_type!(Header, "std_msgs", "Header");
+
+    impl Header {
+        /// A header in `frame` stamped `stamp`.
+        pub fn new(stamp: builtin::Time, frame: &str) -> Self {
+            Self {
+                stamp,
+                frame_id: frame.into(),
+            }
+        }
+    }
+
+    /// `std_msgs/ColorRGBA`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct ColorRGBA {
+        /// Red.
+        pub r: f32,
+        /// Green.
+        pub g: f32,
+        /// Blue.
+        pub b: f32,
+        /// Alpha.
+        pub a: f32,
+    }
+}
+
+/// `geometry_msgs`.
+pub mod geometry_msgs {
+    use super::*;
+
+    /// `geometry_msgs/Point`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Point {
+        /// x.
+        pub x: f64,
+        /// y.
+        pub y: f64,
+        /// z.
+        pub z: f64,
+    }
+
+    /// `geometry_msgs/Vector3`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Vector3 {
+        /// x.
+        pub x: f64,
+        /// y.
+        pub y: f64,
+        /// z.
+        pub z: f64,
+    }
+
+    /// `geometry_msgs/Quaternion` (x, y, z, w order on the wire).
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct Quaternion {
+        /// x.
+        pub x: f64,
+        /// y.
+        pub y: f64,
+        /// z.
+        pub z: f64,
+        /// w.
+        pub w: f64,
+    }
+
+    impl Default for Quaternion {
+        fn default() -> Self {
+            Self {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            }
+        }
+    }
+
+    /// `geometry_msgs/Pose`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Pose {
+        /// Position.
+        pub position: Point,
+        /// Orientation.
+        pub orientation: Quaternion,
+    }
+
+    /// `geometry_msgs/PoseStamped`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct PoseStamped {
+        /// Header.
+        pub header: std_msgs::Header,
+        /// Pose.
+        pub pose: Pose,
+    }
+    ros_type!(PoseStamped, "geometry_msgs", "PoseStamped");
+
+    impl From<[f64; 3]> for Point {
+        fn from([x, y, z]: [f64; 3]) -> Self {
+            Self { x, y, z }
+        }
+    }
+    impl From<Point> for [f64; 3] {
+        fn from(p: Point) -> Self {
+            [p.x, p.y, p.z]
+        }
+    }
+    impl From<[f64; 3]> for Vector3 {
+        fn from([x, y, z]: [f64; 3]) -> Self {
+            Self { x, y, z }
+        }
+    }
+    impl From<Vector3> for [f64; 3] {
+        fn from(p: Vector3) -> Self {
+            [p.x, p.y, p.z]
+        }
+    }
+}
+
+/// `sensor_msgs`.
+pub mod sensor_msgs {
+    use super::*;
+
+    /// `sensor_msgs/JointState`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct JointState {
+        /// Header.
+        pub header: std_msgs::Header,
+        /// Joint names.
+        pub name: Vec<String>,
+        /// Positions (rad or m).
+        pub position: Vec<f64>,
+        /// Velocities.
+        pub velocity: Vec<f64>,
+        /// Efforts.
+        pub effort: Vec<f64>,
+    }
+    ros_type!(JointState, "sensor_msgs", "JointState");
+
+    /// `sensor_msgs/CompressedImage` (inside Jazzy's Marker).
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct CompressedImage {
+        /// Header.
+        pub header: std_msgs::Header,
+        /// jpeg, png, ...
+        pub format: String,
+        /// Bytes.
+        pub data: Vec<u8>,
+    }
+}
+
+/// `trajectory_msgs`.
+pub mod trajectory_msgs {
+    use super::*;
+
+    /// `trajectory_msgs/JointTrajectoryPoint`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct JointTrajectoryPoint {
+        /// Positions.
+        pub positions: Vec<f64>,
+        /// Velocities.
+        pub velocities: Vec<f64>,
+        /// Accelerations.
+        pub accelerations: Vec<f64>,
+        /// Efforts.
+        pub effort: Vec<f64>,
+        /// Time from the trajectory's start.
+        pub time_from_start: builtin::Duration,
+    }
+
+    /// `trajectory_msgs/JointTrajectory`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct JointTrajectory {
+        /// Header.
+        pub header: std_msgs::Header,
+        /// Joint names.
+        pub joint_names: Vec<String>,
+        /// Points.
+        pub points: Vec<JointTrajectoryPoint>,
+    }
+    ros_type!(JointTrajectory, "trajectory_msgs", "JointTrajectory");
+}
+
+/// `visualization_msgs`.
+pub mod visualization_msgs {
+    use super::*;
+    use geometry_msgs::{Point, Pose, Vector3};
+    use std_msgs::ColorRGBA;
+
+    /// `visualization_msgs/UVCoordinate` (Jazzy).
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct UVCoordinate {
+        /// u.
+        pub u: f32,
+        /// v.
+        pub v: f32,
+    }
+
+    /// `visualization_msgs/MeshFile` (Jazzy).
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct MeshFile {
+        /// File name.
+        pub filename: String,
+        /// Raw mesh.
+        pub data: Vec<u8>,
+    }
+
+    /// `visualization_msgs/Marker` (Humble layout, plus the Jazzy fields with `jazzy`).
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Marker {
+        /// Header.
+        pub header: std_msgs::Header,
+        /// Namespace.
+        pub ns: String,
+        /// Id within the namespace.
+        pub id: i32,
+        /// Marker type (`SPHERE`, `LINE_STRIP`, ...).
+        #[serde(rename = "type")]
+        pub type_: i32,
+        /// `ADD`, `DELETE`, `DELETEALL`.
+        pub action: i32,
+        /// Pose.
+        pub pose: Pose,
+        /// Scale.
+        pub scale: Vector3,
+        /// Colour.
+        pub color: ColorRGBA,
+        /// Lifetime (0: forever).
+        pub lifetime: builtin::Duration,
+        /// Frame locked.
+        pub frame_locked: bool,
+        /// Points (lists, strips).
+        pub points: Vec<Point>,
+        /// Per-point colours.
+        pub colors: Vec<ColorRGBA>,
+        /// Texture (Jazzy).
+        #[cfg(feature = "jazzy")]
+        pub texture_resource: String,
+        /// Texture (Jazzy).
+        #[cfg(feature = "jazzy")]
+        pub texture: sensor_msgs::CompressedImage,
+        /// Texture coordinates (Jazzy).
+        #[cfg(feature = "jazzy")]
+        pub uv_coordinates: Vec<UVCoordinate>,
+        /// Text.
+        pub text: String,
+        /// Mesh resource.
+        pub mesh_resource: String,
+        /// Embedded mesh (Jazzy).
+        #[cfg(feature = "jazzy")]
+        pub mesh_file: MeshFile,
+        /// Use the mesh's materials.
+        pub mesh_use_embedded_materials: bool,
+    }
+
+    impl Marker {
+        /// `ARROW`.
+        pub const ARROW: i32 = 0;
+        /// `CUBE`.
+        pub const CUBE: i32 = 1;
+        /// `SPHERE`.
+        pub const SPHERE: i32 = 2;
+        /// `CYLINDER`.
+        pub const CYLINDER: i32 = 3;
+        /// `LINE_STRIP`.
+        pub const LINE_STRIP: i32 = 4;
+        /// `SPHERE_LIST`.
+        pub const SPHERE_LIST: i32 = 7;
+        /// `ADD`.
+        pub const ADD: i32 = 0;
+        /// `DELETEALL`.
+        pub const DELETEALL: i32 = 3;
+    }
+
+    /// `visualization_msgs/MarkerArray`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct MarkerArray {
+        /// Markers.
+        pub markers: Vec<Marker>,
+    }
+    ros_type!(MarkerArray, "visualization_msgs", "MarkerArray");
+}
+
+/// `diagnostic_msgs`.
+pub mod diagnostic_msgs {
+    use super::*;
+
+    /// `diagnostic_msgs/KeyValue`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct KeyValue {
+        /// Key.
+        pub key: String,
+        /// Value.
+        pub value: String,
+    }
+
+    /// `diagnostic_msgs/DiagnosticStatus`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct DiagnosticStatus {
+        /// `OK`, `WARN`, `ERROR`, `STALE` (a `byte` on the wire).
+        pub level: u8,
+        /// Component name.
+        pub name: String,
+        /// Human-readable state.
+        pub message: String,
+        /// Hardware id.
+        pub hardware_id: String,
+        /// Values.
+        pub values: Vec<KeyValue>,
+    }
+
+    impl DiagnosticStatus {
+        /// OK.
+        pub const OK: u8 = 0;
+        /// WARN.
+        pub const WARN: u8 = 1;
+        /// ERROR.
+        pub const ERROR: u8 = 2;
+        /// STALE.
+        pub const STALE: u8 = 3;
+
+        /// The value under `key`, if any.
+        pub fn value(&self, key: &str) -> Option<&str> {
+            self.values
+                .iter()
+                .find(|kv| kv.key == key)
+                .map(|kv| kv.value.as_str())
+        }
+    }
+
+    /// `diagnostic_msgs/DiagnosticArray`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct DiagnosticArray {
+        /// Header.
+        pub header: std_msgs::Header,
+        /// Statuses.
+        pub status: Vec<DiagnosticStatus>,
+    }
+    ros_type!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
+}
+
+/// `rgf_msgs` (`deploy/ros/rgf_msgs/msg/`).
+pub mod rgf {
+    use super::*;
+    use geometry_msgs::{Point, Pose, Vector3};
+
+    /// `rgf_msgs/Subgoal`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Subgoal {
+        /// stamp: when planned; frame_id: world.
+        pub header: std_msgs::Header,
+        /// Strictly increasing.
+        pub seq: u64,
+        /// Tracked until then.
+        pub valid_until: builtin::Time,
+        /// Tool-frame pose.
+        pub pose: Pose,
+        /// Whether the orientation is tracked too.
+        pub orientation_constrained: bool,
+        /// Names of `q_final`.
+        pub joint_names: Vec<String>,
+        /// q_T.
+        pub q_final: Vec<f64>,
+    }
+    ros_type!(Subgoal, "rgf_msgs", "Subgoal");
+
+    /// `rgf_msgs/Obstacle`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Obstacle {
+        /// `SPHERE`, `BOX`, `CAPSULE`, `PLANE`.
+        #[serde(rename = "type")]
+        pub type_: u8,
+        /// Centre / orientation / capsule end a.
+        pub pose: Pose,
+        /// Box half extents.
+        pub half_extents: Vector3,
+        /// Sphere, capsule radius.
+        pub radius: f64,
+        /// Capsule end b.
+        pub point_b: Point,
+        /// Plane normal.
+        pub normal: Vector3,
+        /// Plane offset.
+        pub offset: f64,
+        /// Velocity.
+        pub velocity: Vector3,
+        /// Acceleration.
+        pub acceleration: Vector3,
+    }
+
+    impl Obstacle {
+        /// Sphere.
+        pub const SPHERE: u8 = 0;
+        /// Box.
+        pub const BOX: u8 = 1;
+        /// Capsule.
+        pub const CAPSULE: u8 = 2;
+        /// Plane.
+        pub const PLANE: u8 = 3;
+    }
+
+    /// `rgf_msgs/ObstacleArray`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct ObstacleArray {
+        /// stamp: observation time.
+        pub header: std_msgs::Header,
+        /// Obstacles.
+        pub obstacles: Vec<Obstacle>,
+    }
+    ros_type!(ObstacleArray, "rgf_msgs", "ObstacleArray");
+
+    /// `rgf_msgs/CollisionSpheres`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct CollisionSpheres {
+        /// stamp: measurement time.
+        pub header: std_msgs::Header,
+        /// Namespace of the robot.
+        pub robot: String,
+        /// Centres.
+        pub centers: Vec<Point>,
+        /// Radii.
+        pub radii: Vec<f64>,
+        /// Centre velocities.
+        pub velocities: Vec<Vector3>,
+    }
+    ros_type!(CollisionSpheres, "rgf_msgs", "CollisionSpheres");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every `rgf_msgs` .msg file lists the fields of its Rust type in the same order.
+    #[test]
+    fn msg_files_match_rust_field_order() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/ros/rgf_msgs/msg/");
+        let fields = |name: &str| -> Vec<String> {
+            std::fs::read_to_string(format!("{dir}{name}.msg"))
+                .unwrap()
+                .lines()
+                .map(|l| l.split('#').next().unwrap().trim().to_string())
+                .filter(|l| !l.is_empty() && !l.contains('='))
+                .map(|l| l.split_whitespace().nth(1).unwrap().to_string())
+                .collect()
+        };
+        let json_keys = |v: serde_json::Value| -> Vec<String> {
+            // serde_json keeps insertion order only with preserve_order; compare sets and
+            // check order through the CDR-like field list below instead.
+            let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+            k.sort();
+            k
+        };
+        let sorted = |mut v: Vec<String>| {
+            v.sort();
+            v
+        };
+        assert_eq!(
+            sorted(fields("Subgoal")),
+            json_keys(serde_json::to_value(rgf::Subgoal::default()).unwrap())
+        );
+        assert_eq!(
+            sorted(fields("Obstacle")),
+            json_keys(serde_json::to_value(rgf::Obstacle::default()).unwrap())
+        );
+        assert_eq!(
+            sorted(fields("ObstacleArray")),
+            json_keys(serde_json::to_value(rgf::ObstacleArray::default()).unwrap())
+        );
+        assert_eq!(
+            sorted(fields("CollisionSpheres")),
+            json_keys(serde_json::to_value(rgf::CollisionSpheres::default()).unwrap())
+        );
+        // Order: serialize to a field-order-preserving string and compare positions.
+        for (name, text) in [
+            ("Subgoal", serde_json::to_string(&rgf::Subgoal::default()).unwrap()),
+            ("Obstacle", serde_json::to_string(&rgf::Obstacle::default()).unwrap()),
+            (
+                "CollisionSpheres",
+                serde_json::to_string(&rgf::CollisionSpheres::default()).unwrap(),
+            ),
+        ] {
+            let pos: Vec<usize> = fields(name)
+                .iter()
+                .map(|f| text.find(&format!("\"{f}\":")).unwrap())
+                .collect();
+            assert!(pos.windows(2).all(|w| w[0] < w[1]), "{name}: {pos:?}");
+        }
+    }
+
+    #[test]
+    fn dds_type_names_follow_ros2() {
+        assert_eq!(
+            rgf::Subgoal::dds_type_name(),
+            "rgf_msgs::msg::dds_::Subgoal_"
+        );
+        assert_eq!(
+            sensor_msgs::JointState::dds_type_name(),
+            "sensor_msgs::msg::dds_::JointState_"
+        );
+    }
+
+    #[test]
+    fn time_round_trips() {
+        let t = builtin::Time::from_nanos(1_700_000_000_123_456_789);
+        assert_eq!((t.sec, t.nanosec), (1_700_000_000, 123_456_789));
+        assert_eq!(t.to_nanos(), 1_700_000_000_123_456_789);
+        let n = builtin::Time::from_nanos(-1);
+        assert_eq!((n.sec, n.nanosec), (-1, 999_999_999));
+    }
+}

@@ -1,0 +1,18 @@
+# An end-effector subgoal from the planner to the controller (/<robot>/subgoal).
+# The field order is the wire (CDR) order: the Rust type rgf_controller::ros::msgs::rgf::Subgoal
+# matches it field by field.
+
+# stamp: when the plan was made (ROS time); frame_id: "world" (or empty).
+std_msgs/Header header
+# Strictly increasing, also across planner restarts (rgf-planner starts at its start time
+# in microseconds since the epoch). Not above the last accepted one: rejected as out of order.
+uint64 seq
+# After this time (ROS time) the controller no longer tracks it and holds.
+builtin_interfaces/Time valid_until
+# Tool-frame pose FK(q_T) in the world frame.
+geometry_msgs/Pose pose
+# false: only the position is tracked (orientation is informative).
+bool orientation_constrained
+# The planned final configuration q_T (optional; empty or one value per name).
+string[] joint_names
+float64[] q_final
