@@ -55,6 +55,12 @@ enum Cmd {
         /// Cold multi-start: stop after this many starts solved.
         #[arg(long)]
         enough_solved: Option<usize>,
+        /// Worker threads for the cold multi-start.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// QP Hessian model: exact (default), bfgs, cost.
+        #[arg(long)]
+        hessian: Option<String>,
     },
 }
 
@@ -124,10 +130,24 @@ fn main() -> ExitCode {
             repeat,
             out,
             enough_solved,
+            threads,
+            hessian,
         } => {
             let mut settings = SqpSettings::default();
             if let Some(k) = enough_solved {
                 settings.enough_solved = k;
+            }
+            if let Some(t) = threads {
+                settings.threads = t;
+            }
+            match hessian.as_deref() {
+                None | Some("exact") => {}
+                Some("bfgs") => settings.hessian = rgf_planner::sqp::HessianMode::BlockBfgs,
+                Some("cost") => settings.hessian = rgf_planner::sqp::HessianMode::CostOnly,
+                Some(h) => {
+                    eprintln!("error: --hessian {h}: expected exact, bfgs or cost");
+                    return ExitCode::from(2);
+                }
             }
             let a0 = rgf_planner::alloc_count::count();
             let opt = rgf_planner::bench::BenchOptions {
