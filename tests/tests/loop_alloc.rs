@@ -4,7 +4,9 @@
 
 use heapless::spsc::Queue;
 use rgf_controller::fabrics::{Obstacle, Shape};
-use rgf_controller::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Subgoal, Telemetry};
+use rgf_controller::rt::{
+    run_loop, Controller, Input, ObstacleSet, RunOptions, Subgoal, Telemetry,
+};
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Lifecycle, SimClock, Time};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -77,8 +79,21 @@ fn loop_ticks_do_not_allocate() {
         stop: &stop,
         sim_time: true,
     };
-    let rep = run_loop(&mut ctrl, &mut robot, &mut clock, &mut rx, Some(&mut ttx), &mut hook, &opts);
+    let rep = run_loop(
+        &mut ctrl,
+        &mut robot,
+        &mut clock,
+        &mut rx,
+        Some(&mut ttx),
+        &mut hook,
+        &opts,
+    );
     assert_eq!(rep.stop_reason, "duration");
     assert!(at_end > 0, "the run was shorter than 750 ticks");
-    assert_eq!(at_end - at_10, 0, "{} allocations in 740 ticks", at_end - at_10);
+    assert_eq!(
+        at_end - at_10,
+        0,
+        "{} allocations in 740 ticks",
+        at_end - at_10
+    );
 }
