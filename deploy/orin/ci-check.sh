@@ -94,12 +94,14 @@ done_step "fabric step bench"
 if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
     step "rgf-controller tests for $TARGET under qemu"
     # Library unit tests (kinematics, fabrics, rt, config, ROS 2 message encoding: no DDS
-    # context), the binaries' unit tests and the integration tests on the robot model,
-    # the golden fabrics files (../shared, by absolute path) and check-config.
+    # context) and the integration tests on the robot model, the golden fabrics files
+    # (../shared, found by absolute path) and check-config (its aarch64 binary started
+    # through qemu). The binaries have no unit tests: not built, to save their LTO links.
+    # RGF_ORIN_TEST_ARGS replaces the selection.
+    # shellcheck disable=SC2086
     RGF_EXE_RUNNER="qemu-aarch64-static -L /usr/aarch64-linux-gnu" \
         cargo test -p rgf-controller --target "$TARGET" --release \
-        --lib --bins --test kinematics --test golden --test model_errors --test no_alloc \
-        --test check_config
+        ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test golden --test model_errors --test no_alloc --test check_config}
     done_step "aarch64 tests"
 fi
 
