@@ -60,7 +60,7 @@ fn loop_ticks_do_not_allocate() {
         tick += 1;
         // Inputs and telemetry flow every tick, as in the real process.
         let _ = tx.enqueue(Input::Subgoal(Subgoal::at(tick, now, 0.5, [1.0, 0.4, 0.6])));
-        if tick % 5 == 0 {
+        if tick.is_multiple_of(5) {
             let _ = tx.enqueue(Input::Obstacles(ObstacleSet {
                 stamp: now,
                 obstacles: obstacles.clone(),

@@ -28,7 +28,7 @@ fn run(robot: &mut Faulty, secs: f64, feed_until: f64) -> (LoopReport, Controlle
     let mut modes = Vec::new();
     let mut hook = |now: Time, c: &mut Controller| {
         modes.push(c.mode());
-        if now.secs_since(start) < feed_until && seq % 3 == 0 || seq == 0 {
+        if now.secs_since(start) < feed_until && seq.is_multiple_of(3) || seq == 0 {
             let _ = tx.enqueue(Input::Subgoal(Subgoal::at(seq + 1, now, 0.5, GOAL)));
         }
         seq += 1;
