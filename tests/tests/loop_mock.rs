@@ -24,7 +24,7 @@ fn run(robot: &mut Faulty, secs: f64, feed_until: f64) -> (LoopReport, Controlle
     let (mut tx, mut rx) = q.split();
     let stop = AtomicBool::new(false);
     let start = clock.now();
-    let mut seq = 0;
+    let mut seq = 0u64;
     let mut modes = Vec::new();
     let mut hook = |now: Time, c: &mut Controller| {
         modes.push(c.mode());
