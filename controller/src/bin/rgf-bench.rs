@@ -222,6 +222,7 @@ fn bench_fabrics(
     let (mut goal, mut obs) = scene(&st.q, &mut data, &mut rng);
     let mut times: Vec<u64> = Vec::with_capacity(steps);
     let (mut allocs, mut errors, mut scenes, mut active) = (0u64, 0usize, 1usize, 0usize);
+    let mut active_self = 0usize;
     let mut min_clearance = f64::INFINITY;
     for n in 0..warmup + steps {
         if n > 0 && n % period == 0 {
@@ -238,6 +239,7 @@ fn bench_fabrics(
             times.push((t1 - t0).as_nanos() as u64);
             allocs += a1 - a0;
             active += data.active_leaves;
+            active_self += data.active_self_pairs;
             min_clearance = min_clearance.min(data.min_clearance);
         }
         match r {
@@ -256,6 +258,11 @@ fn bench_fabrics(
         }
     }
     let mean = times.iter().sum::<u64>() as f64 / times.len().max(1) as f64;
+    let loadavg = std::fs::read_to_string("/proc/loadavg").ok().and_then(|s| {
+        s.split_whitespace()
+            .next()
+            .and_then(|v| v.parse::<f64>().ok())
+    });
     times.sort_unstable();
     let out = serde_json::json!({
         "obstacles": k,
@@ -273,7 +280,10 @@ fn bench_fabrics(
         "errors": errors,
         "scenes": scenes,
         "active_leaves_mean": active as f64 / times.len().max(1) as f64,
+        "active_self_pairs_mean": active_self as f64 / times.len().max(1) as f64,
         "min_clearance": min_clearance,
+        "calib_dep_madd_ns": calibrate(),
+        "loadavg_1min": loadavg,
     });
     if json {
         println!("{out}");
@@ -284,4 +294,22 @@ fn bench_fabrics(
         );
     }
     Ok(())
+}
+
+/// Machine speed right now: ns per dependent multiply-add (≈ 2 ns on an idle 3 GHz
+/// core; larger when the core is shared), so figures from a loaded machine can be read.
+fn calibrate() -> f64 {
+    let (b, c) = (
+        std::hint::black_box(1.000_000_1f64),
+        std::hint::black_box(1e-9f64),
+    );
+    let n = 20_000_000u32;
+    let mut x = 1.0f64;
+    let t = Instant::now();
+    for _ in 0..n {
+        x = x * b + c;
+    }
+    let dt = t.elapsed().as_secs_f64();
+    std::hint::black_box(x);
+    (dt * 1e9 / n as f64 * 1000.0).round() / 1000.0
 }

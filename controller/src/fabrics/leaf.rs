@@ -36,8 +36,33 @@ fn window(x: f64, support: f64) -> (f64, f64) {
     } else if x >= support {
         (0.0, 0.0)
     } else {
-        let t = 1.0 - x / support;
-        (t * t, -2.0 * t / support)
+        let inv = 1.0 / support;
+        let t = 1.0 - x * inv;
+        (t * t, -2.0 * t * inv)
+    }
+}
+
+/// x^p for the small integer powers of the leaf expressions (multiplications, no libm).
+#[inline]
+pub fn ipow(x: f64, p: i32) -> f64 {
+    match p {
+        0 => 1.0,
+        1 => x,
+        2 => x * x,
+        3 => x * x * x,
+        4 => {
+            let y = x * x;
+            y * y
+        }
+        5 => {
+            let y = x * x;
+            y * y * x
+        }
+        6 => {
+            let y = x * x * x;
+            y * y
+        }
+        _ => x.powi(p),
     }
 }
 
@@ -49,13 +74,14 @@ pub fn barrier(b: &Barrier, x: f64, xd: f64) -> Scalar {
     if w == 0.0 {
         return Scalar::default();
     }
+    let inv_x = 1.0 / x;
     let ge = if b.energy_gated { gate(xd) } else { 1.0 };
-    let xe = x.powi(-b.energy_power);
+    let xe = ipow(inv_x, b.energy_power);
     let k = b.energy_gain * xe * w;
-    let dk = b.energy_gain * (-(b.energy_power as f64) * xe / x * w + xe * dw);
+    let dk = b.energy_gain * (-(b.energy_power as f64) * xe * inv_x * w + xe * dw);
     let m = 2.0 * k * ge;
     let gg = if b.geometry_gated { gate(xd) } else { 1.0 };
-    let h = -b.geometry_gain * x.powi(-b.geometry_power) * gg * xd * xd;
+    let h = -b.geometry_gain * ipow(inv_x, b.geometry_power) * gg * xd * xd;
     Scalar {
         m,
         f: m * h,

@@ -11,6 +11,9 @@
 //! Nothing here allocates, locks or panics on bad data: capacities are compile-time
 //! (`heapless`), non-finite inputs and singular metrics return a [`StepError`].
 
+// Index loops read like the formulas in the dense 9×9 kernels.
+#![allow(clippy::needless_range_loop)]
+
 pub mod leaf;
 pub mod obstacle;
 pub mod params;
@@ -19,7 +22,7 @@ pub use obstacle::{Obstacle, Shape};
 pub use params::{Attractor, Barrier, Damper, DistanceConvention, FabricParams, ForcingType};
 
 use crate::kinematics::{self, AxisKin, Data, PointKin};
-use crate::model::{JointMotion, Model, MAX_SPHERES};
+use crate::model::{JointMotion, Model, MAX_SELF_PAIRS, MAX_SPHERES};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Most obstacles one step accepts.
@@ -246,14 +249,231 @@ pub struct FabricData<const N: usize> {
     pub min_leaf: LeafId,
     /// Number of collision / self-collision leaves that contributed in the last step.
     pub active_leaves: usize,
-    acc: [SphereAcc; MAX_SPHERES],
+    /// How many of those were self-collision pairs.
+    pub active_self_pairs: usize,
+    ws: [SphereWs<N>; MAX_SPHERES],
 }
 
+/// Per-sphere scratch of one step: kinematics and the summed obstacle leaves in the
+/// sphere's 3-D task space.
 #[derive(Debug, Clone, Copy)]
-struct SphereAcc {
-    a: Matrix3<f64>,
+struct SphereWs<const N: usize> {
+    p: Vector3<f64>,
+    pd: Vector3<f64>,
+    jdqd: Vector3<f64>,
+    /// Joints moving the sphere (bit k = DoF k).
+    mask: u64,
+    /// Columns 0..cols of J can be non-zero.
+    cols: usize,
+    has_j: bool,
+    active: bool,
+    /// Σ m g gᵀ, upper triangle (xx, xy, xz, yy, yz, zz).
+    a: [f64; 6],
     b: Vector3<f64>,
     be: Vector3<f64>,
+    /// The sphere's kinematics with J (valid when `has_j`).
+    pk: PointKin<N>,
+}
+
+impl<const N: usize> SphereWs<N> {
+    fn zero() -> Self {
+        Self {
+            p: Vector3::zeros(),
+            pd: Vector3::zeros(),
+            jdqd: Vector3::zeros(),
+            mask: 0,
+            cols: 0,
+            has_j: false,
+            active: false,
+            a: [0.0; 6],
+            b: Vector3::zeros(),
+            be: Vector3::zeros(),
+            pk: PointKin::default(),
+        }
+    }
+
+    /// Fills `pk` (J) on first use.
+    #[inline]
+    fn ensure_j(&mut self, model: &Model<N>, kin: &Data<N>, s: &crate::model::SphereSpec) {
+        if !self.has_j {
+            kinematics::point(model, kin, s.frame, &s.center, &mut self.pk);
+            self.has_j = true;
+        }
+    }
+}
+
+/// Sphere obstacles of one step, structure of arrays.
+#[derive(Debug, Clone, Copy)]
+struct SphereSoa {
+    n: usize,
+    cx: [f64; MAX_OBSTACLES],
+    cy: [f64; MAX_OBSTACLES],
+    cz: [f64; MAX_OBSTACLES],
+    r: [f64; MAX_OBSTACLES],
+    idx: [u16; MAX_OBSTACLES],
+}
+
+impl Default for SphereSoa {
+    fn default() -> Self {
+        Self {
+            n: 0,
+            cx: [0.0; MAX_OBSTACLES],
+            cy: [0.0; MAX_OBSTACLES],
+            cz: [0.0; MAX_OBSTACLES],
+            r: [0.0; MAX_OBSTACLES],
+            idx: [0; MAX_OBSTACLES],
+        }
+    }
+}
+
+impl<const N: usize> SphereWs<N> {
+    /// Adds one barrier leaf with task gradient `g` (3-D) to the sphere's sums; whether it
+    /// contributed anything.
+    #[inline]
+    fn add_leaf(
+        &mut self,
+        barrier: &Barrier,
+        p: &FabricParams,
+        g: &Vector3<f64>,
+        x: f64,
+        xd: f64,
+        curv: f64,
+    ) -> bool {
+        let e = leaf::barrier(barrier, x.max(p.x_floor), xd);
+        if e.m == 0.0 && e.f == 0.0 && e.fe == 0.0 {
+            return false;
+        }
+        let a = &mut self.a;
+        a[0] += e.m * g.x * g.x;
+        a[1] += e.m * g.x * g.y;
+        a[2] += e.m * g.x * g.z;
+        a[3] += e.m * g.y * g.y;
+        a[4] += e.m * g.y * g.z;
+        a[5] += e.m * g.z * g.z;
+        self.b += g * (e.f + p.curvature_sign * e.m * curv);
+        self.be += g * (e.fe + e.m * curv);
+        self.active = true;
+        true
+    }
+}
+
+/// All DoF bits.
+#[inline]
+const fn full_mask<const N: usize>() -> u64 {
+    if N >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << N) - 1
+    }
+}
+
+/// Adds Jᵀ A J (upper triangle only), Jᵀ b and Jᵀ b_e of one sphere, over the columns
+/// that can be non-zero.
+#[inline]
+fn pull_back_sphere<const N: usize>(
+    ws: &SphereWs<N>,
+    m: &mut SMatrix<f64, N, N>,
+    f: &mut SVector<f64, N>,
+    fe: &mut SVector<f64, N>,
+) {
+    let [a00, a01, a02, a11, a12, a22] = ws.a;
+    let cols = ws.cols.min(N);
+    let jc: &[[f64; 3]; N] = &ws.pk.j.data.0;
+    let mm: &mut [[f64; N]; N] = &mut m.data.0;
+    let mut aj = [[0.0f64; 3]; N];
+    for c in 0..cols {
+        let j = jc[c];
+        aj[c] = [
+            a00 * j[0] + a01 * j[1] + a02 * j[2],
+            a01 * j[0] + a11 * j[1] + a12 * j[2],
+            a02 * j[0] + a12 * j[1] + a22 * j[2],
+        ];
+        f[c] += j[0] * ws.b.x + j[1] * ws.b.y + j[2] * ws.b.z;
+        fe[c] += j[0] * ws.be.x + j[1] * ws.be.y + j[2] * ws.be.z;
+    }
+    for c in 0..cols {
+        let ajc = aj[c];
+        let col = &mut mm[c];
+        for r in 0..=c {
+            let jr = jc[r];
+            col[r] += jr[0] * ajc[0] + jr[1] * ajc[1] + jr[2] * ajc[2];
+        }
+    }
+}
+
+/// Copies the upper triangle onto the lower one.
+#[inline]
+fn symmetrize_from_upper<const N: usize>(m: &mut SMatrix<f64, N, N>) {
+    for c in 0..N {
+        for r in c + 1..N {
+            m[(r, c)] = m[(c, r)];
+        }
+    }
+}
+
+/// Cholesky factor U (upper, Uᵀ U = M + εI) of a symmetric matrix, read from its upper
+/// triangle. Stored by columns: `u[j][k]` = U(k, j), k ≤ j.
+#[derive(Debug, Clone, Copy)]
+struct Chol<const N: usize> {
+    u: [[f64; N]; N],
+    inv_diag: [f64; N],
+}
+
+impl<const N: usize> Chol<N> {
+    /// None when M + εI is not positive definite (or holds NaN).
+    #[inline]
+    fn new(m: &SMatrix<f64, N, N>, eps: f64) -> Option<Self> {
+        let mm: &[[f64; N]; N] = &m.data.0;
+        let mut u = [[0.0f64; N]; N];
+        let mut inv_diag = [0.0f64; N];
+        for j in 0..N {
+            let uj = u[j];
+            let mut d = mm[j][j] + eps;
+            for k in 0..j {
+                d -= uj[k] * uj[k];
+            }
+            if !(d > 0.0 && d.is_finite()) {
+                return None;
+            }
+            let ujj = d.sqrt();
+            let inv = 1.0 / ujj;
+            u[j][j] = ujj;
+            inv_diag[j] = inv;
+            for i in j + 1..N {
+                let mut s = mm[i][j];
+                let ui = &u[i];
+                for k in 0..j {
+                    s -= uj[k] * ui[k];
+                }
+                u[i][j] = s * inv;
+            }
+        }
+        Some(Self { u, inv_diag })
+    }
+
+    /// (M + εI)⁻¹ v.
+    #[inline]
+    fn solve(&self, v: &SVector<f64, N>) -> SVector<f64, N> {
+        let u = &self.u;
+        let mut y = [0.0f64; N];
+        for j in 0..N {
+            let uj = &u[j];
+            let mut s = v[j];
+            for k in 0..j {
+                s -= uj[k] * y[k];
+            }
+            y[j] = s * self.inv_diag[j];
+        }
+        for j in (0..N).rev() {
+            let xj = y[j] * self.inv_diag[j];
+            y[j] = xj;
+            let uj = &u[j];
+            for k in 0..j {
+                y[k] -= uj[k] * xj;
+            }
+        }
+        SVector::from(y)
+    }
 }
 
 impl<const N: usize> FabricData<N> {
@@ -265,11 +485,8 @@ impl<const N: usize> FabricData<N> {
             min_clearance: f64::INFINITY,
             min_leaf: LeafId::None,
             active_leaves: 0,
-            acc: [SphereAcc {
-                a: Matrix3::zeros(),
-                b: Vector3::zeros(),
-                be: Vector3::zeros(),
-            }; MAX_SPHERES],
+            active_self_pairs: 0,
+            ws: [SphereWs::zero(); MAX_SPHERES],
         }
     }
 }
@@ -339,125 +556,278 @@ impl Fabric {
 
         let qd = state.qd;
         kinematics::forward(model, &mut data.kin, &state.q, &qd);
-        kinematics::spheres(model, &mut data.kin);
 
         let sigma = p.curvature_sign;
         let mut m_g = SMatrix::<f64, N, N>::identity() * p.base_inertia;
         let mut f_g = SVector::<f64, N>::zeros();
         let mut fe_g = SVector::<f64, N>::zeros();
-        data.min_clearance = f64::INFINITY;
-        data.min_leaf = LeafId::None;
-        data.active_leaves = 0;
+        let mut min_clearance = f64::INFINITY;
+        let mut min_leaf = LeafId::None;
+        let mut active_leaves = 0;
 
-        // Obstacle leaves, accumulated per robot sphere in its 3-D task space.
+        // Every sphere's centre, velocity and J̇q̇ from its frame's motion (J is computed
+        // only for spheres that end up with an active leaf).
         let spheres = model.spheres();
+        let frames = model.frames();
         for (si, s) in spheres.iter().enumerate() {
-            let kin = &data.kin.spheres[si];
-            let mut acc = SphereAcc {
-                a: Matrix3::zeros(),
-                b: Vector3::zeros(),
-                be: Vector3::zeros(),
-            };
-            let mut active = false;
-            let mut pdot: Option<Vector3<f64>> = None;
-            for (oi, o) in obstacles.iter().enumerate() {
-                let d = o.shape.distance(&kin.p);
-                let clearance = d.core - d.core_radius - s.radius;
-                if clearance < data.min_clearance {
-                    data.min_clearance = clearance;
-                    data.min_leaf = LeafId::Obstacle {
-                        sphere: si as u16,
-                        obstacle: oi as u16,
-                    };
-                }
-                let (x, scale) = match (p.distance, &o.shape) {
-                    (_, Shape::Plane { .. }) => (clearance, 1.0),
-                    (DistanceConvention::Normalized, _) if d.is_sphere => {
-                        let sr = s.radius + d.core_radius;
-                        (d.core / sr - 1.0, sr)
-                    }
-                    _ => (clearance, 1.0),
-                };
-                let barrier = if matches!(o.shape, Shape::Plane { .. }) {
-                    &p.plane
-                } else {
-                    &p.collision
-                };
-                if x >= barrier.support {
-                    continue;
-                }
-                let pd = *pdot.get_or_insert_with(|| kin.j * qd);
-                let dd = pd - o.velocity;
-                let g = d.normal / scale;
-                let xd = g.dot(&dd);
-                let curv =
-                    (d.normal.dot(&(kin.jdqd - o.acceleration)) + d.curvature_term(&dd)) / scale;
-                let e = leaf::barrier(barrier, x.max(p.x_floor), xd);
-                if e.m == 0.0 && e.f == 0.0 && e.fe == 0.0 {
-                    continue;
-                }
-                acc.a += (g * g.transpose()) * e.m;
-                acc.b += g * (e.f + sigma * e.m * curv);
-                acc.be += g * (e.fe + e.m * curv);
-                active = true;
-                data.active_leaves += 1;
-            }
-            if active {
-                let aj = acc.a * kin.j;
-                m_g += kin.j.transpose() * aj;
-                f_g += kin.j.transpose() * acc.b;
-                fe_g += kin.j.transpose() * acc.be;
-            }
-            data.acc[si] = acc;
+            let f = data.kin.frame(s.frame);
+            let r = f.rotation * s.center;
+            let w_r = f.omega.cross(&r);
+            let mask = frames[s.frame].dof_mask;
+            let ws = &mut data.ws[si];
+            ws.p = f.position + r;
+            ws.pd = f.velocity + w_r;
+            ws.jdqd = f.accel + f.alpha.cross(&r) + f.omega.cross(&w_r);
+            ws.mask = mask;
+            ws.cols = (64 - mask.leading_zeros() as usize).min(N);
+            ws.has_j = false;
+            ws.active = false;
+            ws.a = [0.0; 6];
+            ws.b = Vector3::zeros();
+            ws.be = Vector3::zeros();
         }
 
-        // Self-collision leaves: rank-1 updates along (J_a − J_b)ᵀ g.
-        let b = &p.self_collision;
-        for (k, &(ia, ib)) in model.self_pairs().iter().enumerate() {
-            let (sa, sb) = (&spheres[ia as usize], &spheres[ib as usize]);
-            let (ka, kb) = (
-                &data.kin.spheres[ia as usize],
-                &data.kin.spheres[ib as usize],
-            );
-            let dvec = ka.p - kb.p;
-            let rr = sa.radius + sb.radius;
-            // Cheap reject on the squared distance before the square root.
-            if p.distance == DistanceConvention::Plain && b.support.is_finite() {
-                let reach = rr + b.support;
-                if dvec.norm_squared() >= reach * reach {
+        // Sphere obstacles (the common case) in structure-of-arrays form so the distance
+        // pass over them vectorizes; other shapes (and spheres beyond the capacity) take
+        // the general path.
+        let mut soa = SphereSoa::default();
+        let mut others = false;
+        for (oi, o) in obstacles.iter().enumerate() {
+            match o.shape {
+                Shape::Sphere { center, radius } if oi < MAX_OBSTACLES => {
+                    let k = soa.n;
+                    soa.cx[k] = center.x;
+                    soa.cy[k] = center.y;
+                    soa.cz[k] = center.z;
+                    soa.r[k] = radius;
+                    soa.idx[k] = oi as u16;
+                    soa.n += 1;
+                }
+                _ => others = true,
+            }
+        }
+        let ns = soa.n;
+
+        // Obstacle leaves, accumulated per robot sphere in its 3-D task space.
+        for (si, s) in spheres.iter().enumerate() {
+            let ws = &mut data.ws[si];
+            let mut dist = [0.0f64; MAX_OBSTACLES];
+            for ((((d, cx), cy), cz), _) in dist[..ns]
+                .iter_mut()
+                .zip(&soa.cx[..ns])
+                .zip(&soa.cy[..ns])
+                .zip(&soa.cz[..ns])
+                .zip(&soa.r[..ns])
+            {
+                let (dx, dy, dz) = (ws.p.x - cx, ws.p.y - cy, ws.p.z - cz);
+                *d = (dx * dx + dy * dy + dz * dz).sqrt();
+            }
+            let cb = &p.collision;
+            for k in 0..ns {
+                let (n, radius) = (dist[k], soa.r[k]);
+                let clearance = n - radius - s.radius;
+                if clearance < min_clearance {
+                    min_clearance = clearance;
+                    min_leaf = LeafId::Obstacle {
+                        sphere: si as u16,
+                        obstacle: soa.idx[k],
+                    };
+                }
+                let (x, inv_scale) = match p.distance {
+                    DistanceConvention::Normalized => {
+                        let inv = 1.0 / (s.radius + radius);
+                        (n * inv - 1.0, inv)
+                    }
+                    DistanceConvention::Plain => (clearance, 1.0),
+                };
+                if x >= cb.support {
                     continue;
                 }
+                let o = &obstacles[soa.idx[k] as usize];
+                let dv = ws.p - Vector3::new(soa.cx[k], soa.cy[k], soa.cz[k]);
+                let (normal, inv_n) = if n > 0.0 {
+                    let inv_n = 1.0 / n;
+                    (dv * inv_n, inv_n)
+                } else {
+                    (Vector3::z(), 0.0)
+                };
+                let dd = ws.pd - o.velocity;
+                let g = normal * inv_scale;
+                let xd = g.dot(&dd);
+                let n_dd = normal.dot(&dd);
+                let curv = (normal.dot(&(ws.jdqd - o.acceleration))
+                    + (dd.norm_squared() - n_dd * n_dd) * inv_n)
+                    * inv_scale;
+                if ws.add_leaf(cb, p, &g, x, xd, curv) {
+                    active_leaves += 1;
+                }
             }
+            if others {
+                for (oi, o) in obstacles.iter().enumerate() {
+                    if oi < MAX_OBSTACLES && matches!(o.shape, Shape::Sphere { .. }) {
+                        continue;
+                    }
+                    let barrier = if matches!(o.shape, Shape::Plane { .. }) {
+                        &p.plane
+                    } else {
+                        &p.collision
+                    };
+                    let d = o.shape.distance(&ws.p);
+                    let clearance = d.core - d.core_radius - s.radius;
+                    if clearance < min_clearance {
+                        min_clearance = clearance;
+                        min_leaf = LeafId::Obstacle {
+                            sphere: si as u16,
+                            obstacle: oi as u16,
+                        };
+                    }
+                    let (x, inv_scale) = match p.distance {
+                        DistanceConvention::Normalized if d.is_sphere => {
+                            let inv = 1.0 / (s.radius + d.core_radius);
+                            (d.core * inv - 1.0, inv)
+                        }
+                        _ => (clearance, 1.0),
+                    };
+                    if x >= barrier.support {
+                        continue;
+                    }
+                    let dd = ws.pd - o.velocity;
+                    let g = d.normal * inv_scale;
+                    let xd = g.dot(&dd);
+                    let curv = (d.normal.dot(&(ws.jdqd - o.acceleration)) + d.curvature_term(&dd))
+                        * inv_scale;
+                    if ws.add_leaf(barrier, p, &g, x, xd, curv) {
+                        active_leaves += 1;
+                    }
+                }
+            }
+            if ws.active {
+                ws.ensure_j(model, &data.kin, s);
+                pull_back_sphere(ws, &mut m_g, &mut f_g, &mut fe_g);
+            }
+        }
+
+        let active_obstacle = active_leaves;
+        // Self-collision leaves: rank-1 updates along (J_a − J_b)ᵀ g. Joints moving both
+        // spheres rigidly contribute exactly nothing to a distance's Jacobian (prismatic:
+        // equal columns; revolute: z × (p_a − p_b) ⊥ g), so only the joints that move
+        // one sphere of the pair but not the other are touched.
+        // Pass 1 culls on the squared distance (no square roots, no dependency between
+        // pairs); culled pairs have clearance ≥ `cull_floor`, so they only matter for the
+        // reported minimum when nothing nearer was seen (pass 3).
+        let b = &p.self_collision;
+        let pairs = model.self_pairs();
+        let mut live = [0u16; MAX_SELF_PAIRS];
+        let mut n_live = 0;
+        let mut culled = false;
+        for (k, &(ia, ib)) in pairs.iter().enumerate().take(MAX_SELF_PAIRS) {
+            let (ia, ib) = (ia as usize, ib as usize);
+            let dvec = data.ws[ia].p - data.ws[ib].p;
+            let rr = spheres[ia].radius + spheres[ib].radius;
+            let reach = match p.distance {
+                DistanceConvention::Plain => rr + b.support,
+                DistanceConvention::Normalized => rr * (1.0 + b.support),
+            };
+            if dvec.norm_squared() >= reach * reach {
+                culled = true;
+            } else {
+                live[n_live] = k as u16;
+                n_live += 1;
+            }
+        }
+        let cull_floor = match p.distance {
+            DistanceConvention::Plain => b.support,
+            DistanceConvention::Normalized => 0.0,
+        };
+        for &k in &live[..n_live] {
+            let k = k as usize;
+            let (ia, ib) = (pairs[k].0 as usize, pairs[k].1 as usize);
+            let (sa, sb) = (&spheres[ia], &spheres[ib]);
+            let dvec = data.ws[ia].p - data.ws[ib].p;
+            let rr = sa.radius + sb.radius;
             let dist = dvec.norm();
             let clearance = dist - rr;
-            if clearance < data.min_clearance {
-                data.min_clearance = clearance;
-                data.min_leaf = LeafId::SelfPair(k as u16);
+            if clearance < min_clearance {
+                min_clearance = clearance;
+                min_leaf = LeafId::SelfPair(k as u16);
             }
-            let (x, scale) = match p.distance {
-                DistanceConvention::Normalized => (dist / rr - 1.0, rr),
+            let (x, inv_scale) = match p.distance {
+                DistanceConvention::Normalized => {
+                    let inv = 1.0 / rr;
+                    (dist * inv - 1.0, inv)
+                }
                 DistanceConvention::Plain => (clearance, 1.0),
             };
             if x >= b.support || dist == 0.0 {
                 continue;
             }
-            let n = dvec / dist;
-            let g = n / scale;
-            let dd = ka.j * qd - kb.j * qd;
+            let inv_dist = 1.0 / dist;
+            let n = dvec * inv_dist;
+            let g = n * inv_scale;
+            let dd = data.ws[ia].pd - data.ws[ib].pd;
             let xd = g.dot(&dd);
-            let curv = (n.dot(&(ka.jdqd - kb.jdqd))
-                + (dd.norm_squared() - n.dot(&dd).powi(2)) / dist)
-                / scale;
+            let n_dd = n.dot(&dd);
+            let curv = (n.dot(&(data.ws[ia].jdqd - data.ws[ib].jdqd))
+                + (dd.norm_squared() - n_dd * n_dd) * inv_dist)
+                * inv_scale;
             let e = leaf::barrier(b, x.max(p.x_floor), xd);
             if e.m == 0.0 && e.f == 0.0 && e.fe == 0.0 {
                 continue;
             }
-            let row: SVector<f64, N> = ka.j.transpose() * g - kb.j.transpose() * g;
-            m_g.ger(e.m, &row, &row, 1.0);
-            f_g += row * (e.f + sigma * e.m * curv);
-            fe_g += row * (e.fe + e.m * curv);
-            data.active_leaves += 1;
+            let (ma, mb) = (data.ws[ia].mask, data.ws[ib].mask);
+            let (only_a, only_b) = (ma & !mb, mb & !ma);
+            if only_a != 0 {
+                data.ws[ia].ensure_j(model, &data.kin, sa);
+            }
+            if only_b != 0 {
+                data.ws[ib].ensure_j(model, &data.kin, sb);
+            }
+            // The row's non-zero entries, in ascending joint order.
+            let mut idx = [0usize; N];
+            let mut val = [0.0f64; N];
+            let mut cnt = 0;
+            let mut bits = (only_a | only_b) & full_mask::<N>();
+            while bits != 0 {
+                let c = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let v = if only_a & (1 << c) != 0 {
+                    g.dot(&data.ws[ia].pk.j.column(c))
+                } else {
+                    -g.dot(&data.ws[ib].pk.j.column(c))
+                };
+                idx[cnt] = c;
+                val[cnt] = v;
+                cnt += 1;
+            }
+            let (cf, cfe) = (e.f + sigma * e.m * curv, e.fe + e.m * curv);
+            let mm: &mut [[f64; N]; N] = &mut m_g.data.0;
+            for i in 0..cnt {
+                let (ri, vi) = (idx[i], val[i]);
+                let mi = e.m * vi;
+                for jx in i..cnt {
+                    mm[idx[jx]][ri] += mi * val[jx];
+                }
+                f_g[ri] += vi * cf;
+                fe_g[ri] += vi * cfe;
+            }
+            active_leaves += 1;
         }
+        if culled && min_clearance > cull_floor {
+            for (k, &(ia, ib)) in pairs.iter().enumerate() {
+                let (ia, ib) = (ia as usize, ib as usize);
+                let c = (data.ws[ia].p - data.ws[ib].p).norm()
+                    - spheres[ia].radius
+                    - spheres[ib].radius;
+                if c < min_clearance {
+                    min_clearance = c;
+                    min_leaf = LeafId::SelfPair(k as u16);
+                }
+            }
+        }
+        data.min_clearance = min_clearance;
+        data.min_leaf = min_leaf;
+        data.active_self_pairs = active_leaves - active_obstacle;
+        data.active_leaves = active_leaves;
 
         // Joint-limit leaves: x = q − q_min (J = +eᵢ) and x = q_max − q (J = −eᵢ).
         let lb = &p.limit;
@@ -473,6 +843,7 @@ impl Fabric {
             f_g[i] += lo.f - hi.f;
             fe_g[i] += lo.fe - hi.fe;
         }
+        symmetrize_from_upper(&mut m_g);
 
         // Attractors (the forced part).
         let mut m_f = m_g;
@@ -510,9 +881,8 @@ impl Fabric {
         }
 
         // Root: solve, energize, damp.
-        let eye = SMatrix::<f64, N, N>::identity() * p.eps;
-        let chol_g = (m_g + eye).cholesky().ok_or(StepError::SingularMetric)?;
-        let chol_f = (m_f + eye).cholesky().ok_or(StepError::SingularMetric)?;
+        let chol_g = Chol::new(&m_g, p.eps).ok_or(StepError::SingularMetric)?;
+        let chol_f = Chol::new(&m_f, p.eps).ok_or(StepError::SingularMetric)?;
         let h_g = chol_g.solve(&f_g);
         let h_f = chol_f.solve(&f_f);
         let qq = qd.dot(&qd);
