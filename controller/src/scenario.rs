@@ -2,7 +2,9 @@
 //! obstacles placed near the straight tool-to-goal path (the golden files' recipe), plus
 //! a kinematic double-integrator rollout.
 
-use crate::fabrics::{Command, Fabric, FabricData, Goal, Obstacle, Shape, State, StepError};
+use crate::fabrics::{
+    Command, Fabric, FabricData, Goal, LeafId, Obstacle, Shape, State, StepError,
+};
 use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::{SVector, Vector3};
@@ -90,6 +92,8 @@ pub struct RunResult {
     pub final_error: f64,
     /// Smallest clearance seen (m).
     pub min_clearance: f64,
+    /// The leaf that had it.
+    pub min_leaf: LeafId,
     /// Final ‖q̇‖.
     pub final_speed: f64,
     /// Whether a position ever left the joint limits.
@@ -120,6 +124,7 @@ pub fn run<const N: usize>(
         reached_at: None,
         final_error: f64::INFINITY,
         min_clearance: f64::INFINITY,
+        min_leaf: LeafId::None,
         final_speed: 0.0,
         left_limits: false,
         error: None,
@@ -133,7 +138,10 @@ pub fn run<const N: usize>(
                 break;
             }
         }
-        res.min_clearance = res.min_clearance.min(data.min_clearance);
+        if data.min_clearance < res.min_clearance {
+            res.min_clearance = data.min_clearance;
+            res.min_leaf = data.min_leaf;
+        }
         let err = (data.kin.frame_position(model.ee_frame()) - goal_pos).norm();
         res.final_error = err;
         if err < tol && res.reached_at.is_none() {

@@ -248,18 +248,22 @@ impl FabricParams {
 }
 
 impl Default for FabricParams {
-    /// Our tuned controller: metric distances with finite support (far leaves cost
-    /// nothing), a faster attractor and stronger near-goal damping than the reference.
+    /// Our tuned controller (see deploy/dinova/controller.toml `[fabrics]` and
+    /// controller/examples/tune.rs for the measurements behind each value): metric
+    /// distances with finite support (far leaves cost nothing and do not bias paths), a
+    /// barrier geometry 4× the reference's (gain 2 on 1/x², against 0.5 on 1/x⁵ of the
+    /// normalized distance, which is either too soft far out or too late close in), an
+    /// attractor 4× the reference's, and stronger near-goal damping.
     fn default() -> Self {
         let r = Self::reference();
         let collision = Barrier {
-            geometry_gain: 0.5,
+            geometry_gain: 2.0,
             geometry_power: 2,
             geometry_gated: true,
             energy_gain: 0.5,
             energy_power: 1,
             energy_gated: false,
-            support: 0.5,
+            support: 0.25,
         };
         Self {
             base_inertia: 0.2,
@@ -279,7 +283,7 @@ impl Default for FabricParams {
                 support: 0.5,
             },
             attractor: Attractor {
-                gain: 10.0,
+                gain: 20.0,
                 sharpness: 10.0,
                 metric_high: 2.0,
                 metric_low: 0.3,
