@@ -253,7 +253,9 @@ impl Default for FabricParams {
     /// distances with finite support (far leaves cost nothing and do not bias paths), a
     /// barrier geometry 4× the reference's (gain 2 on 1/x², against 0.5 on 1/x⁵ of the
     /// normalized distance, which is either too soft far out or too late close in), an
-    /// attractor 4× the reference's, and stronger near-goal damping.
+    /// attractor 4× the reference's, and near-critical damping at the goal (β_close 30/s
+    /// against a near-goal stiffness of gain·sharpness = 200/s²) so goals are reached
+    /// without overshoot.
     fn default() -> Self {
         let r = Self::reference();
         let collision = Barrier {
@@ -290,9 +292,9 @@ impl Default for FabricParams {
                 metric_width: 0.75,
             },
             position_weight: 1.0,
-            orientation_weight: 0.5,
+            orientation_weight: 1.0,
             damper: Damper {
-                beta_close: 12.0,
+                beta_close: 30.0,
                 beta_distant: 1.0,
                 alpha_b: 4.0,
                 radius_shift: 0.05,
