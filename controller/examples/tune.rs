@@ -36,7 +36,8 @@ fn overlay(base: FabricParams, path: &str) -> FabricParams {
     // Missing keys take `FabricParams::default()` (serde default); the preset only matters
     // when no file is given.
     let _ = base;
-    t.try_into().unwrap_or_else(|e| panic!("{path} [fabrics]: {e}"))
+    t.try_into()
+        .unwrap_or_else(|e| panic!("{path} [fabrics]: {e}"))
 }
 
 fn median(v: &mut [f64]) -> Option<f64> {
@@ -57,7 +58,9 @@ fn main() {
             .and_then(|i| args.get(i + 1).cloned())
     };
     let seeds: u64 = opt("--seeds").and_then(|s| s.parse().ok()).unwrap_or(20);
-    let duration: f64 = opt("--duration").and_then(|s| s.parse().ok()).unwrap_or(30.0);
+    let duration: f64 = opt("--duration")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(30.0);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let full: Model<9> = Model::load(&root.join("deploy/dinova/robot.toml")).unwrap();
     let g = Golden::load(
@@ -88,7 +91,16 @@ fn main() {
         let goal_pos = tool + dir * 1.7;
         let goal = Goal::pose(&model, &fabric.params, goal_pos, None);
         let r = scenario::run(
-            &model, &fabric, &mut data, q0, goal_pos, &goal, &[], 0.01, duration, 0.01,
+            &model,
+            &fabric,
+            &mut data,
+            q0,
+            goal_pos,
+            &goal,
+            &[],
+            0.01,
+            duration,
+            0.01,
         );
         match r.reached_at {
             Some(t) => free_times.push(t),
@@ -129,7 +141,10 @@ fn main() {
         min_clear = min_clear.min(r.min_clearance);
         if r.min_clearance < 0.0 {
             coll += 1;
-            println!("  seed {seed}: penetration {:.4} m at {:?}", r.min_clearance, r.min_leaf);
+            println!(
+                "  seed {seed}: penetration {:.4} m at {:?}",
+                r.min_clearance, r.min_leaf
+            );
         }
         finals.push(r.final_error);
         if let Some(t) = r.reached_at {

@@ -376,7 +376,10 @@ impl Scenario {
                 return Err(f("`start` must be within ±9 m (the base joints' range)"));
             }
             if !self.objects.iter().any(|o| o.name == rb.object) {
-                return Err(f(&format!("`object` = {:?} names no [[object]]", rb.object)));
+                return Err(f(&format!(
+                    "`object` = {:?} names no [[object]]",
+                    rb.object
+                )));
             }
         }
         for (i, t) in self.tables.iter().enumerate() {
@@ -415,9 +418,7 @@ impl Scenario {
         }
         for (i, s) in self.spheres.iter().enumerate() {
             if !(finite(&s.center) && s.radius.is_finite() && s.radius > 0.0) {
-                return Err(format!(
-                    "sphere[{i}]: centre must be finite and radius > 0"
-                ));
+                return Err(format!("sphere[{i}]: centre must be finite and radius > 0"));
             }
         }
         Ok(())
@@ -427,7 +428,13 @@ impl Scenario {
     pub fn instantiate(&self, seed: u64) -> Scene {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_5CE4E);
         let r = &self.randomize;
-        let mut u = |h: f64| if h > 0.0 { rng.random_range(-h..h) } else { 0.0 };
+        let mut u = |h: f64| {
+            if h > 0.0 {
+                rng.random_range(-h..h)
+            } else {
+                0.0
+            }
+        };
         let robots_xy: Vec<[f64; 3]> = self
             .robots
             .iter()
@@ -460,7 +467,11 @@ impl Scenario {
                 let rot = Matrix3::from_columns(&[x, z.cross(&x), z]);
                 SceneObject {
                     name: o.name.clone(),
-                    position: Vector3::new(o.position[0] + d[0], o.position[1] + d[1], o.position[2]),
+                    position: Vector3::new(
+                        o.position[0] + d[0],
+                        o.position[1] + d[1],
+                        o.position[2],
+                    ),
                     rotation: rot,
                     angle: o.angle,
                 }
@@ -599,9 +610,8 @@ pub struct SceneObject {
 impl SceneObject {
     /// The candidate orientation, quaternion [x, y, z, w].
     pub fn quat_xyzw(&self) -> [f64; 4] {
-        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-            self.rotation,
-        ));
+        let q =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.rotation));
         [q.i, q.j, q.k, q.w]
     }
 }
@@ -630,7 +640,9 @@ pub struct ScenePerson {
 impl ScenePerson {
     fn segments(&self) -> Vec<([f64; 2], [f64; 2])> {
         let n = self.path.len();
-        let mut s: Vec<_> = (0..n - 1).map(|i| (self.path[i], self.path[i + 1])).collect();
+        let mut s: Vec<_> = (0..n - 1)
+            .map(|i| (self.path[i], self.path[i + 1]))
+            .collect();
         if self.closed {
             s.push((self.path[n - 1], self.path[0]));
         }
@@ -722,13 +734,19 @@ mod tests {
             .to_string();
         assert!(e.contains("duraton_s") && e.contains("x.toml"), "{e}");
         let bad = MIN.replace("object = \"cup\"", "object = \"mug\"");
-        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        let e = Scenario::from_toml_str(&bad, "x.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("mug"), "{e}");
         let bad = MIN.replace("free_axis = [1.0, 0.0, 0.0]", "free_axis = [0.0, 0.0, 1.0]");
-        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        let e = Scenario::from_toml_str(&bad, "x.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("perpendicular"), "{e}");
         let bad = format!("{MIN}\n[[person]]\npath = [[0.0, 0.0]]\nspeed_mps = 1.0");
-        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        let e = Scenario::from_toml_str(&bad, "x.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("person[0].path"), "{e}");
     }
 
@@ -750,7 +768,10 @@ mod tests {
         assert!((v[1] - 1.0).abs() < 1e-12);
         assert!((p.stop_time() - 7.0).abs() < 1e-12);
         let (pos, v) = p.at(100.0);
-        assert!((pos[0] - 1.0).abs() < 1e-9 && (pos[1] - 1.0).abs() < 1e-9, "{pos:?}");
+        assert!(
+            (pos[0] - 1.0).abs() < 1e-9 && (pos[1] - 1.0).abs() < 1e-9,
+            "{pos:?}"
+        );
         assert_eq!(v, [0.0, 0.0]);
     }
 }

@@ -1,0 +1,188 @@
+//! `rgf-sim`: runs a scenario (several robots, each with its own mock HAL, 25 Hz fabrics
+//! controller and 10 Hz grasp planner) on simulated time and prints the metrics.
+//!
+//! ```text
+//! rgf-sim --scenario deploy/scenarios/deadlock-2.toml --mode rgf [--batch N --seed S]
+//!         [--json] [--plot OUT.png] [--record OUT.mcap]
+//! ```
+
+use clap::Parser;
+use rgf_controller::app::Setup;
+use rgf_planner::sim::{batch, plot, record, run, Mode, Scenario, SimConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(
+    name = "rgf-sim",
+    about = "Simulate RGF scenarios: vanilla fabrics vs RGF"
+)]
+struct Args {
+    /// Scenario file (TOML).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Subgoal source.
+    #[arg(long, value_enum, default_value = "rgf")]
+    mode: Mode,
+    /// Run N seeded variations and print the summary.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Seed of the (first) run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print JSON (one run: the full metrics; batch: the summary).
+    #[arg(long)]
+    json: bool,
+    /// Draw the top view and the clearance panel of the (first) run to this PNG.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Record the (first) run as MCAP with ROS 2 message schemas.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Controller config (robot model, HAL/mock settings, fabric parameters).
+    #[arg(long, default_value = "deploy/dinova/controller.toml")]
+    config: PathBuf,
+    /// Worker threads of a batch.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Planner wall budget per solve (ms).
+    #[arg(long, default_value_t = 150)]
+    planner_budget_ms: u64,
+    /// Planner SQP iterations per start.
+    #[arg(long, default_value_t = 30)]
+    planner_max_iter: u32,
+    /// With --batch: also print every run's result as one JSON line on stderr.
+    #[arg(long)]
+    runs_jsonl: bool,
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    let scenario = match Scenario::load(&a.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("rgf-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let setup = match Setup::load(&a.config) {
+        Ok(s) => s,
+        Err(es) => {
+            for e in es {
+                eprintln!("rgf-sim: {e}");
+            }
+            return ExitCode::from(2);
+        }
+    };
+    let mut cfg = SimConfig::default();
+    cfg.planner.settings.time_budget = std::time::Duration::from_millis(a.planner_budget_ms);
+    cfg.planner.settings.max_iter = a.planner_max_iter;
+    let wall = Instant::now();
+    let runs = match a.batch {
+        Some(n) => {
+            cfg.trace = a.plot.is_some() || a.record.is_some();
+            batch::run_batch(&setup, &cfg, &scenario, a.mode, a.seed, n, a.threads)
+        }
+        None => {
+            let proxies = run::proxy_spheres(&setup.model);
+            let scene = scenario.instantiate(a.seed);
+            vec![run::run(&setup, &proxies, &cfg, &scene, a.mode)]
+        }
+    };
+    let wall = wall.elapsed().as_secs_f64();
+    let Some(first) = runs.first() else {
+        eprintln!("rgf-sim: no runs");
+        return ExitCode::from(2);
+    };
+    if let Some(p) = &a.plot {
+        let scene = scenario.instantiate(first.seed);
+        match plot::draw(p, &scene, first) {
+            Ok(()) => eprintln!("picture: {}", p.display()),
+            Err(e) => {
+                eprintln!("rgf-sim: plot {}: {e}", p.display());
+                return ExitCode::from(1);
+            }
+        }
+    }
+    if let Some(p) = &a.record {
+        let scene = scenario.instantiate(first.seed);
+        match record::write(p, &setup.model, &scene, first) {
+            Ok(()) => eprintln!("recording: {}", p.display()),
+            Err(e) => {
+                eprintln!("rgf-sim: record {}: {e}", p.display());
+                return ExitCode::from(1);
+            }
+        }
+    }
+    if a.batch.is_some() {
+        if a.runs_jsonl {
+            for r in &runs {
+                eprintln!("{}", serde_json::to_string(r).unwrap_or_default());
+            }
+        }
+        let s = batch::summarize(&scenario.name, a.mode, a.seed, &runs, wall);
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
+        } else {
+            println!(
+                "{} {}: {} runs, success {:.0} % (95 % CI {:.0}-{:.0} %), collisions {}, deadlocks {}, \
+                 time to grasp p50 {}, min clearance {:.3} m, planner p50 {} ms, {:.1} s wall",
+                s.scenario,
+                a.mode.name(),
+                s.runs,
+                100.0 * s.success_rate,
+                100.0 * s.success_rate_ci95[0],
+                100.0 * s.success_rate_ci95[1],
+                s.collision_runs,
+                s.deadlock_runs,
+                s.time_to_grasp_s_p50
+                    .map_or("-".into(), |t| format!("{t:.2} s")),
+                s.min_clearance_m,
+                s.planner_solve_ms_p50
+                    .map_or("-".into(), |t| format!("{t:.1}")),
+                s.wall_time_s
+            );
+        }
+    } else if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(first).unwrap_or_default()
+        );
+    } else {
+        println!(
+            "{} {} seed {}: {} ({:.1} s simulated, {:.2} s wall)",
+            first.scenario,
+            a.mode.name(),
+            first.seed,
+            match first.success {
+                1 => "success",
+                -1 => "collision",
+                _ => "not reached / deadlock",
+            },
+            first.sim_time_s,
+            first.wall_time_s
+        );
+        for r in &first.robots {
+            println!(
+                "  {}: success {}, time to grasp {}, min clearance {:.3} m (table {:.3}, robots {:.3}, obstacles {:.3}), \
+                 tool path {:.2} m, final error {:.3} m, planner {} cycles ({} failed, p50 {} ms), grasp angle {} -> {}",
+                r.namespace,
+                r.success,
+                r.time_to_grasp_s.map_or("-".into(), |t| format!("{t:.2} s")),
+                r.min_clearance_m,
+                r.min_clearance_table_m,
+                r.min_clearance_robots_m,
+                r.min_clearance_obstacles_m,
+                r.ee_path_length_m,
+                r.final_position_error_m,
+                r.planner_cycles,
+                r.planner_failures,
+                r.planner_solve_ms_p50.map_or("-".into(), |t| format!("{t:.1}")),
+                r.grasp_angle_first_rad.map_or("-".into(), |t| format!("{t:.2}")),
+                r.grasp_angle_final_rad.map_or("-".into(), |t| format!("{t:.2}")),
+            );
+        }
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,240 @@
+//! Seeded batches: runs seeds S, S+1, …, S+N−1 on worker threads (results in seed order,
+//! each run deterministic), and summarizes them.
+
+use super::run::{self, Mode, Proxy, RunResult, SimConfig};
+use super::scenario::Scenario;
+use rgf_controller::app::Setup;
+use serde::Serialize;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// Runs `n` seeds from `seed` on `threads` workers.
+pub fn run_batch(
+    setup: &Setup,
+    cfg: &SimConfig,
+    scenario: &Scenario,
+    mode: Mode,
+    seed: u64,
+    n: usize,
+    threads: usize,
+) -> Vec<RunResult> {
+    let proxies: Vec<Proxy> = run::proxy_spheres(&setup.model);
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<RunResult>>> = Mutex::new((0..n).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= n {
+                    break;
+                }
+                let scene = scenario.instantiate(seed + k as u64);
+                let r = run::run(setup, &proxies, cfg, &scene, mode);
+                if let Ok(mut o) = out.lock() {
+                    o[k] = Some(r);
+                }
+            });
+        }
+    });
+    out.into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// Wilson score interval for k successes in n trials (95 %).
+pub fn wilson(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let den = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / den;
+    let h = z * ((p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt()) / den;
+    [(c - h).max(0.0), (c + h).min(1.0)]
+}
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// The batch summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Mode.
+    pub mode: Mode,
+    /// First seed.
+    pub seed: u64,
+    /// Runs.
+    pub runs: usize,
+    /// Fraction of runs in which every robot grasped with clearance >= 0.
+    pub success_rate: f64,
+    /// 95 % Wilson interval of `success_rate`.
+    pub success_rate_ci95: [f64; 2],
+    /// Runs in which some robot's clearance went below 0.
+    pub collision_runs: usize,
+    /// Runs without collision in which some robot did not grasp.
+    pub deadlock_runs: usize,
+    /// Robots over all runs.
+    pub robot_runs: usize,
+    /// Fraction of robots (over all runs) with success 1.
+    pub robot_success_rate: f64,
+    /// Median time to grasp over grasping robots (s).
+    pub time_to_grasp_s_p50: Option<f64>,
+    /// Smallest clearance over all runs and robots (m).
+    pub min_clearance_m: f64,
+    /// Median over runs of the run's smallest clearance (m).
+    pub min_clearance_m_p50: Option<f64>,
+    /// Median tool path length over grasping robots (m).
+    pub ee_path_length_m_p50: Option<f64>,
+    /// Median of the per-robot median planner solve time (ms).
+    pub planner_solve_ms_p50: Option<f64>,
+    /// Largest planner solve time (ms).
+    pub planner_solve_ms_max: Option<f64>,
+    /// Median controller tick time (µs).
+    pub controller_step_us_p50: f64,
+    /// Largest controller tick time (µs).
+    pub controller_step_us_max: f64,
+    /// Median |final − first| grasp angle over robots (rad).
+    pub grasp_angle_change_rad_p50: Option<f64>,
+    /// Runs with people in which no robot touched a person.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub person_contact_runs: Option<usize>,
+    /// Runs with people in which every robot grasped at or after the last person stopped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grasped_after_people_stop_runs: Option<usize>,
+    /// Simulated seconds over all runs.
+    pub sim_time_s_total: f64,
+    /// Wall seconds of the batch.
+    pub wall_time_s: f64,
+    /// Seeds of failed runs (first 20).
+    pub failed_seeds: Vec<u64>,
+}
+
+/// Summarizes a batch (`wall` = the batch's wall time).
+pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall: f64) -> Summary {
+    let n = runs.len();
+    let ok = runs.iter().filter(|r| r.success == 1).count();
+    let coll = runs.iter().filter(|r| r.success == -1).count();
+    let dead = runs.iter().filter(|r| r.success == -2).count();
+    let robots: Vec<_> = runs.iter().flat_map(|r| r.robots.iter()).collect();
+    let mut ttg: Vec<f64> = robots
+        .iter()
+        .filter(|r| r.success == 1)
+        .filter_map(|r| r.time_to_grasp_s)
+        .collect();
+    let mut run_min: Vec<f64> = runs
+        .iter()
+        .map(|r| {
+            r.robots
+                .iter()
+                .map(|x| x.min_clearance_m)
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let mut path: Vec<f64> = robots
+        .iter()
+        .filter(|r| r.success == 1)
+        .map(|r| r.ee_path_length_m)
+        .collect();
+    let mut solve: Vec<f64> = robots
+        .iter()
+        .filter_map(|r| r.planner_solve_ms_p50)
+        .collect();
+    let mut step: Vec<f64> = robots.iter().map(|r| r.controller_step_us_p50).collect();
+    let mut dang: Vec<f64> = robots
+        .iter()
+        .filter_map(|r| Some((r.grasp_angle_final_rad? - r.grasp_angle_first_rad?).abs()))
+        .collect();
+    let with_people: Vec<&RunResult> = runs.iter().filter(|r| r.people_stop_s.is_some()).collect();
+    let (contact, after) = if with_people.is_empty() {
+        (None, None)
+    } else {
+        let contact = with_people
+            .iter()
+            .filter(|r| r.robots.iter().any(|x| x.min_clearance_obstacles_m < 0.0))
+            .count();
+        let after = with_people
+            .iter()
+            .filter(|r| {
+                let stop = r.people_stop_s.unwrap_or(0.0);
+                r.success == 1
+                    && r.robots
+                        .iter()
+                        .all(|x| x.time_to_grasp_s.is_some_and(|t| t >= stop))
+            })
+            .count();
+        (Some(contact), Some(after))
+    };
+    Summary {
+        scenario: scenario.into(),
+        mode,
+        seed,
+        runs: n,
+        success_rate: if n > 0 { ok as f64 / n as f64 } else { 0.0 },
+        success_rate_ci95: wilson(ok, n),
+        collision_runs: coll,
+        deadlock_runs: dead,
+        robot_runs: robots.len(),
+        robot_success_rate: if robots.is_empty() {
+            0.0
+        } else {
+            robots.iter().filter(|r| r.success == 1).count() as f64 / robots.len() as f64
+        },
+        time_to_grasp_s_p50: median(&mut ttg),
+        min_clearance_m: run_min.iter().cloned().fold(f64::INFINITY, f64::min),
+        min_clearance_m_p50: median(&mut run_min),
+        ee_path_length_m_p50: median(&mut path),
+        planner_solve_ms_p50: median(&mut solve),
+        planner_solve_ms_max: robots
+            .iter()
+            .filter_map(|r| r.planner_solve_ms_max)
+            .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x)))),
+        controller_step_us_p50: median(&mut step).unwrap_or(0.0),
+        controller_step_us_max: robots
+            .iter()
+            .map(|r| r.controller_step_us_max)
+            .fold(0.0, f64::max),
+        grasp_angle_change_rad_p50: median(&mut dang),
+        person_contact_runs: contact,
+        grasped_after_people_stop_runs: after,
+        sim_time_s_total: runs.iter().map(|r| r.sim_time_s).sum(),
+        wall_time_s: wall,
+        failed_seeds: runs
+            .iter()
+            .filter(|r| r.success != 1)
+            .map(|r| r.seed)
+            .take(20)
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_matches_known_values() {
+        let [lo, hi] = wilson(95, 100);
+        assert!(
+            (lo - 0.8882).abs() < 1e-3 && (hi - 0.9785).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        let [lo, hi] = wilson(0, 10);
+        assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3);
+    }
+}

@@ -1,0 +1,17 @@
+//! `rgf-sim`: whole scenarios on the laptop side — several mobile manipulators, each with
+//! its own mock HAL, 25 Hz fabrics controller and 10 Hz grasp planner, decentralized, on
+//! simulated time — with the local-planner benchmark metrics, seeded batches, pictures
+//! ([`plot`]) and MCAP recordings ([`record`]).
+//!
+//! * [`scenario`]: the TOML scenario format (strict, validated) and seeded variations.
+//! * [`run`]: one run of one scene in one [`run::Mode`].
+//! * [`batch`]: N seeded runs in parallel and their summary (Wilson interval, medians).
+
+pub mod batch;
+pub mod plot;
+pub mod record;
+pub mod run;
+pub mod scenario;
+
+pub use run::{Mode, RunResult, SimConfig};
+pub use scenario::{Scenario, Scene};
