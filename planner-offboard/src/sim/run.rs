@@ -559,7 +559,11 @@ pub fn run(
                             Err(e) => {
                                 if std::env::var_os("RGF_SIM_DEBUG").is_some() && b.failures == 0 {
                                     let p = planner.problem(&PlanState { q }, &cand, &obs);
-                                    eprintln!("{}: {e}\n{}", b.ns, serde_json::to_string(&p).unwrap_or_default());
+                                    eprintln!(
+                                        "{}: {e}\n{}",
+                                        b.ns,
+                                        serde_json::to_string(&p).unwrap_or_default()
+                                    );
                                 }
                                 b.failures += 1;
                                 b.pending = b.current;

@@ -426,7 +426,7 @@ impl Scenario {
 
     /// One seeded variation (every `[randomize]` range drawn from `seed`).
     pub fn instantiate(&self, seed: u64) -> Scene {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_5CE4E);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x05EE_D0F5_CE4E);
         let r = &self.randomize;
         let mut u = |h: f64| {
             if h > 0.0 {
