@@ -5,6 +5,8 @@ use rgf_planner::{problem, solution_line, Solver, SqpSettings};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod node;
+
 #[global_allocator]
 static ALLOC: rgf_planner::alloc_count::CountingAlloc = rgf_planner::alloc_count::CountingAlloc;
 
@@ -20,6 +22,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run as a ROS 2 node: receding horizon at 10 Hz, subgoals to the controller.
+    Node(node::NodeArgs),
     /// Solve one problem or a sequence; one rgf-grasp-solution/1 line per problem.
     Solve {
         /// Problem file (rgf-grasp-problem/1).
@@ -67,6 +71,7 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
+        Cmd::Node(args) => node::main(&args),
         Cmd::Solve {
             problem,
             cold,

@@ -7,23 +7,27 @@
 //! (`trajectory_msgs/JointTrajectory`), RViz markers and diagnostics. Topic names and QoS
 //! are in `deploy/dinova/planner.toml` and the README.
 
-use crate::controller_kin::ControllerKin;
-use crate::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
-use crate::problem::{AxisName, CollisionLink, Obstacle};
-use crate::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState};
-use crate::sqp::SqpSettings;
-use rgf_controller::ros::mio::{Events, Interest, Poll, Token};
 use nalgebra::Vector3;
+use rgf_controller::ros::mio::{Events, Interest, Poll, Token};
 use rgf_controller::ros::msgs::builtin::{self, system_now_ns};
 use rgf_controller::ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
-use rgf_controller::ros::msgs::rgf::{CollisionSpheres, Obstacle as ObstacleMsg, ObstacleArray, Subgoal};
+use rgf_controller::ros::msgs::rgf::{
+    CollisionSpheres, Obstacle as ObstacleMsg, ObstacleArray, Subgoal,
+};
 use rgf_controller::ros::msgs::sensor_msgs::JointState;
 use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
 use rgf_controller::ros::msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
 use rgf_controller::ros::msgs::visualization_msgs::{Marker, MarkerArray};
-use rgf_controller::ros::msgs::{builtin::Duration as RosDuration, geometry_msgs::Vector3 as V3Msg};
+use rgf_controller::ros::msgs::{
+    builtin::Duration as RosDuration, geometry_msgs::Vector3 as V3Msg,
+};
 use rgf_controller::ros::node::{domain_id, qos, RosNode};
+use rgf_planner::controller_kin::ControllerKin;
+use rgf_planner::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
+use rgf_planner::problem::{AxisName, CollisionLink, Obstacle};
+use rgf_planner::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState};
+use rgf_planner::sqp::SqpSettings;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -172,17 +176,20 @@ impl Default for Topics {
 impl NodeConfig {
     /// Reads and checks a file.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let c: Self = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-        c.validate().map_err(|e| format!("{}: {e}", path.display()))?;
+        c.validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(c)
     }
 
     fn validate(&self) -> Result<(), String> {
         let c = &self.cycle;
         if !(c.rate_hz.is_finite() && c.rate_hz > 0.0 && c.rate_hz <= 1000.0) {
-            return Err(format!("cycle.rate_hz = {} must be in (0, 1000]", c.rate_hz));
+            return Err(format!(
+                "cycle.rate_hz = {} must be in (0, 1000]",
+                c.rate_hz
+            ));
         }
         for (v, n) in [
             (c.subgoal_validity_s, "cycle.subgoal_validity_s"),
@@ -210,9 +217,11 @@ impl NodeConfig {
     /// The receding-horizon planner's config.
     pub fn planner(&self) -> PlannerConfig {
         let n = &self.nlp;
-        let mut settings = SqpSettings::default();
-        settings.time_budget = Duration::from_millis(self.solver.time_budget_ms);
-        settings.max_iter = self.solver.max_iter;
+        let settings = SqpSettings {
+            time_budget: Duration::from_millis(self.solver.time_budget_ms),
+            max_iter: self.solver.max_iter,
+            ..SqpSettings::default()
+        };
         PlannerConfig {
             waypoints: n.waypoints,
             ee_frame: n.ee_frame.clone(),
@@ -241,6 +250,10 @@ pub struct NodeReport {
     pub no_state: u64,
     /// Cycles skipped: no candidate.
     pub no_candidate: u64,
+    /// Grasp candidates accepted.
+    pub candidates_received: u64,
+    /// Joint states accepted.
+    pub states_received: u64,
     /// Subgoals published.
     pub subgoals: u64,
     /// Cycles where the solver failed.
@@ -291,7 +304,9 @@ fn state_from(js: &JointState) -> Option<Config> {
 fn candidate_from(p: &PoseStamped) -> Option<GraspCandidate> {
     let (a, o) = (p.pose.position, p.pose.orientation);
     let n = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
-    let ok = [a.x, a.y, a.z, o.x, o.y, o.z, o.w].iter().all(|v| v.is_finite())
+    let ok = [a.x, a.y, a.z, o.x, o.y, o.z, o.w]
+        .iter()
+        .all(|v| v.is_finite())
         && (n - 1.0).abs() < 1e-3
         && valid_frame(&p.header.frame_id);
     ok.then_some(GraspCandidate {
@@ -417,13 +432,19 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         );
         while let Ok(Some((js, _))) = state_sub.take() {
             match state_from(&js) {
-                Some(q) => state = Some((q, Instant::now())),
+                Some(q) => {
+                    rep.states_received += 1;
+                    state = Some((q, Instant::now()));
+                }
                 None => rep.rejected_inputs += 1,
             }
         }
         while let Ok(Some((p, _))) = cand_sub.take() {
             match candidate_from(&p) {
-                Some(c) => cand = Some((c, Instant::now(), p)),
+                Some(c) => {
+                    rep.candidates_received += 1;
+                    cand = Some((c, Instant::now(), p));
+                }
                 None => rep.rejected_inputs += 1,
             }
         }
@@ -438,10 +459,9 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         for (i, s) in peer_subs.iter().enumerate() {
             while let Ok(Some((m, _))) = s.take() {
                 let ok = m.radii.len() == m.centers.len()
-                    && m.centers
-                        .iter()
-                        .zip(&m.radii)
-                        .all(|(c, r)| [c.x, c.y, c.z, *r].iter().all(|v| v.is_finite()) && *r >= 0.0);
+                    && m.centers.iter().zip(&m.radii).all(|(c, r)| {
+                        [c.x, c.y, c.z, *r].iter().all(|v| v.is_finite()) && *r >= 0.0
+                    });
                 if ok {
                     let v = m
                         .centers
@@ -466,7 +486,8 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             next = Instant::now() + period;
         }
         rep.cycles += 1;
-        let fresh_state = state.filter(|(_, t)| t.elapsed().as_secs_f64() <= cfg.cycle.state_timeout_s);
+        let fresh_state =
+            state.filter(|(_, t)| t.elapsed().as_secs_f64() <= cfg.cycle.state_timeout_s);
         let Some((q, _)) = fresh_state else {
             rep.no_state += 1;
             last_status = "no fresh joint state".into();
@@ -474,7 +495,8 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             continue;
         };
         if cfg.cycle.candidate_timeout_s > 0.0 {
-            cand = cand.filter(|(_, t, _)| t.elapsed().as_secs_f64() <= cfg.cycle.candidate_timeout_s);
+            cand =
+                cand.filter(|(_, t, _)| t.elapsed().as_secs_f64() <= cfg.cycle.candidate_timeout_s);
         }
         let Some((c, _, cand_msg)) = cand.clone() else {
             rep.no_candidate += 1;
@@ -547,7 +569,16 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                         })
                         .collect(),
                 });
-                let markers = markers(&mut kin, ee, &links, &sg.waypoints, &cand_msg, &pose, &obs, stamp);
+                let markers = markers(
+                    &mut kin,
+                    ee,
+                    &links,
+                    &sg.waypoints,
+                    &cand_msg,
+                    &pose,
+                    &obs,
+                    stamp,
+                );
                 let _ = mark_pub.publish(markers);
                 last_status = format!(
                     "planned in {:.1} ms ({})",
@@ -560,7 +591,14 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             }
             Err(e) => {
                 rep.failures += 1;
-                last_status = format!("no plan: {e}");
+                let status = format!("no plan: {e}");
+                if status != last_status {
+                    eprintln!(
+                        "rgf-planner {ns}: {status} ({:.0} ms)",
+                        t0.elapsed().as_secs_f64() * 1e3
+                    );
+                }
+                last_status = status;
                 publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
             }
         }
@@ -650,7 +688,11 @@ fn markers(
             id: 0,
             type_: Marker::ARROW,
             pose: cand.pose,
-            scale: V3Msg { x: 0.15, y: 0.02, z: 0.02 },
+            scale: V3Msg {
+                x: 0.15,
+                y: 0.02,
+                z: 0.02,
+            },
             color: color(1.0, 0.6, 0.0, 1.0),
             ..base.clone()
         },
@@ -659,7 +701,11 @@ fn markers(
             id: 0,
             type_: Marker::ARROW,
             pose: *goal,
-            scale: V3Msg { x: 0.15, y: 0.02, z: 0.02 },
+            scale: V3Msg {
+                x: 0.15,
+                y: 0.02,
+                z: 0.02,
+            },
             color: color(0.0, 0.8, 0.2, 1.0),
             ..base.clone()
         },
@@ -667,7 +713,11 @@ fn markers(
             ns: "waypoints".into(),
             id: 0,
             type_: Marker::LINE_STRIP,
-            scale: V3Msg { x: 0.01, y: 0.0, z: 0.0 },
+            scale: V3Msg {
+                x: 0.01,
+                y: 0.0,
+                z: 0.0,
+            },
             color: color(0.2, 0.4, 1.0, 1.0),
             points: path.clone(),
             ..base.clone()
@@ -676,7 +726,11 @@ fn markers(
             ns: "waypoints".into(),
             id: 1,
             type_: Marker::SPHERE_LIST,
-            scale: V3Msg { x: 0.04, y: 0.04, z: 0.04 },
+            scale: V3Msg {
+                x: 0.04,
+                y: 0.04,
+                z: 0.04,
+            },
             color: color(0.2, 0.4, 1.0, 1.0),
             points: path,
             ..base.clone()
@@ -691,7 +745,11 @@ fn markers(
                 position: *c,
                 orientation: Quaternion::default(),
             },
-            scale: V3Msg { x: 2.0 * r, y: 2.0 * r, z: 2.0 * r },
+            scale: V3Msg {
+                x: 2.0 * r,
+                y: 2.0 * r,
+                z: 2.0 * r,
+            },
             color: color(0.5, 0.5, 0.5, 0.3),
             ..base.clone()
         });
@@ -721,6 +779,28 @@ fn markers(
     }];
     all.extend(m);
     MarkerArray { markers: all }
+}
+
+/// `rgf-planner node`: runs until `--duration` or a signal; prints a summary.
+pub fn main(args: &NodeArgs) -> std::process::ExitCode {
+    static STOP: AtomicBool = AtomicBool::new(false);
+    match run(args, &STOP) {
+        Ok(r) => {
+            if args.json {
+                println!("{}", serde_json::to_string(&r).expect("report serializes"));
+            } else {
+                println!(
+                    "{} cycles, {} subgoals, {} failures, {} without state, {} without candidate; solve p50 {:.1} ms, max {:.1} ms",
+                    r.cycles, r.subgoals, r.failures, r.no_state, r.no_candidate, r.solve_ms_p50, r.solve_ms_max
+                );
+            }
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(2)
+        }
+    }
 }
 
 #[cfg(test)]

@@ -196,7 +196,10 @@ fn run(args: &RunArgs) -> ExitCode {
                     report: &r,
                     ros: bridge.as_ref(),
                 };
-                println!("{}", serde_json::to_string(&out).expect("report serializes"));
+                println!(
+                    "{}",
+                    serde_json::to_string(&out).expect("report serializes")
+                );
             } else {
                 print_report(&r);
                 if let Some(b) = &bridge {
@@ -291,8 +294,7 @@ fn drive<R: Robot, C: Clock>(
 ) -> Result<(LoopReport, Option<BridgeReport>), String> {
     #[cfg(feature = "ros2")]
     if let Some(loop_now) = ros_clock {
-        return drive_ros(ctrl, robot, clock, loop_now, args, setup)
-            .map(|(r, b)| (r, Some(b)));
+        return drive_ros(ctrl, robot, clock, loop_now, args, setup).map(|(r, b)| (r, Some(b)));
     }
     let _ = ros_clock;
     drive_local(ctrl, robot, clock, args, setup).map(|r| (r, None))
@@ -312,18 +314,14 @@ fn start<R: Robot, C: Clock>(robot: &mut R, clock: &mut C) -> Result<(), String>
     robot
         .configure(clock)
         .map_err(|e| format!("configure: {e}"))?;
-    robot
-        .activate(clock)
-        .map_err(|e| format!("activate: {e}"))
+    robot.activate(clock).map_err(|e| format!("activate: {e}"))
 }
 
 fn finish<R: Robot, C: Clock>(robot: &mut R, clock: &mut C) -> Result<(), String> {
     robot
         .deactivate(clock)
         .map_err(|e| format!("deactivate: {e}"))?;
-    robot
-        .shutdown(clock)
-        .map_err(|e| format!("shutdown: {e}"))
+    robot.shutdown(clock).map_err(|e| format!("shutdown: {e}"))
 }
 
 /// The loop with the ROS 2 bridge on a second thread; the bridge is up (its DDS threads
@@ -406,7 +404,9 @@ fn drive_ros<R: Robot, C: Clock>(
             )
         });
         done.store(true, Ordering::Release);
-        let b = h.join().map_err(|_| "ROS 2 bridge thread panicked".to_string())?;
+        let b = h
+            .join()
+            .map_err(|_| "ROS 2 bridge thread panicked".to_string())?;
         let report = result?;
         finish(&mut robot, &mut clock)?;
         Ok((report, b))

@@ -178,7 +178,8 @@ impl<'m> Bridge<'m> {
             None => Some(node.subscription::<SubgoalMsg>(topics::SUBGOAL, qos::reliable(10))?),
             Some(_) => None,
         };
-        let obstacles_sub = node.subscription::<ObstacleArray>(topics::OBSTACLES, qos::sensor(1))?;
+        let obstacles_sub =
+            node.subscription::<ObstacleArray>(topics::OBSTACLES, qos::sensor(1))?;
         let peer_subs = cfg
             .peers
             .iter()
@@ -244,11 +245,13 @@ impl<'m> Bridge<'m> {
         let mut poll = Poll::new().expect("mio poll");
         let mut events = Events::with_capacity(16);
         if let Some(s) = self.subgoal_sub.as_mut() {
-            let _ = poll.registry().register(s, SUBGOAL_TOKEN, Interest::READABLE);
+            let _ = poll
+                .registry()
+                .register(s, SUBGOAL_TOKEN, Interest::READABLE);
         }
-        let _ = poll
-            .registry()
-            .register(&mut self.obstacles_sub, OBSTACLES_TOKEN, Interest::READABLE);
+        let _ =
+            poll.registry()
+                .register(&mut self.obstacles_sub, OBSTACLES_TOKEN, Interest::READABLE);
         for (i, s) in self.peer_subs.iter_mut().enumerate() {
             let _ = poll
                 .registry()
@@ -271,7 +274,8 @@ impl<'m> Bridge<'m> {
                 self.counters.subgoals_received += 1;
                 match convert::subgoal(&m, &map, self.last_seq, &lim) {
                     Ok(s) => {
-                        self.latency.record(map.age_s(m.header.stamp).max(0.0) * 1e6);
+                        self.latency
+                            .record(map.age_s(m.header.stamp).max(0.0) * 1e6);
                         if tx.enqueue(Input::Subgoal(s)).is_ok() {
                             self.last_seq = Some(s.seq);
                             self.counters.subgoals_accepted += 1;
@@ -407,7 +411,11 @@ impl<'m> Bridge<'m> {
         let pose = PoseStamped {
             header: Header::new(stamp, WORLD_FRAME),
             pose: Pose {
-                position: Point { x: p.x, y: p.y, z: p.z },
+                position: Point {
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                },
                 orientation: Quaternion {
                     x: r.i,
                     y: r.j,
@@ -466,7 +474,10 @@ impl<'m> Bridge<'m> {
             kv("ee_y", t.ee[1]),
             kv("ee_z", t.ee[2]),
             kv("min_clearance_m", t.min_clearance),
-            kv("last_seq", self.last_seq.map(|s| s.to_string()).unwrap_or_default()),
+            kv(
+                "last_seq",
+                self.last_seq.map(|s| s.to_string()).unwrap_or_default(),
+            ),
             kv("telemetry_samples", self.telemetry_samples),
             kv("subgoal_latency_p50_us", lat.p50_us),
             kv("subgoal_latency_p99_us", lat.p99_us),

@@ -6,7 +6,9 @@
 
 use super::msgs::{builtin, geometry_msgs, rgf};
 use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
-use crate::rt::input::{check_obstacles, check_subgoal, InputLimits, ObstacleSet, Rejection, Subgoal};
+use crate::rt::input::{
+    check_obstacles, check_subgoal, InputLimits, ObstacleSet, Rejection, Subgoal,
+};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use rgf_hal::Time;
 use serde::Serialize;
@@ -190,7 +192,8 @@ pub fn subgoal(
         return Err(Rejection::NonFinite.into());
     }
     check_frame(&m.header.frame_id)?;
-    if !m.q_final.is_empty() && !m.joint_names.is_empty() && m.q_final.len() != m.joint_names.len() {
+    if !m.q_final.is_empty() && !m.joint_names.is_empty() && m.q_final.len() != m.joint_names.len()
+    {
         return Err(Reject::Malformed);
     }
     let stamp = stamp_to_loop(m.header.stamp, map)?;
@@ -225,9 +228,11 @@ fn rotation(q: geometry_msgs::Quaternion) -> Result<Matrix3<f64>, Reject> {
     if (n - 1.0).abs() > 1e-3 {
         return Err(Rejection::BadOrientation.into());
     }
-    Ok(*UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z))
-        .to_rotation_matrix()
-        .matrix())
+    Ok(
+        *UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z))
+            .to_rotation_matrix()
+            .matrix(),
+    )
 }
 
 /// One `rgf_msgs/Obstacle` as a fabric obstacle.
@@ -308,7 +313,11 @@ pub fn obstacles(
     if m.obstacles.len() > MAX_OBSTACLES {
         return Err(Reject::TooMany);
     }
-    let v = m.obstacles.iter().map(obstacle).collect::<Result<Vec<_>, _>>()?;
+    let v = m
+        .obstacles
+        .iter()
+        .map(obstacle)
+        .collect::<Result<Vec<_>, _>>()?;
     Ok((stamp, v))
 }
 
@@ -341,7 +350,15 @@ pub fn peer_spheres(
             velocity: v3(vel),
             acceleration: Vector3::zeros(),
         };
-        if !finite(&[m.centers[i].x, m.centers[i].y, m.centers[i].z, m.radii[i], vel.x, vel.y, vel.z]) {
+        if !finite(&[
+            m.centers[i].x,
+            m.centers[i].y,
+            m.centers[i].z,
+            m.radii[i],
+            vel.x,
+            vel.y,
+            vel.z,
+        ]) {
             return Err(Rejection::NonFinite.into());
         }
         if !ob.is_valid() {
@@ -432,7 +449,12 @@ mod tests {
         assert_eq!(s.orientation, None);
         let mut c = good();
         c.orientation_constrained = true;
-        c.pose.orientation = geometry_msgs::Quaternion { x: 0.0, y: 1.0, z: 0.0, w: 0.0 };
+        c.pose.orientation = geometry_msgs::Quaternion {
+            x: 0.0,
+            y: 1.0,
+            z: 0.0,
+            w: 0.0,
+        };
         let s = subgoal(&c, &map(), None, &lim()).unwrap();
         assert_eq!(s.orientation, Some([0.0, 0.0, 1.0, 0.0]));
     }
@@ -469,7 +491,10 @@ mod tests {
         let mut c = Counters::default();
         c.count(Reject::Future);
         c.count(Reject::Input(Rejection::Stale));
-        assert_eq!((c.rejected_future, c.rejected_stale, c.rejected()), (1, 1, 2));
+        assert_eq!(
+            (c.rejected_future, c.rejected_stale, c.rejected()),
+            (1, 1, 2)
+        );
     }
 
     #[test]
@@ -498,19 +523,34 @@ mod tests {
         assert_eq!(v.len(), 2);
         let mut bad = arr.clone();
         bad.obstacles[0].radius = -1.0;
-        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::Input(Rejection::BadObstacle));
+        assert_eq!(
+            obstacles(&bad, &map(), &lim()).unwrap_err(),
+            Reject::Input(Rejection::BadObstacle)
+        );
         let mut bad = arr.clone();
         bad.obstacles[1].pose.orientation.w = 2.0;
-        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::Input(Rejection::BadOrientation));
+        assert_eq!(
+            obstacles(&bad, &map(), &lim()).unwrap_err(),
+            Reject::Input(Rejection::BadOrientation)
+        );
         let mut bad = arr.clone();
         bad.obstacles[0].type_ = 9;
-        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::Malformed);
+        assert_eq!(
+            obstacles(&bad, &map(), &lim()).unwrap_err(),
+            Reject::Malformed
+        );
         let mut bad = arr.clone();
         bad.obstacles = vec![sphere; MAX_OBSTACLES + 1];
-        assert_eq!(obstacles(&bad, &map(), &lim()).unwrap_err(), Reject::TooMany);
+        assert_eq!(
+            obstacles(&bad, &map(), &lim()).unwrap_err(),
+            Reject::TooMany
+        );
         let mut old = arr.clone();
         old.header.stamp = at(-1.0);
-        assert_eq!(obstacles(&old, &map(), &lim()).unwrap_err(), Reject::Input(Rejection::Stale));
+        assert_eq!(
+            obstacles(&old, &map(), &lim()).unwrap_err(),
+            Reject::Input(Rejection::Stale)
+        );
 
         let peer = rgf::CollisionSpheres {
             header: Header::new(at(-0.02), "world"),
@@ -522,7 +562,10 @@ mod tests {
         let p = peer_spheres(&peer, &map(), &lim()).unwrap();
         let mut badp = peer.clone();
         badp.radii.push(1.0);
-        assert_eq!(peer_spheres(&badp, &map(), &lim()).unwrap_err(), Reject::Malformed);
+        assert_eq!(
+            peer_spheres(&badp, &map(), &lim()).unwrap_err(),
+            Reject::Malformed
+        );
         // Merge: stale sources are left out; the set is stamped with the oldest included.
         let a = obstacles(&arr, &map(), &lim()).unwrap();
         let stale = (Time::from_secs_f64(10.0), v.clone());

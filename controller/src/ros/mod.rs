@@ -7,7 +7,7 @@
 //! | topic | type | QoS | controller |
 //! |---|---|---|---|
 //! | `subgoal` | `rgf_msgs/Subgoal` | reliable, keep-last 10, volatile | in |
-//! | `obstacles` | `rgf_msgs/ObstacleArray` | reliable, keep-last 1, volatile | in |
+//! | `obstacles` | `rgf_msgs/ObstacleArray` | best effort (matches any publisher), keep-last 1 | in |
 //! | `/<peer>/collision_spheres` | `rgf_msgs/CollisionSpheres` | best effort, keep-last 1 | in |
 //! | `joint_states` | `sensor_msgs/JointState` | best effort, keep-last 1 | out |
 //! | `ee_pose` | `geometry_msgs/PoseStamped` | best effort, keep-last 1 | out |

@@ -40,7 +40,9 @@ pub mod builtin {
     use super::*;
 
     /// `builtin_interfaces/Time`: seconds and nanoseconds since the Unix epoch (ROS time).
-    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+    #[derive(
+        Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize,
+    )]
     pub struct Time {
         /// Seconds.
         pub sec: i32,
@@ -585,8 +587,14 @@ mod tests {
         );
         // Order: serialize to a field-order-preserving string and compare positions.
         for (name, text) in [
-            ("Subgoal", serde_json::to_string(&rgf::Subgoal::default()).unwrap()),
-            ("Obstacle", serde_json::to_string(&rgf::Obstacle::default()).unwrap()),
+            (
+                "Subgoal",
+                serde_json::to_string(&rgf::Subgoal::default()).unwrap(),
+            ),
+            (
+                "Obstacle",
+                serde_json::to_string(&rgf::Obstacle::default()).unwrap(),
+            ),
             (
                 "CollisionSpheres",
                 serde_json::to_string(&rgf::CollisionSpheres::default()).unwrap(),

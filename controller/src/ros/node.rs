@@ -2,11 +2,11 @@
 //! its spinner on a thread, and topic helpers with the QoS profiles used by RGF.
 
 use super::msgs::RosType;
-pub use ros2_client::{Publisher, Subscription};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile,
 };
+pub use ros2_client::{Publisher, Subscription};
 use std::time::Duration;
 
 /// `ROS_DOMAIN_ID` from the environment (ros2-client does not read it), else `default`.
@@ -14,7 +14,9 @@ pub fn domain_id(default: u16) -> Result<u16, String> {
     match std::env::var("ROS_DOMAIN_ID") {
         Ok(s) if !s.trim().is_empty() => match s.trim().parse::<u16>() {
             Ok(d) if d <= 232 => Ok(d),
-            _ => Err(format!("ROS_DOMAIN_ID = {s:?} must be an integer in 0..=232")),
+            _ => Err(format!(
+                "ROS_DOMAIN_ID = {s:?} must be an integer in 0..=232"
+            )),
         },
         _ => Ok(default),
     }
@@ -176,5 +178,3 @@ impl RosNode {
             .map_err(|e| format!("subscription {topic}: {e:?}"))
     }
 }
-
-
