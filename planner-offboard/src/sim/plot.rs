@@ -1,9 +1,297 @@
-//! Pictures.
+//! Pictures of a run (PNG, plotters' bitmap backend): a top view — tables, the robots'
+//! footprints at start (light) and end, their tool paths, the people's paths, the grasp
+//! candidates (grey arrows) and the adapted grasps the controller was given (coloured
+//! arrows) — and a clearance-over-time panel per robot.
+
 use super::run::RunResult;
 use super::scenario::Scene;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use plotters::prelude::*;
 use std::path::Path;
 
-/// Draws the run.
-pub fn draw(_path: &Path, _scene: &Scene, _run: &RunResult) -> Result<(), String> {
-    Err("not yet".into())
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+/// Chassis footprint half extents (m), from the robot's chassis spheres.
+const CHASSIS: [f64; 2] = [0.43, 0.30];
+
+fn z_axis(q: [f64; 4]) -> Vector3<f64> {
+    let u = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
+    u * Vector3::z()
+}
+
+fn footprint(x: f64, y: f64, yaw: f64) -> Vec<(f64, f64)> {
+    let (s, c) = yaw.sin_cos();
+    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)]
+        .iter()
+        .map(|(a, b)| {
+            let (px, py) = (a * CHASSIS[0], b * CHASSIS[1]);
+            (x + c * px - s * py, y + s * px + c * py)
+        })
+        .collect()
+}
+
+/// Draws `run` of `scene` into `path` (PNG).
+pub fn draw(path: &Path, scene: &Scene, run: &RunResult) -> Result<(), String> {
+    draw_inner(path, scene, run).map_err(|e| e.to_string())
+}
+
+fn draw_inner(
+    path: &Path,
+    scene: &Scene,
+    run: &RunResult,
+) -> Result<(), Box<dyn std::error::Error>> {
+    // Extent of everything drawn in the top view.
+    let mut xs: Vec<f64> = Vec::new();
+    let mut ys: Vec<f64> = Vec::new();
+    for t in &scene.tables {
+        for c in t.corners() {
+            xs.push(c[0]);
+            ys.push(c[1]);
+        }
+    }
+    for tr in &run.trace {
+        for s in tr {
+            xs.push(s.q[0]);
+            ys.push(s.q[1]);
+            xs.push(s.ee[0]);
+            ys.push(s.ee[1]);
+        }
+    }
+    for p in &scene.people {
+        for w in &p.path {
+            xs.push(w[0]);
+            ys.push(w[1]);
+        }
+    }
+    for r in &scene.robots {
+        xs.push(r.start[0]);
+        ys.push(r.start[1]);
+    }
+    let (x0, x1) = (
+        xs.iter().cloned().fold(f64::INFINITY, f64::min) - 0.7,
+        xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) + 0.7,
+    );
+    let (y0, y1) = (
+        ys.iter().cloned().fold(f64::INFINITY, f64::min) - 0.7,
+        ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max) + 0.7,
+    );
+    // Equal aspect: widen the shorter side.
+    let (w, h) = (x1 - x0, y1 - y0);
+    let side = w.max(h);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let (x0, x1, y0, y1) = (
+        cx - side / 2.0,
+        cx + side / 2.0,
+        cy - side / 2.0,
+        cy + side / 2.0,
+    );
+
+    let root = BitMapBackend::new(path, (1500, 900)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(860);
+    let title = format!(
+        "{} | {} | seed {} | {}",
+        run.scenario,
+        run.mode.name(),
+        run.seed,
+        match run.success {
+            1 => "all grasped",
+            -1 => "collision",
+            _ => "not reached / deadlock",
+        }
+    );
+    let mut top = ChartBuilder::on(&left)
+        .caption(title, ("sans-serif", 24))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    top.configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(("sans-serif", 16))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    for t in &scene.tables {
+        let c = t.corners();
+        let poly: Vec<(f64, f64)> = c.iter().map(|p| (p[0], p[1])).collect();
+        top.draw_series(std::iter::once(Polygon::new(
+            poly.clone(),
+            RGBColor(205, 170, 125).mix(0.6).filled(),
+        )))?;
+        let mut closed = poly;
+        closed.push(closed[0]);
+        top.draw_series(std::iter::once(PathElement::new(
+            closed,
+            RGBColor(139, 90, 43).stroke_width(2),
+        )))?;
+    }
+    for (k, p) in scene.people.iter().enumerate() {
+        let mut pts: Vec<(f64, f64)> = p.path.iter().map(|w| (w[0], w[1])).collect();
+        if p.closed {
+            pts.push(pts[0]);
+        }
+        top.draw_series(std::iter::once(PathElement::new(
+            pts,
+            BLACK.mix(0.3).stroke_width(2),
+        )))?
+        .label(if k == 0 { "person path" } else { "" })
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.3)));
+        if let Some(last) = run.people_trace.last() {
+            let q = last[k];
+            top.draw_series(std::iter::once(Circle::new(
+                (q[0], q[1]),
+                (p.radius / side * 800.0) as i32,
+                BLACK.mix(0.5).filled(),
+            )))?;
+        }
+    }
+    for (i, (r, tr)) in scene.robots.iter().zip(&run.trace).enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        top.draw_series(std::iter::once(PathElement::new(
+            footprint(r.start[0], r.start[1], r.start[2]),
+            col.mix(0.35).stroke_width(2),
+        )))?;
+        if let Some(last) = tr.last() {
+            top.draw_series(std::iter::once(Polygon::new(
+                footprint(last.q[0], last.q[1], last.q[2]),
+                col.mix(0.25).filled(),
+            )))?;
+            top.draw_series(std::iter::once(PathElement::new(
+                footprint(last.q[0], last.q[1], last.q[2]),
+                col.stroke_width(2),
+            )))?;
+        }
+        top.draw_series(std::iter::once(PathElement::new(
+            tr.iter().map(|s| (s.q[0], s.q[1])).collect::<Vec<_>>(),
+            col.mix(0.5).stroke_width(1),
+        )))?;
+        let res = &run.robots[i];
+        top.draw_series(LineSeries::new(
+            tr.iter().map(|s| (s.ee[0], s.ee[1])),
+            col.stroke_width(3),
+        ))?
+        .label(format!(
+            "{}: {}{}",
+            r.namespace,
+            match res.success {
+                1 => "grasped",
+                -1 => "collision",
+                _ => "not reached",
+            },
+            res.time_to_grasp_s
+                .map_or(String::new(), |t| format!(" at {t:.1} s"))
+        ))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
+        // Candidate (grey) and the adapted grasp the controller was given last (colour):
+        // arrows from 0.2 m behind the grasp point along the approach axis.
+        let obj = &scene.objects[r.object];
+        let p = obj.position;
+        let zc = obj.rotation.column(2).into_owned();
+        let arrow = |z: Vector3<f64>| {
+            let a = p - z * 0.22;
+            vec![(a.x, a.y), (p.x, p.y)]
+        };
+        top.draw_series(std::iter::once(PathElement::new(
+            arrow(zc),
+            BLACK.mix(0.45).stroke_width(4),
+        )))?;
+        if let Some(q) = tr.iter().rev().find_map(|s| s.subgoal_quat) {
+            top.draw_series(std::iter::once(PathElement::new(
+                arrow(z_axis(q)),
+                col.mix(0.9).stroke_width(4),
+            )))?;
+        }
+        top.draw_series(std::iter::once(Circle::new(
+            (p.x, p.y),
+            5,
+            BLACK.filled(),
+        )))?;
+    }
+    top.draw_series(std::iter::once(PathElement::new(
+        vec![(x0, y0), (x0, y0)],
+        BLACK.mix(0.45).stroke_width(4),
+    )))?
+    .label("grasp candidate (approach)")
+    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.45).stroke_width(4)));
+    top.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+
+    // Clearance over time.
+    let t_end = run.sim_time_s.max(1.0);
+    let cmax = run
+        .trace
+        .iter()
+        .flat_map(|tr| tr.iter().map(|s| s.clearance))
+        .filter(|c| c.is_finite())
+        .fold(0.1f64, f64::max)
+        .min(1.0);
+    let cmin = run
+        .trace
+        .iter()
+        .flat_map(|tr| tr.iter().map(|s| s.clearance))
+        .fold(0.0f64, f64::min)
+        .max(-0.5)
+        - 0.02;
+    let mut ch = ChartBuilder::on(&right)
+        .caption("min clearance (true geometry)", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, cmin..cmax * 1.05)?;
+    ch.configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("clearance (m)")
+        .label_style(("sans-serif", 16))
+        .draw()?;
+    ch.draw_series(std::iter::once(PathElement::new(
+        vec![(0.0, 0.0), (t_end, 0.0)],
+        RED.stroke_width(2),
+    )))?;
+    if let Some(stop) = run.people_stop_s.filter(|s| *s < t_end) {
+        ch.draw_series(std::iter::once(PathElement::new(
+            vec![(stop, cmin), (stop, cmax)],
+            BLACK.mix(0.4).stroke_width(2),
+        )))?
+        .label("person stops")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4)));
+    }
+    for (i, (r, tr)) in scene.robots.iter().zip(&run.trace).enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        ch.draw_series(LineSeries::new(
+            tr.iter()
+                .map(|s| (s.t, s.clearance.clamp(cmin, cmax * 1.05))),
+            col.stroke_width(2),
+        ))?
+        .label(r.namespace.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+        if let Some(t) = run.robots[i].time_to_grasp_s {
+            ch.draw_series(std::iter::once(TriangleMarker::new(
+                (t, 0.0),
+                8,
+                col.filled(),
+            )))?;
+        }
+    }
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
 }
