@@ -30,13 +30,19 @@ fn z_axis(q: [f64; 4]) -> Vector3<f64> {
 
 fn footprint(x: f64, y: f64, yaw: f64) -> Vec<(f64, f64)> {
     let (s, c) = yaw.sin_cos();
-    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)]
-        .iter()
-        .map(|(a, b)| {
-            let (px, py) = (a * CHASSIS[0], b * CHASSIS[1]);
-            (x + c * px - s * py, y + s * px + c * py)
-        })
-        .collect()
+    [
+        (-1.0, -1.0),
+        (1.0, -1.0),
+        (1.0, 1.0),
+        (-1.0, 1.0),
+        (-1.0, -1.0),
+    ]
+    .iter()
+    .map(|(a, b)| {
+        let (px, py) = (a * CHASSIS[0], b * CHASSIS[1]);
+        (x + c * px - s * py, y + s * px + c * py)
+    })
+    .collect()
 }
 
 /// Draws `run` of `scene` into `path` (PNG).
@@ -211,11 +217,7 @@ fn draw_inner(
                 col.mix(0.9).stroke_width(4),
             )))?;
         }
-        top.draw_series(std::iter::once(Circle::new(
-            (p.x, p.y),
-            5,
-            BLACK.filled(),
-        )))?;
+        top.draw_series(std::iter::once(Circle::new((p.x, p.y), 5, BLACK.filled())))?;
     }
     top.draw_series(std::iter::once(PathElement::new(
         vec![(x0, y0), (x0, y0)],

@@ -1,0 +1,46 @@
+//! rgf-sim system test: on the shipped deadlock-2 scenario, RGF (planner-adapted grasps)
+//! must beat vanilla fabrics (fixed grasp candidates) over the same seeds, and never
+//! collide more. Small batch, bounded time.
+
+use rgf_controller::app::Setup;
+use rgf_planner::sim::{batch, Mode, Scenario, SimConfig};
+use std::path::Path;
+
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+
+#[test]
+fn rgf_beats_vanilla_on_deadlock_2() {
+    let setup = Setup::load(&Path::new(ROOT).join("deploy/dinova/controller.toml")).unwrap();
+    let sc = Scenario::load(&Path::new(ROOT).join("deploy/scenarios/deadlock-2.toml")).unwrap();
+    let cfg = SimConfig {
+        trace: false,
+        ..SimConfig::default()
+    };
+    let n = 6;
+    let van = batch::run_batch(&setup, &cfg, &sc, Mode::Vanilla, 0, n, 2);
+    let rgf = batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 0, n, 2);
+    let ok = |r: &[rgf_planner::sim::RunResult]| r.iter().filter(|x| x.success == 1).count();
+    let coll = |r: &[rgf_planner::sim::RunResult]| r.iter().filter(|x| x.success == -1).count();
+    assert_eq!(van.len(), n);
+    assert_eq!(rgf.len(), n);
+    assert!(
+        ok(&rgf) > ok(&van),
+        "rgf {} / vanilla {} successes of {n}",
+        ok(&rgf),
+        ok(&van)
+    );
+    assert!(coll(&rgf) <= coll(&van), "rgf collided more often");
+    assert!(
+        ok(&rgf) * 3 >= n * 2,
+        "rgf succeeded only {} of {n}",
+        ok(&rgf)
+    );
+}
+
+#[test]
+fn scenario_errors_name_the_field() {
+    let e = Scenario::from_toml_str("duration_s = 1\n[[robot]]\nnamespace = \"r\"\n", "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.toml"), "{e}");
+}
