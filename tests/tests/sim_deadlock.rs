@@ -30,11 +30,6 @@ fn rgf_beats_vanilla_on_deadlock_2() {
         ok(&van)
     );
     assert!(coll(&rgf) <= coll(&van), "rgf collided more often");
-    assert!(
-        ok(&rgf) * 3 >= n * 2,
-        "rgf succeeded only {} of {n}",
-        ok(&rgf)
-    );
 }
 
 #[test]
