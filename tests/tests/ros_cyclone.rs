@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 
 /// A path under the repository root.
 fn repo(path: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(path)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(path)
 }
 
 fn have_cyclone() -> bool {
@@ -60,14 +62,21 @@ fn wait(mut c: std::process::Child, timeout: Duration, what: &str) -> String {
 }
 
 fn last_json(s: &str) -> serde_json::Value {
-    let l = s.lines().rev().find(|l| l.starts_with('{')).unwrap_or_else(|| panic!("no JSON in {s:?}"));
+    let l = s
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON in {s:?}"));
     serde_json::from_str(l).unwrap()
 }
 
 #[test]
 fn cyclone_dds_peer_talks_to_controller_and_planner() {
     if !have_cyclone() {
-        assert!(std::env::var_os("CI").is_none(), "CI needs `pip install cyclonedds`");
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI needs `pip install cyclonedds`"
+        );
         eprintln!("skipped: python3 module cyclonedds not installed (pip install cyclonedds)");
         return;
     }
@@ -120,8 +129,16 @@ fn cyclone_dds_peer_talks_to_controller_and_planner() {
     eprintln!("controller ros: {}", c["ros"]);
     eprintln!("planner: {n}");
     // Cyclone received each of our topics, with the right content.
-    for t in ["joint_states", "ee_pose", "collision_spheres", "diagnostics"] {
-        assert!(p["seen"][t].as_u64().unwrap() > 0, "Cyclone saw no {t}: {p}");
+    for t in [
+        "joint_states",
+        "ee_pose",
+        "collision_spheres",
+        "diagnostics",
+    ] {
+        assert!(
+            p["seen"][t].as_u64().unwrap() > 0,
+            "Cyclone saw no {t}: {p}"
+        );
     }
     assert_eq!(p["joint_names"][0], "base_x");
     assert_eq!(p["joint_names"].as_array().unwrap().len(), 9);
@@ -131,7 +148,10 @@ fn cyclone_dds_peer_talks_to_controller_and_planner() {
     // We accepted Cyclone's subgoals and tracked them.
     let sent = p["subgoals_sent"].as_u64().unwrap();
     let accepted = c["ros"]["counters"]["subgoals_accepted"].as_u64().unwrap();
-    assert!(sent >= 50 && accepted * 10 >= sent * 9, "sent {sent}, accepted {accepted}");
+    assert!(
+        sent >= 50 && accepted * 10 >= sent * 9,
+        "sent {sent}, accepted {accepted}"
+    );
     assert_eq!(c["ros"]["counters"]["rejected_out_of_order"], 0);
     assert!(c["final_ee_error_m"].as_f64().unwrap() < 0.01, "{c}");
     // The planner accepted Cyclone's grasp candidates.

@@ -21,7 +21,9 @@ use std::time::{Duration, Instant};
 /// A built binary of the workspace (built on demand when this crate is tested alone).
 /// A path under the repository root.
 fn repo(path: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(path)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(path)
 }
 
 fn bin(name: &str, package: &str) -> PathBuf {
@@ -88,7 +90,13 @@ fn env(c: &mut Command, domain: u16) -> &mut Command {
 fn controller(domain: u16, ns: &str, duration_s: f64) -> Proc {
     let mut c = Command::new(bin("rgf-controller", "rgf-controller"));
     env(&mut c, domain)
-        .args(["--config", "deploy/dinova/controller.toml", "--hal", "mock", "--json"])
+        .args([
+            "--config",
+            "deploy/dinova/controller.toml",
+            "--hal",
+            "mock",
+            "--json",
+        ])
         .args(["--ns", ns, "--duration", &duration_s.to_string()])
         .stdout(Stdio::piped());
     Proc(Some(c.spawn().expect("rgf-controller")), "rgf-controller")
@@ -113,7 +121,8 @@ fn planner_config() -> PathBuf {
             }
         })
         .collect();
-    let path = std::env::temp_dir().join(format!("rgf-ros-test-planner-{}.toml", std::process::id()));
+    let path =
+        std::env::temp_dir().join(format!("rgf-ros-test-planner-{}.toml", std::process::id()));
     std::fs::write(&path, text).unwrap();
     path
 }
@@ -201,7 +210,11 @@ impl Observer {
     }
 
     /// Spins until `cond` holds or `timeout`; returns the time it took.
-    fn until(&mut self, timeout: Duration, mut cond: impl FnMut(&Self) -> bool) -> Option<Duration> {
+    fn until(
+        &mut self,
+        timeout: Duration,
+        mut cond: impl FnMut(&Self) -> bool,
+    ) -> Option<Duration> {
         let t0 = Instant::now();
         while t0.elapsed() < timeout {
             self.spin();
@@ -230,7 +243,11 @@ const TARGET: ([f64; 3], [f64; 4]) = (
 );
 
 fn json(s: &str) -> serde_json::Value {
-    let line = s.lines().rev().find(|l| l.starts_with('{')).unwrap_or_else(|| panic!("no JSON in {s:?}"));
+    let line = s
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON in {s:?}"));
     serde_json::from_str(line).unwrap()
 }
 
@@ -245,8 +262,16 @@ fn planner_and_controller_reach_a_grasp() {
         o.error().is_some_and(|e| e < GRASP_TOL_M) && o.mode.as_deref() == Some("running")
     });
     let err = obs.error();
-    assert!(t.is_some(), "no grasp: tool error {err:?}, mode {:?}", obs.mode);
-    eprintln!("grasp reached after {:.1} s (tool error {:.4} m)", t.unwrap().as_secs_f64(), err.unwrap());
+    assert!(
+        t.is_some(),
+        "no grasp: tool error {err:?}, mode {:?}",
+        obs.mode
+    );
+    eprintln!(
+        "grasp reached after {:.1} s (tool error {:.4} m)",
+        t.unwrap().as_secs_f64(),
+        err.unwrap()
+    );
     drop(_pl);
     let out = json(&ctl.output(Duration::from_secs(40)));
     let ros = &out["ros"];
@@ -265,21 +290,33 @@ fn killing_the_planner_holds_and_restarting_resumes() {
     let _ctl = controller(domain, "robot1", 45.0);
     let mut pl = planner(domain, "robot1", 45.0);
     let mut obs = Observer::new(domain, "robot1", TARGET);
-    let running = obs.until(Duration::from_secs(20), |o| o.mode.as_deref() == Some("running"));
+    let running = obs.until(Duration::from_secs(20), |o| {
+        o.mode.as_deref() == Some("running")
+    });
     assert!(running.is_some(), "never running: mode {:?}", obs.mode);
     // Run a little, then kill the planner without warning.
     obs.until(Duration::from_secs(2), |_| false);
     pl.kill();
-    let held = obs.until(Duration::from_secs(5), |o| o.mode.as_deref() == Some("holding"));
+    let held = obs.until(Duration::from_secs(5), |o| {
+        o.mode.as_deref() == Some("holding")
+    });
     // Watchdog: the subgoal validity (planner.toml: 0.5 s) or loop.subgoal_timeout_s (1 s),
     // plus one planner period and one loop tick.
     let held = held.expect("the controller did not hold after the planner died");
-    eprintln!("holding {:.3} s after SIGKILL of the planner", held.as_secs_f64());
+    eprintln!(
+        "holding {:.3} s after SIGKILL of the planner",
+        held.as_secs_f64()
+    );
     assert!(held <= Duration::from_millis(1_200), "held after {held:?}");
     let _pl2 = planner(domain, "robot1", 30.0);
-    let resumed = obs.until(Duration::from_secs(20), |o| o.mode.as_deref() == Some("running"));
+    let resumed = obs.until(Duration::from_secs(20), |o| {
+        o.mode.as_deref() == Some("running")
+    });
     let resumed = resumed.expect("the controller did not resume after the planner restarted");
-    eprintln!("running again {:.3} s after the restart", resumed.as_secs_f64());
+    eprintln!(
+        "running again {:.3} s after the restart",
+        resumed.as_secs_f64()
+    );
 }
 
 #[test]
@@ -302,9 +339,17 @@ fn two_robots_do_not_cross_talk() {
         ok2 |= o2.error().is_some_and(|e| e < GRASP_TOL_M);
         std::thread::sleep(Duration::from_millis(2));
     }
-    assert!(ok1 && ok2, "robot1 error {:?}, robot2 error {:?}", o1.error(), o2.error());
+    assert!(
+        ok1 && ok2,
+        "robot1 error {:?}, robot2 error {:?}",
+        o1.error(),
+        o2.error()
+    );
     drop((p1, p2));
-    let (r1, r2) = (json(&c1.output(Duration::from_secs(40))), json(&c2.output(Duration::from_secs(40))));
+    let (r1, r2) = (
+        json(&c1.output(Duration::from_secs(40))),
+        json(&c2.output(Duration::from_secs(40))),
+    );
     for r in [&r1, &r2] {
         let c = &r["ros"]["counters"];
         eprintln!("{}: {c}", r["ros"]["namespace"]);
