@@ -361,8 +361,8 @@ fn hal_limits_looser_than_urdf() {
     let s = Scratch::new("hal-pos");
     s.edit(
         "hal.toml",
-        "position_max = [2.68, 2.61, 2.61, 2.6, 2.53, 2.6]",
-        "position_max = [2.68, 2.61, 2.61, 2.6, 2.53, 3.0]",
+        "position_max = [2.6896, 2.6197, 2.6197, 2.6002, 2.5302, 2.6002]",
+        "position_max = [2.6896, 2.6197, 2.6197, 2.6002, 2.5302, 3.0]",
     );
     assert_refused(
         &s.controller(),
