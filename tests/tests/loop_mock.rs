@@ -170,8 +170,10 @@ fn corrupt_frames_are_ignored_and_the_run_completes() {
 fn no_fresh_subgoal_means_hold() {
     let s = setup();
     let mut robot = Faulty::new(&s, vec![]);
-    // Feed for 1.5 s (mid-motion), then nothing: within subgoal_timeout the loop holds.
-    let (rep, ctrl, modes) = run(&mut robot, 6.0, 1.5);
+    // Feed for 0.3 s (the robot is still accelerating), then nothing: within
+    // subgoal_timeout the loop holds.
+    let feed = 0.3;
+    let (rep, ctrl, modes) = run(&mut robot, 6.0, feed);
     let timeout = s.loaded.config.rt.subgoal_timeout_s;
     let first_hold = modes
         .iter()
@@ -181,7 +183,7 @@ fn no_fresh_subgoal_means_hold() {
         .map(|(k, _)| k as f64 * 0.04)
         .expect("never held");
     assert!(
-        first_hold <= 1.5 + timeout + 0.1,
+        first_hold <= feed + timeout + 0.1,
         "held only at {first_hold} s"
     );
     assert_eq!(rep.stop_reason, "duration");
