@@ -5,28 +5,10 @@ mod common;
 
 use nalgebra::{SVector, Vector3};
 use rgf_controller::kinematics::{self, AxisKin, Data, PointKin};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use rgf_hal::alloc_count::{count, CountingAlloc};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn kinematics_does_not_allocate() {
@@ -35,7 +17,7 @@ fn kinematics_does_not_allocate() {
     let mut pk = PointKin::<9>::default();
     let mut ak = AxisKin::<9>::default();
     let ee = model.ee_frame();
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = count();
     let mut acc = 0.0;
     for k in 0..1000 {
         let t = k as f64 * 1e-3;
@@ -47,7 +29,7 @@ fn kinematics_does_not_allocate() {
         kinematics::axis(&model, &data, ee, &Vector3::z(), &mut ak);
         acc += pk.p.x + ak.e.z + data.spheres[30].jdqd.y;
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = count();
     assert!(acc.is_finite());
     assert_eq!(
         after - before,

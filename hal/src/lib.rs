@@ -33,6 +33,7 @@
 // variants are kept unboxed on purpose (no allocation on the RT path).
 #![allow(clippy::needless_range_loop, clippy::large_enum_variant)]
 
+pub mod alloc_count;
 pub mod can;
 pub mod cmd_vel;
 pub mod config;

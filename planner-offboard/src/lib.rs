@@ -9,7 +9,7 @@
 // Numeric kernels index several arrays in lockstep (blocks, joints, rows); range loops are clearer there.
 #![allow(clippy::needless_range_loop)]
 
-pub mod alloc_count;
+pub use rgf_hal::alloc_count;
 pub mod bench;
 pub mod controller_kin;
 pub mod guess;

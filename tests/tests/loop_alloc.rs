@@ -7,31 +7,14 @@ use rgf_controller::fabrics::{Obstacle, Shape};
 use rgf_controller::rt::{
     run_loop, Controller, Input, ObstacleSet, RunOptions, Subgoal, Telemetry,
 };
+use rgf_hal::alloc_count::{count, CountingAlloc};
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Lifecycle, SimClock, Time};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn loop_ticks_do_not_allocate() {
@@ -68,10 +51,10 @@ fn loop_ticks_do_not_allocate() {
         }
         while trx.dequeue().is_some() {}
         if tick == 10 {
-            at_10 = ALLOCS.load(Ordering::SeqCst);
+            at_10 = count();
         }
         if tick == 750 {
-            at_end = ALLOCS.load(Ordering::SeqCst);
+            at_end = count();
         }
     };
     let opts = RunOptions {

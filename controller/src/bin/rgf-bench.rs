@@ -11,42 +11,15 @@ use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal, State};
 use rgf_controller::golden::Golden;
 use rgf_controller::model::Model;
 use rgf_controller::scenario;
-use std::alloc::{GlobalAlloc, Layout, System};
+use rgf_hal::alloc_count::{count, CountingAlloc};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-/// Counts every allocation and reallocation of this process (the `fabrics` bench reads it
-/// just before and after each step call).
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc_zeroed(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
+/// Counts every allocation of this process (the `fabrics` bench reads it just before and
+/// after each step call).
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 /// Which collision sphere set the `fabrics` bench uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -229,11 +202,11 @@ fn bench_fabrics(
             (goal, obs) = scene(&st.q, &mut data, &mut rng);
             scenes += 1;
         }
-        let a0 = ALLOCS.load(Ordering::SeqCst);
+        let a0 = count();
         let t0 = Instant::now();
         let r = fabric.step(&model, &mut data, &st, &goal, &obs, dt);
         let t1 = Instant::now();
-        let a1 = ALLOCS.load(Ordering::SeqCst);
+        let a1 = count();
         let r = std::hint::black_box(r);
         if n >= warmup {
             times.push((t1 - t0).as_nanos() as u64);

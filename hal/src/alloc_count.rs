@@ -1,4 +1,4 @@
-//! A counting global allocator, for measuring allocations inside the SQP iterations.
+//! A counting global allocator, shared by every zero-allocation test and benchmark.
 //! Install it in a binary or test with `#[global_allocator] static A: CountingAlloc = CountingAlloc;`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
