@@ -1,11 +1,12 @@
 //! Zero heap allocations in the cyclic kinematics calls, proven with a counting global
-//! allocator (this test binary's only test, so no other thread allocates meanwhile).
+//! allocator, counting this thread's allocations only (the harness's threads may allocate
+//! meanwhile on a loaded machine).
 
 mod common;
 
 use nalgebra::{SVector, Vector3};
 use rgf_controller::kinematics::{self, AxisKin, Data, PointKin};
-use rgf_hal::alloc_count::{count, CountingAlloc};
+use rgf_hal::alloc_count::{count_this_thread as count, CountingAlloc};
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;

@@ -2,9 +2,22 @@
 //! Install it in a binary or test with `#[global_allocator] static A: CountingAlloc = CountingAlloc;`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    // Const-initialized: touching it never allocates.
+    static MINE: Cell<u64> = const { Cell::new(0) };
+}
+
+#[inline]
+fn bump() {
+    ALLOCS.fetch_add(1, Ordering::Relaxed);
+    // During thread teardown the slot may be gone; the global count still has it.
+    let _ = MINE.try_with(|c| c.set(c.get() + 1));
+}
 
 /// System allocator that counts allocations (alloc + realloc).
 #[derive(Debug)]
@@ -13,7 +26,7 @@ pub struct CountingAlloc;
 // SAFETY: forwards to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        bump();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -22,18 +35,24 @@ unsafe impl GlobalAlloc for CountingAlloc {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        bump();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        bump();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
 
-/// Allocations so far (0 unless [`CountingAlloc`] is the global allocator).
+/// Allocations so far, all threads (0 unless [`CountingAlloc`] is the global allocator).
 pub fn count() -> u64 {
     ALLOCS.load(Ordering::Relaxed)
+}
+
+/// Allocations so far made by the calling thread: immune to the test harness's own
+/// threads allocating meanwhile.
+pub fn count_this_thread() -> u64 {
+    MINE.try_with(Cell::get).unwrap_or(0)
 }

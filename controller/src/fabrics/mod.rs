@@ -896,6 +896,7 @@ impl Fabric {
             0.5 * ((-dmp.alpha_b * (primary_err - dmp.radius_shift)).tanh() + 1.0) * dmp.beta_close
                 + dmp.beta_distant
                 + (alpha_g - a_ex).max(0.0);
+        let mut implicit = None;
         let qdd_raw = match p.forcing {
             ForcingType::SpeedControlled => {
                 let vt = if v_target.iter().any(|v| *v != 0.0) {
@@ -903,7 +904,11 @@ impl Fabric {
                 } else {
                     SVector::zeros()
                 };
-                -h_f - (qd - vt) * (a_ex + beta)
+                let c = a_ex + beta;
+                if p.implicit_damping && c > 0.0 && dt > 0.0 {
+                    implicit = Some((qd + (vt * c - h_f) * dt) / (1.0 + dt * c));
+                }
+                -h_f - (qd - vt) * c
             }
             ForcingType::PureGeometry => -h_g,
             ForcingType::ExecutionEnergy => -h_g - qd * alpha_ex,
@@ -929,7 +934,10 @@ impl Fabric {
         if !finite(&qdd_raw) {
             return Err(StepError::NonFiniteOutput);
         }
-        let mut qdd = qdd_raw;
+        let mut qdd = match implicit {
+            Some(v) if finite(&v) => (v - qd) / dt,
+            _ => qdd_raw,
+        };
         let mut cutoff = false;
         if p.reference_cutoff {
             let n = qdd.norm();

@@ -129,6 +129,12 @@ pub struct FabricParams {
     pub reference_cutoff: bool,
     /// ε in (M + εI)⁻¹ and in the energization denominators.
     pub eps: f64,
+    /// How the commanded velocity integrates the speed-controlled root
+    /// q̈ = a − c·(q̇ − v_t), c = α_ex + β: `false` is explicit Euler v = q̇ + dt·q̈ (the
+    /// reference); `true` treats the damping implicitly, v = (q̇ + dt·(a + c·v_t))/(1 + dt·c)
+    /// when c > 0, which stays stable however stiff the damping gets near a barrier (the
+    /// explicit step overshoots and reverses once dt·c > 2).
+    pub implicit_damping: bool,
 }
 
 impl FabricParams {
@@ -185,6 +191,7 @@ impl FabricParams {
             x_floor: 0.0,
             reference_cutoff: true,
             eps: 1e-6,
+            implicit_damping: false,
         }
     }
 
@@ -306,6 +313,7 @@ impl Default for FabricParams {
             x_floor: 1e-3,
             reference_cutoff: false,
             eps: 1e-6,
+            implicit_damping: true,
         }
     }
 }

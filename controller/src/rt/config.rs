@@ -34,6 +34,18 @@ pub struct ControllerConfig {
 pub struct LoopConfig {
     /// Control rate (Hz).
     pub rate_hz: f64,
+    /// Fabric integration substeps per tick (1..=64): the fabric is rolled forward over
+    /// the control period in this many steps from the measured state and the final
+    /// velocity is commanded, so stiff barrier terms are integrated at period/substeps.
+    #[serde(default = "one_substep")]
+    pub substeps: u32,
+    /// Braking governor: the deceleration (m/s²) every collision sphere is assumed able to
+    /// make toward an obstacle. Each tick the command is scaled down (uniformly: the
+    /// fabric's path is kept, only its speed changes) so that no sphere approaches an
+    /// obstacle faster than √(2·a·(clearance − 1 cm)), i.e. it can always stop before
+    /// contact within the robot's acceleration limits. 0 disables the governor.
+    #[serde(default)]
+    pub braking_decel_mps2: f64,
     /// No fresh subgoal for this long → hold (s).
     pub subgoal_timeout_s: f64,
     /// Robot state older than this → controlled stop (s).
@@ -44,6 +56,10 @@ pub struct LoopConfig {
     pub priority: i32,
     /// Try mlockall.
     pub lock_memory: bool,
+}
+
+fn one_substep() -> u32 {
+    1
 }
 
 /// `[input]`.
@@ -122,6 +138,15 @@ impl ControllerConfig {
                 "loop.rate_hz = {} must be in (0, 10000]",
                 l.rate_hz
             ));
+        }
+        if !(l.braking_decel_mps2.is_finite() && l.braking_decel_mps2 >= 0.0) {
+            return Err(format!(
+                "loop.braking_decel_mps2 = {} must be finite and >= 0",
+                l.braking_decel_mps2
+            ));
+        }
+        if !(1..=64).contains(&l.substeps) {
+            return Err(format!("loop.substeps = {} must be in 1..=64", l.substeps));
         }
         for (v, n) in [
             (l.subgoal_timeout_s, "loop.subgoal_timeout_s"),

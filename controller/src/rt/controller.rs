@@ -6,6 +6,7 @@ use super::config::{InputConfig, LoopConfig};
 use super::input::{check_obstacles, check_subgoal, Input, InputLimits, Subgoal};
 use super::stats::LoopStats;
 use crate::fabrics::{self, Fabric, FabricData, Goal, Obstacles, State, StepError};
+use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::SVector;
 use rgf_hal::{ErrorKind, RobotState, Time, ROBOT_DOF};
@@ -76,6 +77,10 @@ pub struct Controller {
     pub stats: LoopStats,
     /// Last fabric error, if any.
     pub last_step_error: Option<StepError>,
+    /// Factor the braking governor applied to the last command (1 = not limited).
+    pub last_speed_scale: f64,
+    /// Kinematics workspace of the braking governor (the fabric's stays untouched).
+    gov_kin: Data<ROBOT_DOF>,
 }
 
 impl Controller {
@@ -87,6 +92,7 @@ impl Controller {
         input: InputConfig,
     ) -> Self {
         let data = FabricData::new(&model);
+        let gov_kin = Data::new(&model);
         Self {
             model,
             fabric,
@@ -106,6 +112,8 @@ impl Controller {
             last_q: V9::zeros(),
             stats: LoopStats::new(),
             last_step_error: None,
+            last_speed_scale: 1.0,
+            gov_kin,
         }
     }
 
@@ -229,17 +237,40 @@ impl Controller {
                 Goal::none()
             }
         };
-        let st = State {
+        let mut st = State {
             q: V9::from(s.q),
             qd: V9::from(s.qd),
         };
         let dt = self.period_s();
-        match self
-            .fabric
-            .step(&self.model, &mut self.data, &st, &goal, &self.obstacles, dt)
-        {
+        // Roll the fabric over the period in `substeps` steps from the measured state; the
+        // last step's velocity is the command (the data of the first step is kept for
+        // telemetry: clearance and active leaves at the measured state).
+        let n = self.cfg.substeps.max(1);
+        let h = dt / f64::from(n);
+        let mut result =
+            self.fabric
+                .step(&self.model, &mut self.data, &st, &goal, &self.obstacles, h);
+        if n > 1 {
+            let (min_clearance, min_leaf) = (self.data.min_clearance, self.data.min_leaf);
+            let (active, active_self) = (self.data.active_leaves, self.data.active_self_pairs);
+            for _ in 1..n {
+                let Ok(c) = result else { break };
+                st.q += c.velocity * h;
+                st.qd = c.velocity;
+                result =
+                    self.fabric
+                        .step(&self.model, &mut self.data, &st, &goal, &self.obstacles, h);
+            }
+            self.data.min_clearance = min_clearance;
+            self.data.min_leaf = min_leaf;
+            self.data.active_leaves = active;
+            self.data.active_self_pairs = active_self;
+        }
+        match result {
             Ok(c) => {
-                self.cmd = c.velocity;
+                let scale = self.braking_scale(&V9::from(s.q), &c.velocity);
+                self.last_speed_scale = scale;
+                self.cmd = c.velocity * scale;
                 self.last_step_error = None;
                 self.cmd.into()
             }
@@ -251,6 +282,44 @@ impl Controller {
                 self.cmd.into()
             }
         }
+    }
+
+    /// The braking governor's factor in [0, 1] for command `v` at positions `q`: the
+    /// largest uniform scaling under which every collision sphere's approach speed toward
+    /// every obstacle is at most √(2·a·(clearance − 1 cm − two periods' travel)) (see
+    /// [`LoopConfig::braking_decel_mps2`]). Bounded work, no allocation.
+    fn braking_scale(&mut self, q: &V9, v: &V9) -> f64 {
+        let a = self.cfg.braking_decel_mps2;
+        if a <= 0.0 || self.obstacles.is_empty() {
+            return 1.0;
+        }
+        const MARGIN: f64 = 0.01;
+        // Latency before braking shows: the command waits up to a period, then the
+        // drives' own ramp and lag take about another.
+        let lat = 2.0 * self.period_s();
+        kinematics::forward(&self.model, &mut self.gov_kin, q, v);
+        let mut scale: f64 = 1.0;
+        for sp in self.model.spheres() {
+            let f = self.gov_kin.frame(sp.frame);
+            let r = f.rotation * sp.center;
+            let p = f.position + r;
+            let pd = f.velocity + f.omega.cross(&r);
+            for o in self.obstacles.iter() {
+                let d = o.shape.distance(&p);
+                let x = d.core - d.core_radius - sp.radius;
+                let u = -d.normal.dot(&(pd - o.velocity));
+                if u <= 0.0 {
+                    continue;
+                }
+                // Only pairs that could not stop in time at this speed matter.
+                if x > u * u / (2.0 * a) + u * lat + MARGIN {
+                    continue;
+                }
+                let u_max = (2.0 * a * (x - MARGIN - u * lat).max(0.0)).sqrt();
+                scale = scale.min(u_max / u);
+            }
+        }
+        scale.clamp(0.0, 1.0)
     }
 
     /// Distance from the tool frame (after the last step) to the last subgoal (m).

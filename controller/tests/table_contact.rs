@@ -1,0 +1,106 @@
+//! Closed loop over the mock HAL: a goal past the far edge of a table pulls the robot at
+//! full speed toward it. With the deployed settings (8 fabric substeps per 25 Hz tick,
+//! implicit damping, the braking governor) no collision sphere may touch the table box;
+//! with one explicit step per tick and no governor (the reference's integration) the
+//! chassis drives into it. The second half is what makes the first able to fail: same
+//! scene, same seed, only those three settings differ.
+
+mod common;
+
+use nalgebra::{Matrix3, Vector3};
+use rgf_controller::app::Setup;
+use rgf_controller::fabrics::{Obstacle, Shape};
+use rgf_controller::kinematics::{self, Data};
+use rgf_controller::rt::{Controller, Input, ObstacleSet, Subgoal};
+use rgf_hal::mock::MockRobot;
+use rgf_hal::{Clock, Lifecycle, Robot, SimClock, Time};
+use std::time::Duration;
+
+/// A 0.5 m × 1.2 m table, 0.42 m high, its near edge at x = −0.25 m.
+fn table() -> Obstacle {
+    Obstacle::fixed(Shape::Box {
+        center: Vector3::new(0.0, 0.0, 0.21),
+        rotation: Matrix3::identity(),
+        half_extents: Vector3::new(0.25, 0.6, 0.21),
+    })
+}
+
+/// Smallest clearance (m) between any robot sphere and the table over 12 s, driving from
+/// x = −1.5 m toward a tool goal 0.25 m past the table's far edge (out of reach).
+fn min_table_clearance(deployed: bool) -> f64 {
+    let setup = Setup::load(&common::repo("deploy/dinova/controller.toml")).expect("deploy");
+    let mut cfg = setup.loaded.config.clone();
+    if !deployed {
+        cfg.rt.substeps = 1;
+        cfg.fabrics.implicit_damping = false;
+        cfg.rt.braking_decel_mps2 = 0.0;
+    }
+    let model = setup.model.clone();
+    let mut ctrl = Controller::new(
+        model.clone(),
+        rgf_controller::fabrics::Fabric::new(cfg.fabrics).expect("params"),
+        cfg.rt,
+        cfg.input,
+    );
+    let mut hw = MockRobot::from_config(&setup.hal);
+    let mut clock = SimClock::default();
+    hw.configure(&mut clock).expect("configure");
+    hw.activate(&mut clock).expect("activate");
+    hw.base_mut().set_pose([-1.5, 0.0, 0.0]);
+    let t0 = clock.now() + Duration::from_millis(40);
+    let table = table();
+    let mut kin = Data::new(&model);
+    let mut min_c = f64::INFINITY;
+    for k in 0..300u64 {
+        let now: Time = t0 + Duration::from_millis(40 * k);
+        let mut set = heapless::Vec::new();
+        set.push(table).expect("capacity");
+        ctrl.handle(
+            now,
+            Input::Obstacles(ObstacleSet {
+                stamp: now,
+                obstacles: set,
+            }),
+        );
+        ctrl.handle(
+            now,
+            Input::Subgoal(Subgoal::at(k + 1, now, 0.5, [0.5, 0.0, 0.6])),
+        );
+        let read = hw.read(now).map_err(|e| rgf_hal::error::Error::kind(&e));
+        if let Ok(s) = &read {
+            kinematics::forward(
+                &model,
+                &mut kin,
+                &nalgebra::SVector::from(s.q),
+                &nalgebra::SVector::from(s.qd),
+            );
+            kinematics::spheres(&model, &mut kin);
+            for (i, sp) in model.spheres().iter().enumerate() {
+                let d = table.shape.distance(&kin.spheres[i].p);
+                min_c = min_c.min(d.core - sp.radius);
+            }
+        }
+        let cmd = ctrl.tick(now, read.as_ref().map_err(|k| *k));
+        let _ = hw.write(now, &cmd);
+    }
+    min_c
+}
+
+#[test]
+fn deployed_settings_keep_the_chassis_off_the_table() {
+    let c = min_table_clearance(true);
+    assert!(
+        c > 0.0,
+        "deployed integration touched the table: clearance {c:.3} m"
+    );
+}
+
+#[test]
+fn one_explicit_step_per_tick_drives_into_the_table() {
+    let c = min_table_clearance(false);
+    assert!(
+        c < 0.0,
+        "expected the single explicit step to penetrate (clearance {c:.3} m); if it no \
+         longer does, the companion test above proves nothing"
+    );
+}
