@@ -25,6 +25,32 @@ pub fn rotated_approach(nlp: &GraspNlp, theta: f64) -> Vector3<f64> {
     z * c + a.cross(&z) * s + a * a.dot(&z) * (1.0 - c)
 }
 
+/// The approach rotation θ (about a_g, within the problem's interval on cos θ) whose
+/// approach direction points most nearly from the robot's base toward the grasp point in
+/// the horizontal plane: the grasp from the robot's own side, the natural first start when
+/// the interval is wide (an upright object graspable from any side). Searched on a 5° grid.
+pub fn facing_theta(nlp: &GraspNlp) -> f64 {
+    let (dx, dy) = (nlp.pg.x - nlp.q0[0], nlp.pg.y - nlp.q0[1]);
+    let n = dx.hypot(dy);
+    if n < 1e-6 {
+        return 0.0;
+    }
+    let want = Vector3::new(dx / n, dy / n, 0.0);
+    let mut best = (f64::NEG_INFINITY, 0.0);
+    for k in -36..=36 {
+        let th = f64::from(k) * std::f64::consts::PI / 36.0;
+        let c = th.cos();
+        if c < nlp.cos_lo - 1e-9 || c > nlp.cos_hi + 1e-9 {
+            continue;
+        }
+        let score = rotated_approach(nlp, th).dot(&want);
+        if score > best.0 {
+            best = (score, th);
+        }
+    }
+    best.1
+}
+
 /// Final configuration: base placed so that the reaching posture's tool lands on the grasp
 /// point approaching along the (θ-rotated) approach direction; yaw unwrapped near q_start's.
 pub fn final_config(nlp: &GraspNlp, theta: f64) -> Config {

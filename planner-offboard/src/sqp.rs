@@ -408,11 +408,17 @@ impl<K: Kinematics> Worker<K> {
             {
                 break;
             }
+            // Start 0 is the grasp from the robot's own side; then the fixed rotations,
+            // skipping those within 0.3 rad of it.
             let k = sh.next.fetch_add(1, Ordering::Relaxed);
-            if k >= st.thetas.len() {
+            if k > st.thetas.len() {
                 break;
             }
-            let th = st.thetas[k];
+            let facing = guess::facing_theta(nlp);
+            let th = if k == 0 { facing } else { st.thetas[k - 1] };
+            if k > 0 && (th - facing).abs() < 0.3 {
+                continue;
+            }
             let qt = guess::final_config(nlp, th);
             guess::straight_line(nlp, &qt, &mut self.buf.x);
             let o = self.run_start(st, nlp, qi, st.delta0, st.mu0, deadline, false);
