@@ -85,6 +85,9 @@ pub struct Summary {
     pub success_rate: f64,
     /// 95 % Wilson interval of `success_rate`.
     pub success_rate_ci95: [f64; 2],
+    /// Fraction of runs in which every robot ended in a valid grasp pose (any approach in
+    /// the object's interval, not necessarily the commanded one) without a collision.
+    pub any_pose_success_rate: f64,
     /// Runs in which some robot's clearance went below 0.
     pub collision_runs: usize,
     /// Runs without collision in which some robot did not grasp.
@@ -187,6 +190,18 @@ pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall
         runs: n,
         success_rate: if n > 0 { ok as f64 / n as f64 } else { 0.0 },
         success_rate_ci95: wilson(ok, n),
+        any_pose_success_rate: if n > 0 {
+            runs.iter()
+                .filter(|r| {
+                    r.robots
+                        .iter()
+                        .all(|x| x.min_clearance_m >= 0.0 && x.any_pose_grasp_s.is_some())
+                })
+                .count() as f64
+                / n as f64
+        } else {
+            0.0
+        },
         collision_runs: coll,
         deadlock_runs: dead,
         robot_runs: robots.len(),

@@ -173,8 +173,14 @@ pub struct RobotResult {
     pub namespace: String,
     /// 1 grasped with clearance >= 0, -1 collision, -2 not reached / deadlock.
     pub success: i32,
-    /// First time the grasp tolerance held (s).
+    /// First time the grasp held, as commanded: tool at the object within the position
+    /// tolerance, aligned, approach inside the object's interval and within the angle
+    /// tolerance of the subgoal's approach (s).
     pub time_to_grasp_s: Option<f64>,
+    /// First time a valid grasp pose held, whatever the subgoal (the approach anywhere in
+    /// the object's interval): a controller that ends at the object in another pose than
+    /// the one it was sent counts here but not as a success (s).
+    pub any_pose_grasp_s: Option<f64>,
     /// Smallest true clearance to anything (m).
     pub min_clearance_m: f64,
     /// … to tables.
@@ -262,6 +268,9 @@ struct Bot {
     seq: u64,
     hold_since: Option<f64>,
     grasped_at: Option<f64>,
+    /// The looser criterion: a valid grasp pose anywhere in the object's interval.
+    any_hold_since: Option<f64>,
+    any_pose_at: Option<f64>,
     trace: Vec<Sample>,
     solve_ms: Vec<f64>,
     step_us: Vec<f64>,
@@ -392,6 +401,8 @@ pub fn run(
                 seq: 0,
                 hold_since: None,
                 grasped_at: None,
+                any_hold_since: None,
+                any_pose_at: None,
                 trace: Vec::new(),
                 solve_ms: Vec::new(),
                 step_us: Vec::new(),
@@ -440,9 +451,16 @@ pub fn run(
         } else {
             (h.y, h.x, t.rotation().column(1).into_owned())
         };
+        // A stadium inset by 0.15 m on every side (the planner's 0.6 m chassis sphere
+        // reaches 0.17 m beyond the real chassis front): radius short − 0.15, centres on
+        // the long axis up to long − short from the middle (a square table is one sphere).
         let r = (short - 0.15).max(0.1);
-        let span = (long - r).max(0.0);
-        let n = ((2.0 * span / r).ceil() as usize).max(1) + 1;
+        let span = (long - short).max(0.0);
+        let n = if span > 0.0 {
+            (2.0 * span / r).ceil() as usize + 1
+        } else {
+            1
+        };
         for k in 0..n {
             let s = -span + 2.0 * span * k as f64 / (n - 1).max(1) as f64;
             let c = Vector3::new(t.center.x, t.center.y, 0.015) + axis * s;
@@ -721,8 +739,24 @@ pub fn run(
                 .clamp(-1.0, 1.0)
                 .acos();
             let ori_ok = align <= tol && theta >= obj.angle[0] - tol && theta <= obj.angle[1] + tol;
-            if b.grasped_at.is_none() {
+            // Grasped as commanded: the tool's approach axis also within tolerance of the
+            // subgoal it was sent (vanilla: the fixed candidate; RGF: the planner's grasp),
+            // so a controller that drifts to some other pose is not credited with it.
+            let as_sent = b.current.is_some_and(|(_, r)| {
+                rot.column(2).dot(&r.column(2)).clamp(-1.0, 1.0).acos() <= tol
+            });
+            if b.any_pose_at.is_none() {
                 if pos_ok && ori_ok {
+                    let since = *b.any_hold_since.get_or_insert(t);
+                    if t - since >= succ.hold_s - 1e-9 {
+                        b.any_pose_at = Some(since);
+                    }
+                } else {
+                    b.any_hold_since = None;
+                }
+            }
+            if b.grasped_at.is_none() {
+                if pos_ok && ori_ok && as_sent {
                     let since = *b.hold_since.get_or_insert(t);
                     if t - since >= succ.hold_s - 1e-9 {
                         b.grasped_at = Some(since);
@@ -780,6 +814,7 @@ pub fn run(
                 namespace: b.ns.clone(),
                 success,
                 time_to_grasp_s: b.grasped_at,
+                any_pose_grasp_s: b.any_pose_at,
                 min_clearance_m: min_all,
                 min_clearance_table_m: b.min_c[0],
                 min_clearance_robots_m: b.min_c[1],
