@@ -32,7 +32,13 @@ impl Setup {
                 None
             }
         };
-        let hal = match HalConfig::from_file(&loaded.hal_path) {
+        // The arm driver's acceleration limits are the model's (robot.toml is their only
+        // source); without a model, placeholder limits still let hal.toml be checked.
+        let arm_acceleration = model
+            .as_ref()
+            .map(arm_acceleration)
+            .unwrap_or([1.0; rgf_hal::ARM_DOF]);
+        let hal = match HalConfig::from_file(&loaded.hal_path, arm_acceleration) {
             Ok(h) => Some(h),
             Err(e) => {
                 errors.push(format!("{}: {e}", loaded.hal_path.display()));
@@ -67,7 +73,7 @@ impl Setup {
             "robot: {} DoF ({}), {} frames, {} collision spheres, {} self-collision sphere pairs, end effector {}\n\
              limits: position {:?}..{:?}; velocity {:?}; acceleration {:?}\n\
              loop: {} Hz, subgoal timeout {} s, state timeout {} s, SCHED_FIFO {} (priority {}), mlockall {}\n\
-             hal: Dingo on {} (Pumas {:?}), arm command mode {:?}\n\
+             hal: base driver {:?} (CAN interface {}, Pumas {:?}), arm command mode {:?}\n\
              ros: namespace /{}, domain {}\n\
              fabric: forcing {:?}, distance {:?}, attractor gain {}",
             m.joint_names().len(),
@@ -86,6 +92,7 @@ impl Setup {
             c.rt.realtime,
             c.rt.priority,
             c.rt.lock_memory,
+            self.hal.base.driver,
             self.hal.dingo.interface,
             [
                 self.hal.dingo.front_left.device,
@@ -101,6 +108,17 @@ impl Setup {
             c.fabrics.attractor.gain,
         )
     }
+}
+
+/// The arm joints' acceleration limits of the model (DoF 3..9, joint_1..joint_6), rad/s².
+pub fn arm_acceleration(m: &Model<9>) -> [f64; rgf_hal::ARM_DOF] {
+    core::array::from_fn(|i| m.acceleration_limit()[3 + i])
+}
+
+/// The model's arm joint names (DoF 3..9), as the HAL's ROS 2 driver knows them without
+/// `kinova.joint_prefix`.
+pub fn arm_joint_names(m: &Model<9>) -> [String; rgf_hal::ARM_DOF] {
+    core::array::from_fn(|i| m.joint_names()[3 + i].clone())
 }
 
 /// The HAL's own limits must not be looser than the robot model's (the model is the

@@ -1,10 +1,12 @@
 //! The base through Clearpath's ROS 2 stack: body twist out as `geometry_msgs/Twist` on
-//! `/<ns>/cmd_vel`, odometry in. The ROS 2 publisher/subscriber (ros2-client) is a later
-//! issue; this is the RT side, exchanging values with the non-RT thread through lock-free SPSC
-//! queues ([`CmdVelLink`] is the non-RT end).
+//! `base.cmd_vel_topic`, `nav_msgs/Odometry` in from `base.odom_topic` (hal.toml). The
+//! ROS 2 publisher/subscriber runs on the controller's non-RT ROS 2 thread
+//! (`rgf_controller::ros::hw`); this is the RT side, exchanging values with it through
+//! lock-free SPSC queues ([`CmdVelLink`] is the non-RT end).
 //!
 //! Clearpath's twist_mux stops the robot after 0.25 s without `cmd_vel`; this driver also
 //! limits and slews commands and, on a stale command, publishes a zero twist itself.
+//! Activation waits (up to `dingo.configure_timeout_s`) for the first odometry.
 
 use core::time::Duration;
 
@@ -60,6 +62,9 @@ pub enum CmdVelError {
     /// Wrong lifecycle state.
     #[error(transparent)]
     State(#[from] StateError),
+    /// No odometry at activation.
+    #[error("no odometry within {0:?} of activation")]
+    NoOdom(Duration),
     /// No odometry.
     #[error("odometry stale for {age_ms} ms")]
     OdomTimeout {
@@ -82,7 +87,7 @@ impl Error for CmdVelError {
     fn kind(&self) -> ErrorKind {
         match self {
             CmdVelError::State(e) => e.kind(),
-            CmdVelError::OdomTimeout { .. } => ErrorKind::Timeout,
+            CmdVelError::NoOdom(_) | CmdVelError::OdomTimeout { .. } => ErrorKind::Timeout,
             CmdVelError::OutOfRange { .. } => ErrorKind::OutOfRange,
         }
     }
@@ -95,6 +100,7 @@ pub struct CmdVelBase {
     max_acceleration: [f64; 3],
     command_timeout: Duration,
     odom_timeout: Duration,
+    activate_timeout: Duration,
     twists: Tx<TwistMsg>,
     odom: Rx<OdomMsg>,
     state: LifecycleState,
@@ -116,6 +122,7 @@ impl CmdVelBase {
             max_acceleration: c.max_acceleration,
             command_timeout: Duration::from_secs_f64(c.command_timeout_s),
             odom_timeout: Duration::from_secs_f64(c.status_timeout_s),
+            activate_timeout: Duration::from_secs_f64(c.configure_timeout_s),
             twists: tt,
             odom: or,
             state: LifecycleState::Unconfigured,
@@ -162,6 +169,22 @@ impl Lifecycle for CmdVelBase {
     }
     fn activate(&mut self, c: &mut dyn Clock) -> Result<(), CmdVelError> {
         let next = self.state.check(Transition::Activate)?;
+        let deadline = c.now() + self.activate_timeout;
+        loop {
+            if let Some(o) = self.odom.latest() {
+                self.last = Some(o);
+            }
+            if self
+                .last
+                .is_some_and(|o| c.now().saturating_since(o.stamp) <= self.odom_timeout)
+            {
+                break;
+            }
+            if c.now() >= deadline {
+                return Err(CmdVelError::NoOdom(self.activate_timeout));
+            }
+            c.sleep(Duration::from_millis(5));
+        }
         self.out = BodyTwist::ZERO;
         self.last_write = c.now();
         self.publish(c.now(), BodyTwist::ZERO);
@@ -260,10 +283,21 @@ mod tests {
             ErrorKind::NotActive
         );
         b.configure(&mut clk).unwrap();
+        // No odometry → activation fails after configure_timeout_s.
+        let t0 = clk.now();
+        assert_eq!(b.activate(&mut clk).unwrap_err().kind(), ErrorKind::Timeout);
+        assert!(clk.now().secs_since(t0) >= c.dingo.configure_timeout_s);
+        assert!(link.pop_twist().is_none());
+        link.push_odom(OdomMsg {
+            stamp: clk.now(),
+            ..Default::default()
+        });
         b.activate(&mut clk).unwrap();
         assert_eq!(link.pop_twist().unwrap().twist, BodyTwist::ZERO);
-        // No odometry yet → timeout.
+        // Odometry goes stale → timeout.
+        clk.advance(Duration::from_millis(300));
         assert_eq!(b.read(clk.now()).unwrap_err().kind(), ErrorKind::Timeout);
+        b.write(clk.now(), BodyTwist::ZERO).unwrap();
         let mut last = TwistMsg::default();
         for _ in 0..50 {
             clk.advance(Duration::from_millis(40));

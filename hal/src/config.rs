@@ -84,16 +84,65 @@ pub struct DingoConfig {
     pub transition_period_s: f64,
 }
 
+/// Which driver moves the base, and the ROS 2 topics of the `cmd_vel` driver.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseConfig {
+    /// "can": rgf-hal's own Puma driver on `dingo.interface` (Clearpath's base driver must
+    /// not run); "cmd_vel": Clearpath's ROS 2 stack drives the Pumas, the controller publishes
+    /// `geometry_msgs/Twist` on `cmd_vel_topic` and reads `nav_msgs/Odometry` from
+    /// `odom_topic`. Either way `[dingo]`'s limits and timeouts apply.
+    pub driver: String,
+    /// `geometry_msgs/Twist` out (driver = "cmd_vel").
+    pub cmd_vel_topic: String,
+    /// `nav_msgs/Odometry` in (driver = "cmd_vel").
+    pub odom_topic: String,
+}
+
+/// The base driver choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BaseDriver {
+    /// The Dingo over SocketCAN ([`crate::dingo::DingoBase`]).
+    Can,
+    /// Clearpath's ROS 2 stack over `cmd_vel` ([`crate::cmd_vel::CmdVelBase`]).
+    CmdVel,
+}
+
+impl BaseConfig {
+    /// The validated driver choice.
+    pub fn driver(&self) -> BaseDriver {
+        if self.driver == "cmd_vel" {
+            BaseDriver::CmdVel
+        } else {
+            BaseDriver::Can
+        }
+    }
+}
+
 /// The Kinova Gen3 Lite through ros2_kortex.
+///
+/// The arm's acceleration limits are not in `hal.toml`: robot.toml's `[limits]
+/// acceleration` (joint_1..joint_6) is their only source, handed in when the config is
+/// loaded ([`HalConfig::from_file`]).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct KinovaConfig {
     /// "trajectory" (joint_trajectory_controller, the default shipped) or "velocity"
     /// (a joint-velocity controller, where the driver offers one).
     pub command_mode: String,
+    /// Prefix of the arm's joint names on ROS 2 (ros2_kortex's `prefix` launch argument):
+    /// the driver's joints are `<prefix><name>` for the robot model's arm joint names.
+    pub joint_prefix: String,
+    /// `sensor_msgs/JointState` in (the arm's joint_state_broadcaster).
+    pub joint_state_topic: String,
+    /// `trajectory_msgs/JointTrajectory` out (command_mode = "trajectory").
+    pub trajectory_topic: String,
+    /// `std_msgs/Float64MultiArray` out (command_mode = "velocity").
+    pub velocity_topic: String,
     /// Joint velocity limits, rad/s.
     pub max_velocity: [f64; 6],
-    /// Joint acceleration limits, rad/s².
+    /// Joint acceleration limits, rad/s², from robot.toml (not read from hal.toml).
+    #[serde(skip)]
     pub max_acceleration: [f64; 6],
     /// Lower joint position limits, rad.
     pub position_min: [f64; 6],
@@ -174,6 +223,8 @@ pub struct MockConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HalConfig {
+    /// Base driver choice.
+    pub base: BaseConfig,
     /// Dingo base.
     pub dingo: DingoConfig,
     /// Kinova arm.
@@ -201,26 +252,82 @@ fn prob(x: f64) -> bool {
     (0.0..=1.0).contains(&x)
 }
 
+/// Keys that moved out of `hal.toml`, and where to.
+const MOVED: &[(&str, &str, &str, &str)] = &[(
+    "kinova",
+    "max_acceleration",
+    "kinova.max_acceleration",
+    "moved to robot.toml: the arm's acceleration limits are robot.toml's [limits] \
+     acceleration (joint_1..joint_6), their only source; delete this key from hal.toml",
+)];
+
+/// Whether `name` is a valid ROS 2 topic name: absolute (`/a/b`) or relative (`a/b`, under
+/// the controller's namespace); tokens of letters, digits and `_`, not starting with a digit.
+pub fn valid_topic(name: &str) -> bool {
+    let rel = name.strip_prefix('/').unwrap_or(name);
+    !rel.is_empty()
+        && rel.split('/').all(|t| {
+            !t.is_empty()
+                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                && !t.starts_with(|c: char| c.is_ascii_digit())
+        })
+}
+
 impl HalConfig {
-    /// Parse and validate TOML text.
-    pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
-        let c: HalConfig = toml::from_str(s)?;
+    /// Parse and validate TOML text. `arm_acceleration`: the arm's acceleration limits
+    /// (rad/s², joint_1..joint_6), from the robot model (robot.toml `[limits] acceleration`).
+    pub fn from_toml_str(s: &str, arm_acceleration: [f64; 6]) -> Result<Self, ConfigError> {
+        // A key that moved gets a message saying where, not just "unknown field".
+        if let Ok(t) = s.parse::<toml::Table>() {
+            for (section, key, field, reason) in MOVED {
+                if t.get(*section)
+                    .and_then(|v| v.as_table())
+                    .is_some_and(|v| v.contains_key(*key))
+                {
+                    return Err(ConfigError::Invalid {
+                        field,
+                        reason: (*reason).into(),
+                    });
+                }
+            }
+        }
+        let mut c: HalConfig = toml::from_str(s)?;
+        c.kinova.max_acceleration = arm_acceleration;
         c.validate()?;
         Ok(c)
     }
 
-    /// Read, parse and validate a file.
-    pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Self, ConfigError> {
+    /// Read, parse and validate a file (see [`HalConfig::from_toml_str`]).
+    pub fn from_file(
+        path: impl AsRef<std::path::Path>,
+        arm_acceleration: [f64; 6],
+    ) -> Result<Self, ConfigError> {
         let p = path.as_ref();
         let s = std::fs::read_to_string(p).map_err(|source| ConfigError::Io {
             path: p.display().to_string(),
             source,
         })?;
-        Self::from_toml_str(&s)
+        Self::from_toml_str(&s, arm_acceleration)
     }
 
     /// Check every range; the error names the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        let b = &self.base;
+        check(
+            b.driver == "can" || b.driver == "cmd_vel",
+            "base.driver",
+            "\"can\" or \"cmd_vel\"",
+        )?;
+        check(
+            valid_topic(&b.cmd_vel_topic),
+            "base.cmd_vel_topic",
+            "a ROS 2 topic name",
+        )?;
+        check(
+            valid_topic(&b.odom_topic),
+            "base.odom_topic",
+            "a ROS 2 topic name",
+        )?;
         let d = &self.dingo;
         check(
             !d.interface.is_empty() && d.interface.len() < 16,
@@ -310,6 +417,28 @@ impl HalConfig {
             "\"trajectory\" or \"velocity\"",
         )?;
         check(
+            k.joint_prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_'),
+            "kinova.joint_prefix",
+            "letters, digits and _ only",
+        )?;
+        check(
+            valid_topic(&k.joint_state_topic),
+            "kinova.joint_state_topic",
+            "a ROS 2 topic name",
+        )?;
+        check(
+            valid_topic(&k.trajectory_topic),
+            "kinova.trajectory_topic",
+            "a ROS 2 topic name",
+        )?;
+        check(
+            valid_topic(&k.velocity_topic),
+            "kinova.velocity_topic",
+            "a ROS 2 topic name",
+        )?;
+        check(
             k.max_velocity.iter().all(|v| pos(*v)),
             "kinova.max_velocity",
             "all > 0",
@@ -317,7 +446,7 @@ impl HalConfig {
         check(
             k.max_acceleration.iter().all(|v| pos(*v)),
             "kinova.max_acceleration",
-            "all > 0",
+            "all > 0 (robot.toml [limits] acceleration, joint_1..joint_6)",
         )?;
         for i in 0..6 {
             check(
@@ -420,10 +549,24 @@ impl HalConfig {
 pub(crate) mod tests {
     use super::*;
 
+    /// The arm's acceleration limits from the deployed robot.toml (`[limits] acceleration`,
+    /// joint_1..joint_6 are the last six of the nine DoF).
+    pub(crate) fn robot_arm_acceleration() -> [f64; 6] {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/robot.toml");
+        let t: toml::Table = std::fs::read_to_string(p).unwrap().parse().unwrap();
+        let a: Vec<f64> = t["limits"]["acceleration"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect();
+        a[3..9].try_into().unwrap()
+    }
+
     /// The deployed file.
     pub(crate) fn deployed() -> HalConfig {
         let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml");
-        HalConfig::from_file(p).unwrap()
+        HalConfig::from_file(p, robot_arm_acceleration()).unwrap()
     }
 
     #[test]
@@ -469,13 +612,50 @@ pub(crate) mod tests {
             "/../deploy/dinova/hal.toml"
         ))
         .unwrap();
+        let a = robot_arm_acceleration();
         let bad = text.replace("gear_ratio = 24.0", "gear_ratio = -1.0");
-        let e = HalConfig::from_toml_str(&bad).unwrap_err();
+        let e = HalConfig::from_toml_str(&bad, a).unwrap_err();
         assert!(e.to_string().contains("dingo.gear_ratio"), "{e}");
         let bad = text.replace("device = 5", "device = 2");
-        let e = HalConfig::from_toml_str(&bad).unwrap_err();
+        let e = HalConfig::from_toml_str(&bad, a).unwrap_err();
         assert!(e.to_string().contains("used twice"), "{e}");
         let bad = text.replace("[mock]", "surprise = 1\n[mock]");
-        assert!(HalConfig::from_toml_str(&bad).is_err());
+        assert!(HalConfig::from_toml_str(&bad, a).is_err());
+        let bad = text.replace("driver = \"can\"", "driver = \"ethercat\"");
+        let e = HalConfig::from_toml_str(&bad, a).unwrap_err();
+        assert!(e.to_string().contains("base.driver"), "{e}");
+        let bad = text.replace(
+            "joint_state_topic = \"/joint_states\"",
+            "joint_state_topic = \"/joint states\"",
+        );
+        let e = HalConfig::from_toml_str(&bad, a).unwrap_err();
+        assert!(e.to_string().contains("kinova.joint_state_topic"), "{e}");
+        let mut bad_a = a;
+        bad_a[2] = f64::NAN;
+        let e = HalConfig::from_toml_str(&text, bad_a).unwrap_err();
+        assert!(e.to_string().contains("kinova.max_acceleration"), "{e}");
+    }
+
+    #[test]
+    fn arm_acceleration_comes_from_the_robot_model_only() {
+        let c = deployed();
+        assert_eq!(c.kinova.max_acceleration, robot_arm_acceleration());
+        // An old hal.toml that still has the key is refused with a pointer to robot.toml.
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../deploy/dinova/hal.toml"
+        ))
+        .unwrap();
+        assert!(!text.contains("\nmax_acceleration = [0.86"));
+        let old = text.replace(
+            "command_mode = \"trajectory\"",
+            "command_mode = \"trajectory\"\nmax_acceleration = [0.86, 0.43, 0.34, 0.86, 8.6, 8.6]",
+        );
+        let e = HalConfig::from_toml_str(&old, robot_arm_acceleration()).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("kinova.max_acceleration") && m.contains("robot.toml"),
+            "{m}"
+        );
     }
 }

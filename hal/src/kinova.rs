@@ -1,7 +1,7 @@
 //! The Kinova Gen3 Lite through Kinova's ROS 2 driver (ros2_kortex), `puma-can.md` §3.
 //!
-//! The ROS 2 I/O runs on a non-RT thread (a later issue wires ros2-client to it); this
-//! driver is the RT side, and the two exchange data through lock-free SPSC queues
+//! The ROS 2 I/O runs on the controller's non-RT ROS 2 thread (`rgf_controller::ros::hw`,
+//! topics from hal.toml `[kinova]`); this driver is the RT side, and the two exchange data through lock-free SPSC queues
 //! ([`KinovaLink`] is the non-RT end):
 //!
 //! * in: `/joint_states` → [`JointStateMsg`] (the non-RT side stamps them with the shared
@@ -185,7 +185,8 @@ pub struct KinovaParams {
 }
 
 impl KinovaParams {
-    /// From the validated configuration.
+    /// From the validated configuration (whose `max_acceleration` came from robot.toml,
+    /// see [`crate::config::HalConfig::from_file`]).
     pub fn from_config(c: &KinovaConfig) -> Self {
         KinovaParams {
             mode: if c.command_mode == "velocity" {

@@ -15,8 +15,8 @@
 //! * [`puma`]: the Puma CAN frame codec (pure), the [`can::CanTransport`] trait with a
 //!   SocketCAN and an in-memory implementation, and simulated Puma devices.
 //! * [`dingo`]: the Dingo-O base over CAN (mecanum kinematics, odometry, watchdog, limits).
-//! * [`cmd_vel`]: the base over Clearpath's ROS 2 `cmd_vel` (lock-free hand-over to a non-RT
-//!   thread; the ROS 2 publisher itself is a later issue).
+//! * [`cmd_vel`]: the base over Clearpath's ROS 2 `cmd_vel` (lock-free hand-over to the
+//!   controller's non-RT ROS 2 thread, which publishes and subscribes).
 //! * [`kinova`]: the Gen3 Lite through ros2_kortex's `joint_trajectory_controller`
 //!   (lock-free hand-over; trajectory generation from the velocity command).
 //! * [`mock`]: a simulated Dingo + Gen3 Lite built from the real drivers over simulated

@@ -12,7 +12,9 @@
 //!
 //! ```
 //! use rgf_hal::{config::HalConfig, mock::MockRobot, Lifecycle, Robot, SimClock, Clock};
-//! let cfg = HalConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml")).unwrap();
+//! // The arm's acceleration limits come from the robot model (robot.toml [limits]).
+//! let arm_acceleration = [0.86, 0.43, 0.34, 0.86, 8.6, 8.6];
+//! let cfg = HalConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml"), arm_acceleration).unwrap();
 //! let mut robot = MockRobot::from_config(&cfg);
 //! let mut clock = SimClock::default();
 //! robot.configure(&mut clock).unwrap();
@@ -272,7 +274,8 @@ pub struct MockRobot {
 }
 
 impl MockRobot {
-    /// Build from a validated `hal.toml`.
+    /// Build from a validated `hal.toml` (loaded with the robot model's arm acceleration
+    /// limits, [`HalConfig::from_file`]).
     pub fn from_config(cfg: &HalConfig) -> Self {
         let m = &cfg.mock;
         let b = &m.base;

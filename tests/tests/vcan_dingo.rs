@@ -26,7 +26,14 @@ use rgf_hal::{BodyTwist, Clock, Lifecycle, Time, WallClock};
 const MARK: &str = "RGF-VCAN-RESULT";
 
 fn hal_config() -> HalConfig {
-    HalConfig::from_toml_str(include_str!("../../deploy/dinova/hal.toml")).unwrap()
+    // The arm's acceleration limits come from robot.toml (only the base is used here).
+    let robot = rgf_controller::config::RobotConfig::from_toml_str(
+        include_str!("../../deploy/dinova/robot.toml"),
+        "robot.toml",
+    )
+    .unwrap();
+    let arm: [f64; 6] = robot.limits.acceleration[3..9].try_into().unwrap();
+    HalConfig::from_toml_str(include_str!("../../deploy/dinova/hal.toml"), arm).unwrap()
 }
 
 /// Runs inside the VM only.

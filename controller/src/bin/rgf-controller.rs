@@ -7,6 +7,7 @@
 //! rgf-controller --config deploy/dinova/controller.toml --hal mock --subgoal 1.0,0.4,0.6 --duration 10 --sim-time --json
 //! rgf-controller check-config deploy/dinova/controller.toml
 //! rgf-controller --config deploy/dinova/controller.toml --ns robot2 --peer robot1   # subgoals over ROS 2
+//! rgf-controller --config deploy/dinova/controller.toml --hal dingo-kinova          # the real robot
 //! ```
 //!
 //! With ROS 2 (the default unless `--no-ros` or `--sim-time`), a bridge thread subscribes
@@ -14,6 +15,12 @@
 //! and feeds the RT loop through its lock-free queue, and publishes the loop's telemetry as
 //! `/<ns>/joint_states`, `/<ns>/ee_pose`, `/<ns>/collision_spheres` and `/<ns>/diagnostics`.
 //! `ROS_DOMAIN_ID` overrides `[ros] domain_id`. The RT thread never touches DDS.
+//!
+//! `--hal dingo-kinova` (needs ROS 2): the arm is ros2_kortex's (joint states in, trajectories
+//! or velocities out, on hal.toml's `[kinova]` topics) and the base is the Dingo over
+//! SocketCAN (`[base] driver = "can"`) or Clearpath's stack (`"cmd_vel"`: Twist out,
+//! Odometry in); the same bridge thread serves those topics through the drivers' lock-free
+//! queues ([`rgf_controller::ros::hw`]).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use heapless::spsc::Queue;
@@ -55,7 +62,8 @@ enum Cmd {
 enum HalKind {
     /// The simulated Dingo + Gen3 Lite (real drivers over simulated devices).
     Mock,
-    /// The real robot: Dingo over SocketCAN, Gen3 Lite through ros2_kortex.
+    /// The real robot: Gen3 Lite through ros2_kortex, Dingo over SocketCAN or Clearpath's
+    /// cmd_vel (hal.toml `[base] driver`). Needs ROS 2.
     DingoKinova,
 }
 
@@ -168,26 +176,40 @@ fn run(args: &RunArgs) -> ExitCode {
         eprintln!("note: --sim-time runs without ROS 2 (simulated time has no ROS time)");
     }
     let ros = ros && !args.sim_time;
+    if args.hal == HalKind::DingoKinova && !ros {
+        eprintln!(
+            "error: --hal dingo-kinova needs ROS 2 (the arm is driven through ros2_kortex{}); \
+             drop --no-ros",
+            if cfg!(feature = "ros2") {
+                ""
+            } else {
+                ", and this build has no `ros2` feature"
+            }
+        );
+        return ExitCode::from(2);
+    }
     let ctrl = setup.controller();
     let report = match args.hal {
         HalKind::Mock => {
             let robot = MockRobot::from_config(&setup.hal);
             if args.sim_time {
-                drive(ctrl, robot, SimClock::default(), None, args, &setup)
+                drive(
+                    ctrl,
+                    robot,
+                    SimClock::default(),
+                    None,
+                    args,
+                    &setup,
+                    Hw::default(),
+                )
             } else {
                 let clock = MonotonicClock::new();
                 let now = move || clock.now();
                 let loop_now: Option<&(dyn Fn() -> Time + Sync)> = ros.then_some(&now);
-                drive(ctrl, robot, clock, loop_now, args, &setup)
+                drive(ctrl, robot, clock, loop_now, args, &setup, Hw::default())
             }
         }
-        HalKind::DingoKinova => {
-            eprintln!(
-                "error: --hal dingo-kinova needs the ROS 2 link to the Kinova driver (ros2_kortex), \
-                 which this build does not have yet; use --hal mock"
-            );
-            return ExitCode::from(2);
-        }
+        HalKind::DingoKinova => drive_real(ctrl, args, &setup),
     };
     match report {
         Ok((r, bridge)) => {
@@ -223,6 +245,99 @@ fn run(args: &RunArgs) -> ExitCode {
 type BridgeReport = rgf_controller::ros::bridge::BridgeReport;
 #[cfg(not(feature = "ros2"))]
 type BridgeReport = ();
+/// The drivers the ROS 2 thread serves besides the bridge's own topics.
+#[cfg(feature = "ros2")]
+type Hw = rgf_controller::ros::hw::Hardware;
+#[cfg(not(feature = "ros2"))]
+type Hw = ();
+
+/// The real robot: KinovaArm (ros2_kortex) plus the base hal.toml names, over the wall
+/// clock, with the ROS 2 thread serving the drivers' topics.
+#[cfg(feature = "ros2")]
+fn drive_real(
+    ctrl: Controller,
+    args: &RunArgs,
+    setup: &Setup,
+) -> Result<(LoopReport, Option<BridgeReport>), String> {
+    use rgf_controller::app::arm_joint_names;
+    use rgf_controller::ros::hw::{ArmSide, BaseSide, Hardware};
+    use rgf_hal::cmd_vel::CmdVelBase;
+    use rgf_hal::config::BaseDriver;
+    use rgf_hal::dingo::{DingoBase, DingoParams};
+    use rgf_hal::kinova::{KinovaArm, KinovaParams};
+    use rgf_hal::BaseArm;
+    let hal = &setup.hal;
+    let (arm, arm_link) = KinovaArm::new(KinovaParams::from_config(&hal.kinova));
+    let arm_side = ArmSide::from_config(arm_link, hal, &arm_joint_names(&setup.model));
+    let clock = MonotonicClock::new();
+    let now = move || clock.now();
+    if !args.json {
+        println!(
+            "arm: ros2_kortex, joint states {} → {} {}",
+            arm_side.joint_state_topic,
+            hal.kinova.command_mode,
+            if hal.kinova.command_mode == "velocity" {
+                &arm_side.velocity_topic
+            } else {
+                &arm_side.trajectory_topic
+            }
+        );
+    }
+    match hal.base.driver() {
+        BaseDriver::Can => {
+            if !args.json {
+                println!("base: Dingo over SocketCAN {}", hal.dingo.interface);
+            }
+            let base =
+                DingoBase::socketcan(DingoParams::from_config(&hal.dingo), &hal.dingo.interface);
+            let hw = Hardware {
+                arm: Some(arm_side),
+                base: None,
+            };
+            drive(
+                ctrl,
+                BaseArm::new(base, arm),
+                clock,
+                Some(&now),
+                args,
+                setup,
+                hw,
+            )
+        }
+        BaseDriver::CmdVel => {
+            let (base, link) = CmdVelBase::new(&hal.dingo);
+            let base_side = BaseSide::from_config(link, hal);
+            if !args.json {
+                println!(
+                    "base: Clearpath cmd_vel, twist → {}, odometry ← {}",
+                    base_side.cmd_vel_topic, base_side.odom_topic
+                );
+            }
+            let hw = Hardware {
+                arm: Some(arm_side),
+                base: Some(base_side),
+            };
+            drive(
+                ctrl,
+                BaseArm::new(base, arm),
+                clock,
+                Some(&now),
+                args,
+                setup,
+                hw,
+            )
+        }
+    }
+}
+
+#[cfg(not(feature = "ros2"))]
+fn drive_real(
+    _: Controller,
+    _: &RunArgs,
+    _: &Setup,
+) -> Result<(LoopReport, Option<BridgeReport>), String> {
+    Err("--hal dingo-kinova needs the `ros2` feature".into())
+}
 
 #[derive(serde::Serialize)]
 struct Output<'a> {
@@ -234,6 +349,27 @@ struct Output<'a> {
 
 #[cfg(feature = "ros2")]
 fn print_bridge(b: &BridgeReport) {
+    if let Some(h) = &b.hardware {
+        println!(
+            "drivers: joint states {} received, {} handed over, {} refused ({} non-finite, {} missing a joint, {} malformed), {} dropped; {} arm commands published; \
+             odometry {} received, {} handed over, {} refused; {} twists published; {} publish errors",
+            h.joint_states_received,
+            h.joint_states_accepted,
+            h.joint_states_rejected_non_finite
+                + h.joint_states_rejected_missing_joint
+                + h.joint_states_rejected_malformed,
+            h.joint_states_rejected_non_finite,
+            h.joint_states_rejected_missing_joint,
+            h.joint_states_rejected_malformed,
+            h.joint_states_dropped,
+            h.arm_commands_published,
+            h.odometry_received,
+            h.odometry_accepted,
+            h.odometry_rejected,
+            h.twists_published,
+            h.publish_errors
+        );
+    }
     let c = &b.counters;
     println!(
         "ROS 2 /{} (domain {}): subgoals {} received, {} accepted, {} rejected; obstacle sets {}; \
@@ -291,12 +427,13 @@ fn drive<R: Robot, C: Clock>(
     ros_clock: Option<&(dyn Fn() -> Time + Sync)>,
     args: &RunArgs,
     setup: &Setup,
+    hw: Hw,
 ) -> Result<(LoopReport, Option<BridgeReport>), String> {
     #[cfg(feature = "ros2")]
     if let Some(loop_now) = ros_clock {
-        return drive_ros(ctrl, robot, clock, loop_now, args, setup).map(|(r, b)| (r, Some(b)));
+        return drive_ros(ctrl, robot, clock, loop_now, args, setup, hw).map(|(r, b)| (r, Some(b)));
     }
-    let _ = ros_clock;
+    let _ = (ros_clock, hw);
     drive_local(ctrl, robot, clock, args, setup).map(|r| (r, None))
 }
 
@@ -334,6 +471,7 @@ fn drive_ros<R: Robot, C: Clock>(
     loop_now: &(dyn Fn() -> Time + Sync),
     args: &RunArgs,
     setup: &Setup,
+    hw: Hw,
 ) -> Result<(LoopReport, BridgeReport), String> {
     use rgf_controller::ros::{bridge, node};
     let rc = &setup.loaded.config;
@@ -366,7 +504,16 @@ fn drive_ros<R: Robot, C: Clock>(
         let h = std::thread::Builder::new()
             .name("ros-bridge".into())
             .spawn_scoped(s, move || {
-                bridge::run(bcfg, model, &mut tx, &mut tel_rx, loop_now, done, ready_tx)
+                bridge::run(
+                    bcfg,
+                    model,
+                    hw,
+                    &mut tx,
+                    &mut tel_rx,
+                    loop_now,
+                    done,
+                    ready_tx,
+                )
             })
             .map_err(|e| format!("bridge thread: {e}"))?;
         match ready_rx.recv() {
@@ -384,6 +531,8 @@ fn drive_ros<R: Robot, C: Clock>(
             );
         }
         realtime(args, setup);
+        // Activation (the arm waits for its first joint state) and deactivation (the stop
+        // commands) need the bridge running.
         let result = start(&mut robot, &mut clock).map(|()| {
             let until = args
                 .duration
@@ -403,14 +552,29 @@ fn drive_ros<R: Robot, C: Clock>(
                 &opts,
             )
         });
+        let finished = match &result {
+            Ok(_) => finish(&mut robot, &mut clock),
+            Err(_) => Ok(()),
+        };
         done.store(true, Ordering::Release);
         let b = h
             .join()
             .map_err(|_| "ROS 2 bridge thread panicked".to_string())?;
         let report = result?;
-        finish(&mut robot, &mut clock)?;
+        finished?;
         Ok((report, b))
     })
+}
+
+/// One progress line's worth of loop state: plain data, copied on the RT thread into a
+/// lock-free queue and formatted and printed by the progress thread.
+#[derive(Debug, Clone, Copy)]
+struct Progress {
+    /// Seconds since the loop started.
+    t: f64,
+    mode: rgf_controller::rt::Mode,
+    ee: [f64; 3],
+    clearance: f64,
 }
 
 fn drive_local<R: Robot, C: Clock>(
@@ -420,86 +584,109 @@ fn drive_local<R: Robot, C: Clock>(
     args: &RunArgs,
     setup: &Setup,
 ) -> Result<LoopReport, String> {
-    realtime(args, setup);
-    robot
-        .configure(&mut clock)
-        .map_err(|e| format!("configure: {e}"))?;
-    robot
-        .activate(&mut clock)
-        .map_err(|e| format!("activate: {e}"))?;
     let mut inputs: Queue<Input, { rgf_controller::rt::input::INPUT_QUEUE }> = Queue::new();
     let (mut tx, mut rx) = inputs.split();
     let mut telemetry: Queue<Telemetry, 64> = Queue::new();
     let (mut tel_tx, mut tel_rx) = telemetry.split();
+    let mut progress: Queue<Progress, 16> = Queue::new();
+    let (mut prog_tx, mut prog_rx) = progress.split();
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         let _ = ctrlc_like(move || stop.store(true, Ordering::Relaxed));
     }
-    let start = clock.now();
-    let until = args.duration.map(|d| start + Duration::from_secs_f64(d));
     let subgoal = args.subgoal;
-    let mut seq = 0u64;
-    let mut last_sent: Option<Time> = None;
     let verbose = !args.json;
-    let mut last_print = start;
-    // The command-line subgoal is re-sent at 10 Hz through the same queue a planner uses;
-    // progress is printed once a second from the telemetry queue.
-    let mut hook = |now: Time, _c: &mut Controller| {
-        if let Some(p) = subgoal {
-            if last_sent.is_none_or(|t| now.secs_since(t) >= 0.1) {
-                seq += 1;
-                let _ = tx.enqueue(Input::Subgoal(Subgoal::at(
-                    seq,
-                    now,
-                    CLI_SUBGOAL_VALIDITY_S,
-                    p,
-                )));
-                last_sent = Some(now);
-            }
+    let done = AtomicBool::new(false);
+    // The printer is started before the RT setup, so it does not inherit SCHED_FIFO.
+    let report = std::thread::scope(|s| {
+        let done = &done;
+        let printer = std::thread::Builder::new()
+            .name("progress".into())
+            .spawn_scoped(s, move || loop {
+                // Read the flag first: what was queued before it was set is printed below.
+                let finished = done.load(Ordering::Acquire);
+                while let Some(p) = prog_rx.dequeue() {
+                    print_progress(&p, subgoal);
+                }
+                if finished {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            });
+        realtime(args, setup);
+        let report = start(&mut robot, &mut clock).map(|()| {
+            let start = clock.now();
+            let until = args.duration.map(|d| start + Duration::from_secs_f64(d));
+            let mut seq = 0u64;
+            let mut last_sent: Option<Time> = None;
+            let mut last_print = start;
+            // The command-line subgoal is re-sent at 10 Hz through the same queue a
+            // planner uses. Once a second (loop time) the newest telemetry sample is copied
+            // into the progress queue: the RT thread neither formats nor prints.
+            let mut hook = |now: Time, _c: &mut Controller| {
+                if let Some(p) = subgoal {
+                    if last_sent.is_none_or(|t| now.secs_since(t) >= 0.1) {
+                        seq += 1;
+                        let _ = tx.enqueue(Input::Subgoal(Subgoal::at(
+                            seq,
+                            now,
+                            CLI_SUBGOAL_VALIDITY_S,
+                            p,
+                        )));
+                        last_sent = Some(now);
+                    }
+                }
+                while let Some(t) = tel_rx.dequeue() {
+                    if verbose && t.now.secs_since(last_print) >= 1.0 {
+                        last_print = t.now;
+                        // Queue full (the printer is behind): this line is skipped.
+                        let _ = prog_tx.enqueue(Progress {
+                            t: t.now.secs_since(start),
+                            mode: t.mode,
+                            ee: t.ee,
+                            clearance: t.min_clearance,
+                        });
+                    }
+                }
+            };
+            let opts = RunOptions {
+                until,
+                stop: &stop,
+                sim_time: args.sim_time,
+            };
+            run_loop(
+                &mut ctrl,
+                &mut robot,
+                &mut clock,
+                &mut rx,
+                Some(&mut tel_tx),
+                &mut hook,
+                &opts,
+            )
+        });
+        done.store(true, Ordering::Release);
+        if let Ok(h) = printer {
+            let _ = h.join();
         }
-        while let Some(t) = tel_rx.dequeue() {
-            if verbose && t.now.secs_since(last_print) >= 1.0 {
-                last_print = t.now;
-                let err = subgoal
-                    .map(|p| {
-                        let d: f64 = (0..3).map(|i| (t.ee[i] - p[i]).powi(2)).sum();
-                        format!(" · error {:.3} m", d.sqrt())
-                    })
-                    .unwrap_or_default();
-                println!(
-                    "t = {:5.1} s · {:?} · tool at ({:+.3}, {:+.3}, {:+.3}){err} · clearance {:.3} m",
-                    t.now.secs_since(start),
-                    t.mode,
-                    t.ee[0],
-                    t.ee[1],
-                    t.ee[2],
-                    t.min_clearance
-                );
-            }
-        }
-    };
-    let opts = RunOptions {
-        until,
-        stop: &stop,
-        sim_time: args.sim_time,
-    };
-    let report = run_loop(
-        &mut ctrl,
-        &mut robot,
-        &mut clock,
-        &mut rx,
-        Some(&mut tel_tx),
-        &mut hook,
-        &opts,
-    );
-    robot
-        .deactivate(&mut clock)
-        .map_err(|e| format!("deactivate: {e}"))?;
-    robot
-        .shutdown(&mut clock)
-        .map_err(|e| format!("shutdown: {e}"))?;
+        report
+    })?;
+    finish(&mut robot, &mut clock)?;
     Ok(report)
+}
+
+/// The once-a-second progress line (progress thread).
+fn print_progress(p: &Progress, subgoal: Option<[f64; 3]>) {
+    let err = subgoal
+        .map(|g| {
+            let d: f64 = (0..3).map(|i| (p.ee[i] - g[i]).powi(2)).sum();
+            format!(" · error {:.3} m", d.sqrt())
+        })
+        .unwrap_or_default();
+    println!(
+        "t = {:5.1} s · {:?} · tool at ({:+.3}, {:+.3}, {:+.3}){err} · clearance {:.3} m",
+        p.t, p.mode, p.ee[0], p.ee[1], p.ee[2], p.clearance
+    );
 }
 
 /// Requests a controlled stop on SIGINT/SIGTERM. The handler only stores a flag.

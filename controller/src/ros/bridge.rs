@@ -7,6 +7,7 @@
 //! thread never touches DDS.
 
 use super::convert::{self, Counters, TimeMap, WORLD_FRAME};
+use super::hw::{Hardware, HwBridge, HwCounters};
 use super::msgs::builtin::{self, system_now_ns};
 use super::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use super::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
@@ -92,6 +93,9 @@ pub struct BridgeReport {
     pub publish_errors: u64,
     /// Seconds from start until the first subgoal arrived.
     pub first_subgoal_s: Option<f64>,
+    /// The drivers' topics (`--hal dingo-kinova`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hardware: Option<HwCounters>,
 }
 
 fn kv(key: &str, value: impl ToString) -> KeyValue {
@@ -111,18 +115,21 @@ fn mode_name(m: Mode) -> &'static str {
 }
 
 /// Runs the bridge until `done` is set. Reports `Ok` (ready) or the setup error through
-/// `ready` before its loop starts; `loop_now` reads the RT loop's clock.
+/// `ready` before its loop starts; `loop_now` reads the RT loop's clock. `hw`: the drivers
+/// it serves besides (none with the mock HAL); what they queued before `done` was set is
+/// still published.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     cfg: &BridgeConfig,
     model: &Model<ROBOT_DOF>,
+    hw: Hardware,
     tx: &mut Producer<'_, Input>,
     tel: &mut Consumer<'_, Telemetry>,
     loop_now: &dyn Fn() -> Time,
     done: &AtomicBool,
     ready: SyncSender<Result<(), String>>,
 ) -> BridgeReport {
-    let mut b = match Bridge::new(cfg, model) {
+    let mut b = match Bridge::new(cfg, model, hw) {
         Ok(b) => {
             let _ = ready.send(Ok(()));
             b
@@ -148,6 +155,7 @@ struct Bridge<'m> {
     ee_pub: ros2_client::Publisher<PoseStamped>,
     spheres_pub: ros2_client::Publisher<CollisionSpheres>,
     diag_pub: ros2_client::Publisher<DiagnosticArray>,
+    hw: HwBridge,
     counters: Counters,
     latency: Histogram,
     last_seq: Option<u64>,
@@ -172,8 +180,9 @@ const OBSTACLES_TOKEN: Token = Token(1);
 const PEER_TOKEN0: usize = 2;
 
 impl<'m> Bridge<'m> {
-    fn new(cfg: &BridgeConfig, model: &'m Model<ROBOT_DOF>) -> Result<Self, String> {
+    fn new(cfg: &BridgeConfig, model: &'m Model<ROBOT_DOF>, hw: Hardware) -> Result<Self, String> {
         let mut node = RosNode::new(&cfg.namespace, "rgf_controller", cfg.domain_id)?;
+        let hw = HwBridge::new(&mut node, hw)?;
         let subgoal_sub = match cfg.fixed_subgoal {
             None => Some(node.subscription::<SubgoalMsg>(topics::SUBGOAL, qos::reliable(10))?),
             Some(_) => None,
@@ -198,6 +207,7 @@ impl<'m> Bridge<'m> {
             ee_pub: node.publisher(topics::EE_POSE, qos::sensor(1))?,
             spheres_pub: node.publisher(topics::COLLISION_SPHERES, qos::sensor(1))?,
             diag_pub: node.publisher(topics::DIAGNOSTICS, qos::reliable(10))?,
+            hw,
             _node: node,
             subgoal_sub,
             obstacles_sub,
@@ -232,6 +242,7 @@ impl<'m> Bridge<'m> {
             joint_states_published: self.joint_states_published,
             publish_errors: self.publish_errors,
             first_subgoal_s: self.first_subgoal_s,
+            hardware: (!self.hw.is_empty()).then(|| self.hw.counters()),
         }
     }
 
@@ -259,9 +270,16 @@ impl<'m> Bridge<'m> {
         }
         while !done.load(Ordering::Acquire) {
             let _ = poll.poll(&mut events, Some(Duration::from_millis(4)));
+            self.hw.spin(loop_now);
             self.take_inputs(tx, loop_now);
             self.send_fixed(tx, loop_now);
             self.publish_telemetry(tel, loop_now, false);
+        }
+        // The drivers' last commands (the stop at deactivation) go out too; DDS sends from
+        // its own thread, so give it a moment before the node is dropped.
+        self.hw.spin(loop_now);
+        if !self.hw.is_empty() {
+            std::thread::sleep(Duration::from_millis(100));
         }
         self.publish_telemetry(tel, loop_now, true);
     }

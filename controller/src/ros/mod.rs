@@ -13,9 +13,16 @@
 //! | `ee_pose` | `geometry_msgs/PoseStamped` | best effort, keep-last 1 | out |
 //! | `collision_spheres` | `rgf_msgs/CollisionSpheres` | best effort, keep-last 1 | out |
 //! | `diagnostics` | `diagnostic_msgs/DiagnosticArray` | reliable, keep-last 10 | out |
+//!
+//! With `--hal dingo-kinova` the same thread also serves the drivers ([`hw`]; topic names
+//! from `hal.toml`): the arm's `sensor_msgs/JointState` in (best effort) and
+//! `trajectory_msgs/JointTrajectory` or `std_msgs/Float64MultiArray` out (reliable), and
+//! with `base.driver = "cmd_vel"` `geometry_msgs/Twist` out (reliable) and
+//! `nav_msgs/Odometry` in (best effort).
 
 pub mod bridge;
 pub mod convert;
+pub mod hw;
 pub mod msgs;
 pub mod node;
 

@@ -1,7 +1,7 @@
 //! ROS 2 message types as serde structs, field for field in `.msg` order (the CDR wire order).
 //!
-//! Standard messages (`builtin_interfaces`, `std_msgs`, `geometry_msgs`, `sensor_msgs`,
-//! `trajectory_msgs`, `visualization_msgs`, `diagnostic_msgs`) and this project's
+//! Standard messages (`builtin_interfaces`, `std_msgs`, `geometry_msgs`, `nav_msgs`,
+//! `sensor_msgs`, `trajectory_msgs`, `visualization_msgs`, `diagnostic_msgs`) and this project's
 //! `rgf_msgs` (`deploy/ros/rgf_msgs/msg/*.msg`, buildable with colcon). Each type names its
 //! ROS 2 package and type through [`RosType`], from which the DDS type name
 //! `pkg::msg::dds_::Name_` follows.
@@ -127,6 +127,36 @@ pub mod std_msgs {
         }
     }
 
+    /// `std_msgs/MultiArrayDimension`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct MultiArrayDimension {
+        /// Label.
+        pub label: String,
+        /// Size of this dimension.
+        pub size: u32,
+        /// Stride.
+        pub stride: u32,
+    }
+
+    /// `std_msgs/MultiArrayLayout`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct MultiArrayLayout {
+        /// Dimensions (empty: a flat array).
+        pub dim: Vec<MultiArrayDimension>,
+        /// Padding before the data.
+        pub data_offset: u32,
+    }
+
+    /// `std_msgs/Float64MultiArray` (a forward_command_controller's `~/commands`).
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Float64MultiArray {
+        /// Layout.
+        pub layout: MultiArrayLayout,
+        /// Data.
+        pub data: Vec<f64>,
+    }
+    ros_type!(Float64MultiArray, "std_msgs", "Float64MultiArray");
+
     /// `std_msgs/ColorRGBA`.
     #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
     pub struct ColorRGBA {
@@ -210,6 +240,81 @@ pub mod geometry_msgs {
     }
     ros_type!(PoseStamped, "geometry_msgs", "PoseStamped");
 
+    /// `geometry_msgs/Twist`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Twist {
+        /// Linear velocity, m/s.
+        pub linear: Vector3,
+        /// Angular velocity, rad/s.
+        pub angular: Vector3,
+    }
+    ros_type!(Twist, "geometry_msgs", "Twist");
+
+    /// A `float64[36]` covariance (row-major 6×6). A fixed-size array: its 36 values are on
+    /// the wire without a length (serde's derive stops at 32 elements, hence by hand).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct Covariance(pub [f64; 36]);
+
+    impl Default for Covariance {
+        fn default() -> Self {
+            Self([0.0; 36])
+        }
+    }
+
+    impl Serialize for Covariance {
+        fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            use serde::ser::SerializeTuple;
+            let mut t = s.serialize_tuple(36)?;
+            for v in &self.0 {
+                t.serialize_element(v)?;
+            }
+            t.end()
+        }
+    }
+
+    impl<'de> Deserialize<'de> for Covariance {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl<'de> serde::de::Visitor<'de> for V {
+                type Value = Covariance;
+                fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                    f.write_str("36 float64 values")
+                }
+                fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                    self,
+                    mut a: A,
+                ) -> Result<Covariance, A::Error> {
+                    let mut c = [0.0; 36];
+                    for (i, v) in c.iter_mut().enumerate() {
+                        *v = a
+                            .next_element()?
+                            .ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                    }
+                    Ok(Covariance(c))
+                }
+            }
+            d.deserialize_tuple(36, V)
+        }
+    }
+
+    /// `geometry_msgs/PoseWithCovariance`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct PoseWithCovariance {
+        /// Pose.
+        pub pose: Pose,
+        /// Covariance of (x, y, z, rot x, rot y, rot z).
+        pub covariance: Covariance,
+    }
+
+    /// `geometry_msgs/TwistWithCovariance`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct TwistWithCovariance {
+        /// Twist.
+        pub twist: Twist,
+        /// Covariance.
+        pub covariance: Covariance,
+    }
+
     impl From<[f64; 3]> for Point {
         fn from([x, y, z]: [f64; 3]) -> Self {
             Self { x, y, z }
@@ -230,6 +335,27 @@ pub mod geometry_msgs {
             [p.x, p.y, p.z]
         }
     }
+}
+
+/// `nav_msgs`.
+pub mod nav_msgs {
+    use super::*;
+    use geometry_msgs::{PoseWithCovariance, TwistWithCovariance};
+
+    /// `nav_msgs/Odometry`: the pose in `header.frame_id` (odom), the twist in
+    /// `child_frame_id` (the base).
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Odometry {
+        /// Header (frame: odom).
+        pub header: std_msgs::Header,
+        /// The body frame of the twist.
+        pub child_frame_id: String,
+        /// Pose in the odom frame.
+        pub pose: PoseWithCovariance,
+        /// Twist in the body frame.
+        pub twist: TwistWithCovariance,
+    }
+    ros_type!(Odometry, "nav_msgs", "Odometry");
 }
 
 /// `sensor_msgs`.
@@ -617,6 +743,68 @@ mod tests {
         assert_eq!(
             sensor_msgs::JointState::dds_type_name(),
             "sensor_msgs::msg::dds_::JointState_"
+        );
+    }
+
+    /// Field order of the standard messages added for the arm and base drivers, against
+    /// their ROS 2 IDL (`ros2 interface show`), and the covariance's fixed size on the wire.
+    #[test]
+    fn driver_messages_follow_the_idl() {
+        let order = |text: &str, fields: &[&str]| {
+            let pos: Vec<usize> = fields
+                .iter()
+                .map(|f| {
+                    text.find(&format!("\"{f}\":"))
+                        .unwrap_or_else(|| panic!("{f} in {text}"))
+                })
+                .collect();
+            assert!(pos.windows(2).all(|w| w[0] < w[1]), "{fields:?}: {text}");
+        };
+        let odom = serde_json::to_string(&nav_msgs::Odometry::default()).unwrap();
+        order(&odom, &["header", "child_frame_id", "pose", "twist"]);
+        order(&odom, &["pose", "covariance", "twist", "linear", "angular"]);
+        let f = serde_json::to_string(&std_msgs::Float64MultiArray::default()).unwrap();
+        order(&f, &["layout", "dim", "data_offset", "data"]);
+        let d = serde_json::to_string(&std_msgs::MultiArrayDimension::default()).unwrap();
+        order(&d, &["label", "size", "stride"]);
+        let p = serde_json::to_string(&trajectory_msgs::JointTrajectoryPoint::default()).unwrap();
+        order(
+            &p,
+            &[
+                "positions",
+                "velocities",
+                "accelerations",
+                "effort",
+                "time_from_start",
+            ],
+        );
+        let t = serde_json::to_string(&trajectory_msgs::JointTrajectory::default()).unwrap();
+        order(&t, &["header", "joint_names", "points"]);
+        // float64[36]: 36 values, no length, and back.
+        let mut c = geometry_msgs::Covariance::default();
+        c.0[35] = 2.5;
+        let v = serde_json::to_value(c).unwrap();
+        assert_eq!(v.as_array().unwrap().len(), 36);
+        let back: geometry_msgs::Covariance = serde_json::from_value(v).unwrap();
+        assert_eq!(back, c);
+        // CDR (what DDS sends): 36 × 8 bytes, no length prefix; Odometry round-trips.
+        use ros2_client::dds::rustdds::cdr_encoding;
+        type Le = byteorder::LittleEndian;
+        assert_eq!(cdr_encoding::to_vec::<_, Le>(&c).unwrap().len(), 36 * 8);
+        let mut o = nav_msgs::Odometry {
+            child_frame_id: "base_link".into(),
+            ..Default::default()
+        };
+        o.pose.pose.position.x = 1.5;
+        o.pose.covariance = c;
+        o.twist.twist.angular.z = -0.25;
+        o.twist.covariance.0[0] = 7.0;
+        let bytes = cdr_encoding::to_vec::<_, Le>(&o).unwrap();
+        let (back, _) = cdr_encoding::from_bytes::<nav_msgs::Odometry, Le>(&bytes).unwrap();
+        assert_eq!(back, o);
+        assert_eq!(
+            nav_msgs::Odometry::dds_type_name(),
+            "nav_msgs::msg::dds_::Odometry_"
         );
     }
 
