@@ -332,6 +332,18 @@ fn hal_config_errors() {
             "dingo.interface",
         ),
         ("seed = 42", "seed = 42\nsneed = 1", "sneed"),
+        ("driver = \"can\"", "driver = \"ethercat\"", "base.driver"),
+        (
+            "trajectory_topic = \"/joint_trajectory_controller/joint_trajectory\"",
+            "trajectory_topic = \"/joint trajectory\"",
+            "kinova.trajectory_topic",
+        ),
+        // The arm's acceleration limits moved to robot.toml: an old hal.toml is told so.
+        (
+            "command_mode = \"trajectory\"",
+            "command_mode = \"trajectory\"\nmax_acceleration = [0.86, 0.43, 0.34, 0.86, 8.6, 8.6]",
+            "moved to robot.toml",
+        ),
         ("gear_ratio = 24.0", "gear_ratio = 24.0.0", "gear_ratio"),
     ] {
         let s = Scratch::new(&format!("hal-{}", field.replace(' ', "_")));
