@@ -303,7 +303,7 @@ impl Peer {
         if self.publish_states {
             let _ = self.js_pub.publish(self.joint_state(self.q));
         }
-        if self.ticks % 2 == 0 {
+        if self.ticks.is_multiple_of(2) {
             let mut o = Odometry {
                 header: Header::new(builtin::Time::now(), "odom"),
                 child_frame_id: "base_link".into(),
