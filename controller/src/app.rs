@@ -74,6 +74,7 @@ impl Setup {
              limits: position {:?}..{:?}; velocity {:?}; acceleration {:?}\n\
              loop: {} Hz, subgoal timeout {} s, state timeout {} s, SCHED_FIFO {} (priority {}), mlockall {}\n\
              hal: base driver {:?} (CAN interface {}, Pumas {:?}), arm command mode {:?}\n\
+             driver topics (--hal dingo-kinova): joint states {}, trajectory {}, velocity {}, cmd_vel {}, odometry {}\n\
              ros: namespace /{}, domain {}\n\
              fabric: forcing {:?}, distance {:?}, attractor gain {}",
             m.joint_names().len(),
@@ -101,6 +102,11 @@ impl Setup {
                 self.hal.dingo.rear_right.device
             ],
             self.hal.kinova.command_mode,
+            self.hal.kinova.joint_state_topic,
+            self.hal.kinova.trajectory_topic,
+            self.hal.kinova.velocity_topic,
+            self.hal.base.cmd_vel_topic,
+            self.hal.base.odom_topic,
             c.ros.namespace,
             c.ros.domain_id,
             c.fabrics.forcing,
