@@ -16,7 +16,10 @@ echo "load before: $(cat /proc/loadavg)" >&2
 python3 tools/ipopt_ref.py --problem dev/single_*.json dev/seq_*.json --repeat "$REPEAT" --log "$OUT/ref_cold.tsv" > "$OUT/ref_cold.jsonl"
 python3 tools/ipopt_ref.py --problem dev/seq_*.json --warm --repeat "$REPEAT" --log "$OUT/ref_warm.tsv" > "$OUT/ref_warm.jsonl"
 echo "load after reference: $(cat /proc/loadavg)" >&2
+# the bench exits 1 when any answer is "solved" with max_violation > 1e-4 (wrong_answers > 0)
+rc=0
 "$BIN" bench --dir dev --ref-cold "$OUT/ref_cold.jsonl" --ref-warm "$OUT/ref_warm.jsonl" \
-    --best results/dev_multistart.tsv --repeat "$REPEAT" --out "$OUT/planner.jsonl" > "$OUT/summary.json"
+    --best results/dev_multistart.tsv --repeat "$REPEAT" --out "$OUT/planner.jsonl" > "$OUT/summary.json" || rc=$?
 echo "load after planner: $(cat /proc/loadavg)" >&2
 cat "$OUT/summary.json"
+exit "$rc"

@@ -170,6 +170,11 @@ fn main() -> ExitCode {
                     summary["allocations_total"] =
                         serde_json::json!(rgf_planner::alloc_count::count() - a0);
                     println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+                    let wrong = summary["wrong_answers"].as_u64().unwrap_or(u64::MAX);
+                    if wrong > 0 {
+                        eprintln!("error: {wrong} wrong answers (solved with max_violation > tolerance)");
+                        return ExitCode::from(1);
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
