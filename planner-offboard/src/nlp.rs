@@ -429,6 +429,57 @@ impl GraspNlp {
                 add_second(&mut h, &lin.ee_w, &lin.align_j, &lx);
             }
             if project {
+                // convexify first by σ·Σ aaᵀ over the block's equality-like and active rows
+                // (augmented-Lagrangian term): constant on the linearized equalities, so
+                // it leaves the QP step there unchanged, and it lifts the negative curvature
+                // that lies in their range instead of clipping it (clipping it made the
+                // SQP converge only linearly)
+                let sigma = al_sigma();
+                if sigma > 0.0 {
+                    let mut zmax = 1.0f64;
+                    if al_coll() {
+                        for v in z.coll {
+                            zmax = zmax.max(v.abs());
+                        }
+                    }
+                    for i in 0..3 {
+                        zmax = zmax.max(z.pos[i].0.abs()).max(z.pos[i].1.abs());
+                        zmax = zmax.max(z.align[i].abs());
+                    }
+                    let sg = sigma * zmax.min(al_cap());
+                    let thr = 1e-6 * zmax;
+                    let mut add_row = |g: &[f64], w: f64| {
+                        for i in 0..NQ {
+                            for k in 0..NQ {
+                                h[(i, k)] += w * g[i] * g[k];
+                            }
+                        }
+                    };
+                    if t == nb {
+                        let mut g = [0.0; NQ];
+                        for i in 0..3 {
+                            for j in 0..NQ {
+                                g[j] = lin.ee_j[(i, j)];
+                            }
+                            add_row(&g, sg);
+                            for j in 0..NQ {
+                                g[j] = lin.align_j[(i, j)];
+                            }
+                            add_row(&g, sg);
+                        }
+                        if al_coll() && z.approach.0.abs() + z.approach.1.abs() > thr {
+                            add_row(&lin.approach.grad, sg);
+                        }
+                    }
+                    for l in 0..nl {
+                        for k in 0..self.obstacles.len() {
+                            let r = (t1 * nl + l) * self.obstacles.len() + k;
+                            if al_coll() && z.coll[r].abs() > thr {
+                                add_row(&lin.coll[r].grad, sg);
+                            }
+                        }
+                    }
+                }
                 let e = h.symmetric_eigen();
                 let mut d = e.eigenvalues;
                 for v in d.iter_mut() {
@@ -516,6 +567,37 @@ impl GraspNlp {
             })
             .collect()
     }
+}
+
+/// Reads the tuning knobs of the constraint Hessian from the environment now (first use
+/// allocates), so that no allocation happens inside the SQP iterations.
+pub(crate) fn init_tuning() {
+    let _ = (al_coll(), al_cap(), al_sigma());
+}
+
+fn al_coll() -> bool {
+    static S: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *S.get_or_init(|| std::env::var_os("RGF_AL_COLL").is_some())
+}
+
+fn al_cap() -> f64 {
+    static S: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *S.get_or_init(|| {
+        std::env::var("RGF_AL_CAP")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10.0)
+    })
+}
+
+fn al_sigma() -> f64 {
+    static S: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *S.get_or_init(|| {
+        std::env::var("RGF_AL_SIGMA")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(3.0)
+    })
 }
 
 /// h += Σ_k λ_k ∇²y_k for a point or axis y with Jacobian `j` and joint axes `w`:

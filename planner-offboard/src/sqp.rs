@@ -61,12 +61,21 @@ pub struct SqpSettings {
     pub threads: usize,
     /// Cold: stop trying further θ once this many starts solved.
     pub enough_solved: usize,
+    /// Cold: also stop once two solved starts agree, their objectives within this relative
+    /// difference (0: off).
+    pub agree_tol: f64,
     /// Try a second-order correction before rejecting a step.
     pub second_order_correction: bool,
     /// Cold: give up after this many starts ended locally infeasible (nothing feasible found).
     pub infeasible_starts: usize,
     /// Trust radius after a rejected step, as a fraction of the step's ∞-norm.
     pub shrink: f64,
+    /// Stop on superlinear contraction of accepted steps (saves the confirming QP).
+    pub superlinear_stop: bool,
+    /// Locally infeasible when, at the largest penalty and far from feasible (max violation
+    /// > 1e-3), the ℓ1 violation fell by less than 1 % over this many iterations and the QP
+    /// cannot remove 1 % of it either (0: off).
+    pub stall_iters: u32,
 }
 
 impl Default for SqpSettings {
@@ -83,12 +92,74 @@ impl Default for SqpSettings {
             mu0: 5.0,
             mu_max: 1e4,
             hessian: HessianMode::ExactProjected,
-            thetas: vec![0.0, 0.6, -0.6, 1.0, -1.0, 1.4, -1.4],
-            enough_solved: 3,
+            // the two symmetric rotations first: with two solved starts this found the best
+            // known objective (±1 %) on 93 of the 95 feasible dev singles, as often as
+            // {0, ±0.6} with three solved starts did
+            thetas: vec![0.6, -0.6, 0.0, 1.0, -1.0, 1.4, -1.4],
+            enough_solved: 2,
+            agree_tol: 0.0,
             threads: 2,
             second_order_correction: true,
             shrink: 0.5,
-            infeasible_starts: 4,
+            infeasible_starts: 2,
+            stall_iters: 2,
+            superlinear_stop: true,
+        }
+    }
+}
+
+impl SqpSettings {
+    /// Overrides from the environment, for tuning runs of the benchmark: `RGF_FEAS_TOL`,
+    /// `RGF_OPT_TOL`, `RGF_OPT_TOL_STEP`, `RGF_BUDGET_MS`, `RGF_MAX_ITER`, `RGF_ENOUGH`,
+    /// `RGF_INFEASIBLE_STARTS`, `RGF_MU0`, `RGF_DELTA0`, `RGF_DELTA_WARM`, `RGF_STALL_ITERS`.
+    pub fn apply_env(&mut self) {
+        fn get<T: std::str::FromStr>(name: &str) -> Option<T> {
+            std::env::var(name).ok().and_then(|v| v.parse().ok())
+        }
+        if let Some(v) = get("RGF_FEAS_TOL") {
+            self.feas_tol = v;
+        }
+        if let Some(v) = get("RGF_OPT_TOL") {
+            self.opt_tol = v;
+        }
+        if let Some(v) = get("RGF_OPT_TOL_STEP") {
+            self.opt_tol_step = v;
+        }
+        if let Some(v) = get::<u64>("RGF_BUDGET_MS") {
+            self.time_budget = Duration::from_millis(v);
+        }
+        if let Some(v) = get("RGF_MAX_ITER") {
+            self.max_iter = v;
+        }
+        if let Some(v) = get("RGF_ENOUGH") {
+            self.enough_solved = v;
+        }
+        if let Ok(v) = std::env::var("RGF_THETAS") {
+            let th: Vec<f64> = v.split(',').filter_map(|t| t.trim().parse().ok()).collect();
+            if !th.is_empty() {
+                self.thetas = th;
+            }
+        }
+        if let Some(v) = get("RGF_AGREE") {
+            self.agree_tol = v;
+        }
+        if let Some(v) = get("RGF_INFEASIBLE_STARTS") {
+            self.infeasible_starts = v;
+        }
+        if let Some(v) = get("RGF_MU0") {
+            self.mu0 = v;
+        }
+        if let Some(v) = get("RGF_DELTA0") {
+            self.delta0 = v;
+        }
+        if let Some(v) = get("RGF_DELTA_WARM") {
+            self.delta_warm = v;
+        }
+        if let Some(v) = get::<u8>("RGF_SUPERLINEAR") {
+            self.superlinear_stop = v != 0;
+        }
+        if let Some(v) = get("RGF_STALL_ITERS") {
+            self.stall_iters = v;
         }
     }
 }
@@ -196,6 +267,10 @@ struct Shared {
     solved: AtomicUsize,
     infeasible: AtomicUsize,
     feasible_seen: AtomicBool,
+    /// Two solved starts agreed (objectives within `agree_tol`).
+    agreed: AtomicBool,
+    /// Objectives of the solved starts so far.
+    solved_f: std::sync::Mutex<heapless::Vec<f64, 16>>,
 }
 
 /// The planner's solver: settings and one workspace per thread (multi-start in parallel).
@@ -210,6 +285,9 @@ pub struct Solver<K: Kinematics> {
 impl<K: Kinematics + Clone + Send> Solver<K> {
     /// A solver on a kinematic model.
     pub fn new(kin: K, settings: SqpSettings) -> Self {
+        // environment look-ups allocate on first use: do them here, not in the iterations
+        let _ = trace();
+        crate::nlp::init_tuning();
         let helpers = (1..settings.threads.max(1))
             .map(|_| Worker::new(kin.clone()))
             .collect();
@@ -398,7 +476,10 @@ impl<K: Kinematics> Worker<K> {
         sh: &Shared,
     ) {
         loop {
-            if Instant::now() >= deadline || sh.solved.load(Ordering::Relaxed) >= st.enough_solved {
+            if Instant::now() >= deadline
+                || sh.solved.load(Ordering::Relaxed) >= st.enough_solved
+                || sh.agreed.load(Ordering::Relaxed)
+            {
                 break;
             }
             // starts ending at infeasible stationary points with nothing feasible seen:
@@ -419,6 +500,16 @@ impl<K: Kinematics> Worker<K> {
             self.iterations += o.iterations;
             self.starts += 1;
             if o.status == Status::Solved {
+                if st.agree_tol > 0.0 {
+                    let mut v = sh.solved_f.lock().unwrap_or_else(|e| e.into_inner());
+                    if v
+                        .iter()
+                        .any(|f| (f - o.f).abs() <= st.agree_tol * f.abs().max(o.f.abs()))
+                    {
+                        sh.agreed.store(true, Ordering::Relaxed);
+                    }
+                    let _ = v.push(o.f);
+                }
                 sh.solved.fetch_add(1, Ordering::Relaxed);
             }
             if rank(&o).0 < 2 {
@@ -514,6 +605,10 @@ impl<K: Kinematics> Worker<K> {
         b.best_x.copy_from_slice(&b.x);
         let mut it = 0;
         let mut fails = 0;
+        // ℓ1 violation when the penalty first reached its largest value, and the iteration
+        let mut stall_ref: Option<(f64, u32)> = None;
+        // the last accepted step: iteration and ∞-norm (superlinear-convergence test)
+        let mut prev_step: Option<(u32, f64)> = None;
         let alloc0 = crate::alloc_count::count();
         let mut qp_alloc = 0;
         while it < st.max_iter {
@@ -556,6 +651,21 @@ impl<K: Kinematics> Worker<K> {
             let pred = mu * v1 - (quad + mu * ssum);
             let dnorm = b.d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let feasible = mv <= st.feas_tol;
+            if st.stall_iters > 0 && mu >= st.mu_max && mv > 1e-3 {
+                match stall_ref {
+                    None => stall_ref = Some((v1, it)),
+                    Some((v0, i0)) if it >= i0 + st.stall_iters => {
+                        if v1 > 0.99 * v0 && ssum > 0.99 * v1 {
+                            status = Status::Infeasible;
+                            break;
+                        }
+                        stall_ref = Some((v1, it));
+                    }
+                    Some(_) => {}
+                }
+            } else {
+                stall_ref = None;
+            }
             if pred <= st.opt_tol * (1.0 + lin.f.abs() + mu * v1) || dnorm < 1e-10 {
                 if feasible {
                     status = Status::Solved;
@@ -581,6 +691,8 @@ impl<K: Kinematics> Worker<K> {
             let mut v1t = nlp.l1_violation(lt);
             let ared = (lin.f + mu * v1) - (lt.f + mu * v1t);
             let mut ratio = ared / pred;
+            let ratio_plain = ratio;
+            let delta_qp = delta;
             if trace() {
                 eprintln!(
                     "it {it:3} f {:.6} mv {mv:.2e} v1 {v1:.2e} pred {pred:.2e} ratio {ratio:.3} |d| {dnorm:.2e} delta {delta:.2e} mu {mu:.0e} ssum {ssum:.1e} lam {lam:.1e} qpit {} qp_us {}",
@@ -669,6 +781,25 @@ impl<K: Kinematics> Worker<K> {
                     status = Status::Solved;
                     break;
                 }
+                // converged by superlinear contraction: two consecutive plain steps strictly
+                // inside the trust region, the model exact on the last one, and the step norm
+                // contracting by ≥ 10×, so the next step's decrease ≈ pred·(|d_k|/|d_{k−1}|)²
+                // is below the stationarity tolerance; the point itself is feasible (checked)
+                if st.superlinear_stop && mv <= st.feas_tol {
+                    if let Some((pi, pn)) = prev_step {
+                        let c = dnorm / pn;
+                        if pi + 1 == it
+                            && c <= 0.1
+                            && dnorm < 0.5 * delta_qp
+                            && (0.8..=1.2).contains(&ratio_plain)
+                            && pred * c * c <= st.opt_tol_step * (1.0 + lin.f.abs())
+                        {
+                            status = Status::Solved;
+                            break;
+                        }
+                    }
+                }
+                prev_step = Some((it, dnorm));
             } else {
                 delta = st.shrink * dnorm;
                 if delta < 1e-9 {
