@@ -70,6 +70,9 @@ pub struct SqpSettings {
     pub infeasible_starts: usize,
     /// Trust radius after a rejected step, as a fraction of the step's ∞-norm.
     pub shrink: f64,
+    /// QP second-order correction only when the ℓ1 violation is at most this (far from
+    /// feasible, the Maratos effect is not what rejects steps).
+    pub soc_max_violation: f64,
     /// Stop on superlinear contraction of accepted steps (saves the confirming QP).
     pub superlinear_stop: bool,
     /// Locally infeasible when, at the largest penalty and far from feasible (max violation
@@ -104,6 +107,7 @@ impl Default for SqpSettings {
             infeasible_starts: 2,
             stall_iters: 2,
             superlinear_stop: true,
+            soc_max_violation: f64::INFINITY,
         }
     }
 }
@@ -154,6 +158,9 @@ impl SqpSettings {
         }
         if let Some(v) = get("RGF_DELTA_WARM") {
             self.delta_warm = v;
+        }
+        if let Some(v) = get("RGF_SOC_MAX_VIOL") {
+            self.soc_max_violation = v;
         }
         if let Some(v) = get::<u8>("RGF_SUPERLINEAR") {
             self.superlinear_stop = v != 0;
@@ -267,10 +274,79 @@ struct Shared {
     solved: AtomicUsize,
     infeasible: AtomicUsize,
     feasible_seen: AtomicBool,
-    /// Two solved starts agreed (objectives within `agree_tol`).
-    agreed: AtomicBool,
-    /// Objectives of the solved starts so far.
-    solved_f: std::sync::Mutex<heapless::Vec<f64, 16>>,
+    /// Finished starts by index in `thetas`.
+    finished: std::sync::Mutex<[Option<Finished>; MAX_STARTS]>,
+}
+
+/// Most θ starts the multi-start tracks.
+const MAX_STARTS: usize = 16;
+
+/// How a start ended, for the multi-start's stopping rule.
+#[derive(Debug, Clone, Copy)]
+struct Finished {
+    solved: bool,
+    infeasible: bool,
+    feasible: bool,
+    f: f64,
+}
+
+impl Shared {
+    fn record(&self, k: usize, o: &StartOutcome) {
+        let fin = Finished {
+            solved: o.status == Status::Solved,
+            infeasible: o.status == Status::Infeasible
+                || (o.status != Status::Solved && o.viol > 1e-3),
+            feasible: rank(o).0 < 2,
+            f: o.f,
+        };
+        if fin.solved {
+            self.solved.fetch_add(1, Ordering::Relaxed);
+        }
+        if fin.feasible {
+            self.feasible_seen.store(true, Ordering::Relaxed);
+        }
+        if fin.infeasible {
+            self.infeasible.fetch_add(1, Ordering::Relaxed);
+        }
+        if k < MAX_STARTS {
+            self.finished.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(fin);
+        }
+    }
+
+    /// Whether the multi-start is settled for a start of index `k` (None: any new start),
+    /// with the outcome the sequential order would give: some prefix 0..=i of the starts has
+    /// finished, i < k, with enough of them solved (or two solved agreeing), or enough of
+    /// them ended at infeasible stationary points with none feasible (the scene is then
+    /// taken as infeasible). So a running start is abandoned only when the sequential order
+    /// would not have run it, whatever the threads' timing.
+    fn done(&self, st: &SqpSettings, k: Option<usize>) -> bool {
+        let fin = self.finished.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut solved, mut infeasible, mut feasible) = (0, 0, false);
+        let mut fs = [0.0f64; MAX_STARTS];
+        for (i, o) in fin.iter().enumerate() {
+            let Some(o) = o else { return false };
+            if k.is_some_and(|k| i >= k) {
+                return false;
+            }
+            if o.solved {
+                if st.agree_tol > 0.0
+                    && fs[..solved]
+                        .iter()
+                        .any(|f| (f - o.f).abs() <= st.agree_tol * f.abs().max(o.f.abs()))
+                {
+                    return true;
+                }
+                fs[solved] = o.f;
+                solved += 1;
+            }
+            infeasible += usize::from(o.infeasible);
+            feasible |= o.feasible;
+            if solved >= st.enough_solved || (infeasible >= st.infeasible_starts && !feasible) {
+                return true;
+            }
+        }
+        false
+    }
 }
 
 /// The planner's solver: settings and one workspace per thread (multi-start in parallel).
@@ -325,7 +401,7 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
                 main.buf.x[NQ * (t - 1)..NQ * t].copy_from_slice(&w.q[t]);
             }
             let mu = w.mu.clamp(st.mu0, st.mu_max);
-            let o = main.run_start(st, &nlp, qi, st.delta_warm, mu, deadline, true);
+            let o = main.run_start(st, &nlp, qi, st.delta_warm, mu, deadline, None);
             main.iterations += o.iterations;
             main.starts += 1;
             main.keep(o, None);
@@ -476,17 +552,7 @@ impl<K: Kinematics> Worker<K> {
         sh: &Shared,
     ) {
         loop {
-            if Instant::now() >= deadline
-                || sh.solved.load(Ordering::Relaxed) >= st.enough_solved
-                || sh.agreed.load(Ordering::Relaxed)
-            {
-                break;
-            }
-            // starts ending at infeasible stationary points with nothing feasible seen:
-            // the scene is taken as infeasible
-            if sh.infeasible.load(Ordering::Relaxed) >= st.infeasible_starts
-                && !sh.feasible_seen.load(Ordering::Relaxed)
-            {
+            if Instant::now() >= deadline || sh.done(st, None) {
                 break;
             }
             let k = sh.next.fetch_add(1, Ordering::Relaxed);
@@ -496,28 +562,10 @@ impl<K: Kinematics> Worker<K> {
             let th = st.thetas[k];
             let qt = guess::final_config(nlp, th);
             guess::straight_line(nlp, &qt, &mut self.buf.x);
-            let o = self.run_start(st, nlp, qi, st.delta0, st.mu0, deadline, false);
+            let o = self.run_start(st, nlp, qi, st.delta0, st.mu0, deadline, Some((sh, k)));
             self.iterations += o.iterations;
             self.starts += 1;
-            if o.status == Status::Solved {
-                if st.agree_tol > 0.0 {
-                    let mut v = sh.solved_f.lock().unwrap_or_else(|e| e.into_inner());
-                    if v
-                        .iter()
-                        .any(|f| (f - o.f).abs() <= st.agree_tol * f.abs().max(o.f.abs()))
-                    {
-                        sh.agreed.store(true, Ordering::Relaxed);
-                    }
-                    let _ = v.push(o.f);
-                }
-                sh.solved.fetch_add(1, Ordering::Relaxed);
-            }
-            if rank(&o).0 < 2 {
-                sh.feasible_seen.store(true, Ordering::Relaxed);
-            }
-            if o.status == Status::Infeasible || (o.status != Status::Solved && o.viol > 1e-3) {
-                sh.infeasible.fetch_add(1, Ordering::Relaxed);
-            }
+            sh.record(k, &o);
             self.keep(o, Some(th));
         }
     }
@@ -575,8 +623,9 @@ impl<K: Kinematics> Worker<K> {
         delta0: f64,
         mu0: f64,
         deadline: Instant,
-        warm: bool,
+        multistart: Option<(&Shared, usize)>,
     ) -> StartOutcome {
+        let warm = multistart.is_none();
         let b = &mut self.buf;
         let (lin, lt, lc) = self.lin.as_mut().expect("prepared");
         let qp = &mut self.qps[qi];
@@ -613,6 +662,11 @@ impl<K: Kinematics> Worker<K> {
         let mut qp_alloc = 0;
         while it < st.max_iter {
             if Instant::now() >= deadline {
+                break;
+            }
+            // another worker's starts already settled the multi-start: this start is one
+            // the sequential order would not have run
+            if multistart.is_some_and(|(sh, k)| sh.done(st, Some(k))) {
                 break;
             }
             it += 1;
@@ -719,7 +773,7 @@ impl<K: Kinematics> Worker<K> {
                     std::mem::swap(lt, lc);
                 }
             }
-            if ratio <= 1e-4 && st.second_order_correction {
+            if ratio <= 1e-4 && st.second_order_correction && v1 <= st.soc_max_violation {
                 // second-order correction (Maratos effect): same model, constraint values
                 // shifted to c(x + d) − ∇c(x)·d
                 shifted_linearization(lin, lt, &b.d, lc);
