@@ -173,7 +173,9 @@ fn main() -> ExitCode {
                     println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
                     let wrong = summary["wrong_answers"].as_u64().unwrap_or(u64::MAX);
                     if wrong > 0 {
-                        eprintln!("error: {wrong} wrong answers (solved with max_violation > tolerance)");
+                        eprintln!(
+                            "error: {wrong} wrong answers (solved with max_violation > tolerance)"
+                        );
                         return ExitCode::from(1);
                     }
                     ExitCode::SUCCESS

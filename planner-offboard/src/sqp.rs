@@ -76,8 +76,8 @@ pub struct SqpSettings {
     /// Stop on superlinear contraction of accepted steps (saves the confirming QP).
     pub superlinear_stop: bool,
     /// Locally infeasible when, at the largest penalty and far from feasible (max violation
-    /// > 1e-3), the ℓ1 violation fell by less than 1 % over this many iterations and the QP
-    /// cannot remove 1 % of it either (0: off).
+    /// above 1e-3), the ℓ1 violation fell by less than 1 % over this many iterations and the
+    /// QP cannot remove 1 % of it either (0: off).
     pub stall_iters: u32,
 }
 
