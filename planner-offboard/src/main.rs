@@ -139,6 +139,7 @@ fn main() -> ExitCode {
             hessian,
         } => {
             let mut settings = SqpSettings::default();
+            settings.apply_env();
             if let Some(k) = enough_solved {
                 settings.enough_solved = k;
             }
@@ -170,6 +171,13 @@ fn main() -> ExitCode {
                     summary["allocations_total"] =
                         serde_json::json!(rgf_planner::alloc_count::count() - a0);
                     println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+                    let wrong = summary["wrong_answers"].as_u64().unwrap_or(u64::MAX);
+                    if wrong > 0 {
+                        eprintln!(
+                            "error: {wrong} wrong answers (solved with max_violation > tolerance)"
+                        );
+                        return ExitCode::from(1);
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

@@ -61,12 +61,24 @@ pub struct SqpSettings {
     pub threads: usize,
     /// Cold: stop trying further θ once this many starts solved.
     pub enough_solved: usize,
+    /// Cold: also stop once two solved starts agree, their objectives within this relative
+    /// difference (0: off).
+    pub agree_tol: f64,
     /// Try a second-order correction before rejecting a step.
     pub second_order_correction: bool,
     /// Cold: give up after this many starts ended locally infeasible (nothing feasible found).
     pub infeasible_starts: usize,
     /// Trust radius after a rejected step, as a fraction of the step's ∞-norm.
     pub shrink: f64,
+    /// QP second-order correction only when the ℓ1 violation is at most this (far from
+    /// feasible, the Maratos effect is not what rejects steps).
+    pub soc_max_violation: f64,
+    /// Stop on superlinear contraction of accepted steps (saves the confirming QP).
+    pub superlinear_stop: bool,
+    /// Locally infeasible when, at the largest penalty and far from feasible (max violation
+    /// above 1e-3), the ℓ1 violation fell by less than 1 % over this many iterations and the
+    /// QP cannot remove 1 % of it either (0: off).
+    pub stall_iters: u32,
 }
 
 impl Default for SqpSettings {
@@ -83,12 +95,78 @@ impl Default for SqpSettings {
             mu0: 5.0,
             mu_max: 1e4,
             hessian: HessianMode::ExactProjected,
-            thetas: vec![0.0, 0.6, -0.6, 1.0, -1.0, 1.4, -1.4],
-            enough_solved: 3,
+            // the two symmetric rotations first: with two solved starts this found the best
+            // known objective (±1 %) on 93 of the 95 feasible dev singles, as often as
+            // {0, ±0.6} with three solved starts did
+            thetas: vec![0.6, -0.6, 0.0, 1.0, -1.0, 1.4, -1.4],
+            enough_solved: 2,
+            agree_tol: 0.0,
             threads: 2,
             second_order_correction: true,
             shrink: 0.5,
-            infeasible_starts: 4,
+            infeasible_starts: 2,
+            stall_iters: 2,
+            superlinear_stop: true,
+            soc_max_violation: f64::INFINITY,
+        }
+    }
+}
+
+impl SqpSettings {
+    /// Overrides from the environment, for tuning runs of the benchmark: `RGF_FEAS_TOL`,
+    /// `RGF_OPT_TOL`, `RGF_OPT_TOL_STEP`, `RGF_BUDGET_MS`, `RGF_MAX_ITER`, `RGF_ENOUGH`,
+    /// `RGF_INFEASIBLE_STARTS`, `RGF_MU0`, `RGF_DELTA0`, `RGF_DELTA_WARM`, `RGF_STALL_ITERS`.
+    pub fn apply_env(&mut self) {
+        fn get<T: std::str::FromStr>(name: &str) -> Option<T> {
+            std::env::var(name).ok().and_then(|v| v.parse().ok())
+        }
+        if let Some(v) = get("RGF_FEAS_TOL") {
+            self.feas_tol = v;
+        }
+        if let Some(v) = get("RGF_OPT_TOL") {
+            self.opt_tol = v;
+        }
+        if let Some(v) = get("RGF_OPT_TOL_STEP") {
+            self.opt_tol_step = v;
+        }
+        if let Some(v) = get::<u64>("RGF_BUDGET_MS") {
+            self.time_budget = Duration::from_millis(v);
+        }
+        if let Some(v) = get("RGF_MAX_ITER") {
+            self.max_iter = v;
+        }
+        if let Some(v) = get("RGF_ENOUGH") {
+            self.enough_solved = v;
+        }
+        if let Ok(v) = std::env::var("RGF_THETAS") {
+            let th: Vec<f64> = v.split(',').filter_map(|t| t.trim().parse().ok()).collect();
+            if !th.is_empty() {
+                self.thetas = th;
+            }
+        }
+        if let Some(v) = get("RGF_AGREE") {
+            self.agree_tol = v;
+        }
+        if let Some(v) = get("RGF_INFEASIBLE_STARTS") {
+            self.infeasible_starts = v;
+        }
+        if let Some(v) = get("RGF_MU0") {
+            self.mu0 = v;
+        }
+        if let Some(v) = get("RGF_DELTA0") {
+            self.delta0 = v;
+        }
+        if let Some(v) = get("RGF_DELTA_WARM") {
+            self.delta_warm = v;
+        }
+        if let Some(v) = get("RGF_SOC_MAX_VIOL") {
+            self.soc_max_violation = v;
+        }
+        if let Some(v) = get::<u8>("RGF_SUPERLINEAR") {
+            self.superlinear_stop = v != 0;
+        }
+        if let Some(v) = get("RGF_STALL_ITERS") {
+            self.stall_iters = v;
         }
     }
 }
@@ -196,6 +274,79 @@ struct Shared {
     solved: AtomicUsize,
     infeasible: AtomicUsize,
     feasible_seen: AtomicBool,
+    /// Finished starts by index in `thetas`.
+    finished: std::sync::Mutex<[Option<Finished>; MAX_STARTS]>,
+}
+
+/// Most θ starts the multi-start tracks.
+const MAX_STARTS: usize = 16;
+
+/// How a start ended, for the multi-start's stopping rule.
+#[derive(Debug, Clone, Copy)]
+struct Finished {
+    solved: bool,
+    infeasible: bool,
+    feasible: bool,
+    f: f64,
+}
+
+impl Shared {
+    fn record(&self, k: usize, o: &StartOutcome) {
+        let fin = Finished {
+            solved: o.status == Status::Solved,
+            infeasible: o.status == Status::Infeasible
+                || (o.status != Status::Solved && o.viol > 1e-3),
+            feasible: rank(o).0 < 2,
+            f: o.f,
+        };
+        if fin.solved {
+            self.solved.fetch_add(1, Ordering::Relaxed);
+        }
+        if fin.feasible {
+            self.feasible_seen.store(true, Ordering::Relaxed);
+        }
+        if fin.infeasible {
+            self.infeasible.fetch_add(1, Ordering::Relaxed);
+        }
+        if k < MAX_STARTS {
+            self.finished.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(fin);
+        }
+    }
+
+    /// Whether the multi-start is settled for a start of index `k` (None: any new start),
+    /// with the outcome the sequential order would give: some prefix 0..=i of the starts has
+    /// finished, i < k, with enough of them solved (or two solved agreeing), or enough of
+    /// them ended at infeasible stationary points with none feasible (the scene is then
+    /// taken as infeasible). So a running start is abandoned only when the sequential order
+    /// would not have run it, whatever the threads' timing.
+    fn done(&self, st: &SqpSettings, k: Option<usize>) -> bool {
+        let fin = self.finished.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut solved, mut infeasible, mut feasible) = (0, 0, false);
+        let mut fs = [0.0f64; MAX_STARTS];
+        for (i, o) in fin.iter().enumerate() {
+            let Some(o) = o else { return false };
+            if k.is_some_and(|k| i >= k) {
+                return false;
+            }
+            if o.solved {
+                if st.agree_tol > 0.0
+                    && fs[..solved]
+                        .iter()
+                        .any(|f| (f - o.f).abs() <= st.agree_tol * f.abs().max(o.f.abs()))
+                {
+                    return true;
+                }
+                fs[solved] = o.f;
+                solved += 1;
+            }
+            infeasible += usize::from(o.infeasible);
+            feasible |= o.feasible;
+            if solved >= st.enough_solved || (infeasible >= st.infeasible_starts && !feasible) {
+                return true;
+            }
+        }
+        false
+    }
 }
 
 /// The planner's solver: settings and one workspace per thread (multi-start in parallel).
@@ -210,6 +361,9 @@ pub struct Solver<K: Kinematics> {
 impl<K: Kinematics + Clone + Send> Solver<K> {
     /// A solver on a kinematic model.
     pub fn new(kin: K, settings: SqpSettings) -> Self {
+        // environment look-ups allocate on first use: do them here, not in the iterations
+        let _ = trace();
+        crate::nlp::init_tuning();
         let helpers = (1..settings.threads.max(1))
             .map(|_| Worker::new(kin.clone()))
             .collect();
@@ -247,7 +401,7 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
                 main.buf.x[NQ * (t - 1)..NQ * t].copy_from_slice(&w.q[t]);
             }
             let mu = w.mu.clamp(st.mu0, st.mu_max);
-            let o = main.run_start(st, &nlp, qi, st.delta_warm, mu, deadline, true);
+            let o = main.run_start(st, &nlp, qi, st.delta_warm, mu, deadline, None);
             main.iterations += o.iterations;
             main.starts += 1;
             main.keep(o, None);
@@ -398,14 +552,7 @@ impl<K: Kinematics> Worker<K> {
         sh: &Shared,
     ) {
         loop {
-            if Instant::now() >= deadline || sh.solved.load(Ordering::Relaxed) >= st.enough_solved {
-                break;
-            }
-            // starts ending at infeasible stationary points with nothing feasible seen:
-            // the scene is taken as infeasible
-            if sh.infeasible.load(Ordering::Relaxed) >= st.infeasible_starts
-                && !sh.feasible_seen.load(Ordering::Relaxed)
-            {
+            if Instant::now() >= deadline || sh.done(st, None) {
                 break;
             }
             // Start 0 is the grasp from the robot's own side; then the fixed rotations,
@@ -421,18 +568,10 @@ impl<K: Kinematics> Worker<K> {
             }
             let qt = guess::final_config(nlp, th);
             guess::straight_line(nlp, &qt, &mut self.buf.x);
-            let o = self.run_start(st, nlp, qi, st.delta0, st.mu0, deadline, false);
+            let o = self.run_start(st, nlp, qi, st.delta0, st.mu0, deadline, Some((sh, k)));
             self.iterations += o.iterations;
             self.starts += 1;
-            if o.status == Status::Solved {
-                sh.solved.fetch_add(1, Ordering::Relaxed);
-            }
-            if rank(&o).0 < 2 {
-                sh.feasible_seen.store(true, Ordering::Relaxed);
-            }
-            if o.status == Status::Infeasible || (o.status != Status::Solved && o.viol > 1e-3) {
-                sh.infeasible.fetch_add(1, Ordering::Relaxed);
-            }
+            sh.record(k, &o);
             self.keep(o, Some(th));
         }
     }
@@ -490,8 +629,9 @@ impl<K: Kinematics> Worker<K> {
         delta0: f64,
         mu0: f64,
         deadline: Instant,
-        warm: bool,
+        multistart: Option<(&Shared, usize)>,
     ) -> StartOutcome {
+        let warm = multistart.is_none();
         let b = &mut self.buf;
         let (lin, lt, lc) = self.lin.as_mut().expect("prepared");
         let qp = &mut self.qps[qi];
@@ -520,10 +660,19 @@ impl<K: Kinematics> Worker<K> {
         b.best_x.copy_from_slice(&b.x);
         let mut it = 0;
         let mut fails = 0;
+        // ℓ1 violation when the penalty first reached its largest value, and the iteration
+        let mut stall_ref: Option<(f64, u32)> = None;
+        // the last accepted step: iteration and ∞-norm (superlinear-convergence test)
+        let mut prev_step: Option<(u32, f64)> = None;
         let alloc0 = crate::alloc_count::count();
         let mut qp_alloc = 0;
         while it < st.max_iter {
             if Instant::now() >= deadline {
+                break;
+            }
+            // another worker's starts already settled the multi-start: this start is one
+            // the sequential order would not have run
+            if multistart.is_some_and(|(sh, k)| sh.done(st, Some(k))) {
                 break;
             }
             it += 1;
@@ -562,6 +711,21 @@ impl<K: Kinematics> Worker<K> {
             let pred = mu * v1 - (quad + mu * ssum);
             let dnorm = b.d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let feasible = mv <= st.feas_tol;
+            if st.stall_iters > 0 && mu >= st.mu_max && mv > 1e-3 {
+                match stall_ref {
+                    None => stall_ref = Some((v1, it)),
+                    Some((v0, i0)) if it >= i0 + st.stall_iters => {
+                        if v1 > 0.99 * v0 && ssum > 0.99 * v1 {
+                            status = Status::Infeasible;
+                            break;
+                        }
+                        stall_ref = Some((v1, it));
+                    }
+                    Some(_) => {}
+                }
+            } else {
+                stall_ref = None;
+            }
             if pred <= st.opt_tol * (1.0 + lin.f.abs() + mu * v1) || dnorm < 1e-10 {
                 if feasible {
                     status = Status::Solved;
@@ -587,6 +751,8 @@ impl<K: Kinematics> Worker<K> {
             let mut v1t = nlp.l1_violation(lt);
             let ared = (lin.f + mu * v1) - (lt.f + mu * v1t);
             let mut ratio = ared / pred;
+            let ratio_plain = ratio;
+            let delta_qp = delta;
             if trace() {
                 eprintln!(
                     "it {it:3} f {:.6} mv {mv:.2e} v1 {v1:.2e} pred {pred:.2e} ratio {ratio:.3} |d| {dnorm:.2e} delta {delta:.2e} mu {mu:.0e} ssum {ssum:.1e} lam {lam:.1e} qpit {} qp_us {}",
@@ -613,7 +779,7 @@ impl<K: Kinematics> Worker<K> {
                     std::mem::swap(lt, lc);
                 }
             }
-            if ratio <= 1e-4 && st.second_order_correction {
+            if ratio <= 1e-4 && st.second_order_correction && v1 <= st.soc_max_violation {
                 // second-order correction (Maratos effect): same model, constraint values
                 // shifted to c(x + d) − ∇c(x)·d
                 shifted_linearization(lin, lt, &b.d, lc);
@@ -675,6 +841,25 @@ impl<K: Kinematics> Worker<K> {
                     status = Status::Solved;
                     break;
                 }
+                // converged by superlinear contraction: two consecutive plain steps strictly
+                // inside the trust region, the model exact on the last one, and the step norm
+                // contracting by ≥ 10×, so the next step's decrease ≈ pred·(|d_k|/|d_{k−1}|)²
+                // is below the stationarity tolerance; the point itself is feasible (checked)
+                if st.superlinear_stop && mv <= st.feas_tol {
+                    if let Some((pi, pn)) = prev_step {
+                        let c = dnorm / pn;
+                        if pi + 1 == it
+                            && c <= 0.1
+                            && dnorm < 0.5 * delta_qp
+                            && (0.8..=1.2).contains(&ratio_plain)
+                            && pred * c * c <= st.opt_tol_step * (1.0 + lin.f.abs())
+                        {
+                            status = Status::Solved;
+                            break;
+                        }
+                    }
+                }
+                prev_step = Some((it, dnorm));
             } else {
                 delta = st.shrink * dnorm;
                 if delta < 1e-9 {
