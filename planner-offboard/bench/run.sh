@@ -5,10 +5,11 @@
 # (cargo build -p rgf-planner --release; CARGO_TARGET_DIR honoured).
 # Writes OUT_DIR/{ref_cold,ref_warm}.{jsonl,tsv}, OUT_DIR/planner.jsonl, OUT_DIR/summary.json.
 set -eu
-SET=${1:-$(dirname "$0")/../../../shared/reference/planner-set}
+HERE=$(cd "$(dirname "$0")" && pwd)
+SET=${1:-$HERE/../../../shared/reference/planner-set}
 OUT=${2:-/tmp/rgf-planner-bench}
 REPEAT=${3:-3}
-BIN=${RGF_PLANNER_BIN:-${CARGO_TARGET_DIR:-$(dirname "$0")/../../target}/release/rgf-planner}
+BIN=${RGF_PLANNER_BIN:-${CARGO_TARGET_DIR:-$HERE/../../target}/release/rgf-planner}
 mkdir -p "$OUT"
 rm -f "$OUT"/ref_cold.tsv "$OUT"/ref_warm.tsv
 cd "$SET"

@@ -313,6 +313,19 @@ impl Shared {
         }
     }
 
+    /// Marks start `k` as skipped (a duplicate of the facing start), so the prefix rule
+    /// of [`Self::done`] passes over it.
+    fn skip(&self, k: usize) {
+        if k < MAX_STARTS {
+            self.finished.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(Finished {
+                solved: false,
+                infeasible: false,
+                feasible: false,
+                f: f64::INFINITY,
+            });
+        }
+    }
+
     /// Whether the multi-start is settled for a start of index `k` (None: any new start),
     /// with the outcome the sequential order would give: some prefix 0..=i of the starts has
     /// finished, i < k, with enough of them solved (or two solved agreeing), or enough of
@@ -564,6 +577,7 @@ impl<K: Kinematics> Worker<K> {
             let facing = guess::facing_theta(nlp);
             let th = if k == 0 { facing } else { st.thetas[k - 1] };
             if k > 0 && (th - facing).abs() < 0.3 {
+                sh.skip(k);
                 continue;
             }
             let qt = guess::final_config(nlp, th);

@@ -307,7 +307,9 @@ impl Controller {
             for o in self.obstacles.iter() {
                 let d = o.shape.distance(&p);
                 let x = d.core - d.core_radius - sp.radius;
-                let u = -d.normal.dot(&(pd - o.velocity));
+                // The robot's own approach speed: scaling the command cannot slow an
+                // obstacle, and must not freeze the robot while one comes at it.
+                let u = -d.normal.dot(&pd);
                 if u <= 0.0 {
                     continue;
                 }
