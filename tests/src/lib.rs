@@ -13,6 +13,17 @@ pub fn repo(path: &str) -> PathBuf {
         .join(path)
 }
 
+/// The last line of a process's output that is a JSON object (the binaries print their
+/// `--json` summary last), parsed; panics naming the output when there is none.
+pub fn last_json(out: &str) -> serde_json::Value {
+    let line = out
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON in {out:?}"));
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("bad JSON {line:?}: {e}"))
+}
+
 /// Path of a file under `../shared`.
 pub fn shared(path: &str) -> PathBuf {
     repo("../shared").join(path)

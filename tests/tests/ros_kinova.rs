@@ -27,6 +27,7 @@ use rgf_controller::ros::msgs::sensor_msgs::JointState;
 use rgf_controller::ros::msgs::std_msgs::Header;
 use rgf_controller::ros::msgs::trajectory_msgs::JointTrajectory;
 use rgf_controller::ros::node::{qos, Publisher, RosNode, Subscription};
+use rgf_system_tests::last_json as json;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -318,15 +319,6 @@ impl Peer {
             let _ = self.odom_pub.publish(o);
         }
     }
-}
-
-fn json(s: &str) -> serde_json::Value {
-    let line = s
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON in {s:?}"));
-    serde_json::from_str(line).unwrap()
 }
 
 const SUBGOAL: [f64; 3] = [1.0, 0.4, 0.6];

@@ -14,6 +14,7 @@ use rgf_controller::ros::msgs::diagnostic_msgs::DiagnosticArray;
 use rgf_controller::ros::msgs::geometry_msgs::{Pose, PoseStamped, Quaternion};
 use rgf_controller::ros::msgs::{builtin, std_msgs::Header};
 use rgf_controller::ros::node::{qos, Publisher, RosNode, Subscription};
+use rgf_system_tests::last_json as json;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -241,15 +242,6 @@ const TARGET: ([f64; 3], [f64; 4]) = (
     [-0.739279, 0.874504, 0.710611],
     [-0.29766032, -0.64140341, -0.29766032, 0.64140341],
 );
-
-fn json(s: &str) -> serde_json::Value {
-    let line = s
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON in {s:?}"));
-    serde_json::from_str(line).unwrap()
-}
 
 #[test]
 fn planner_and_controller_reach_a_grasp() {
