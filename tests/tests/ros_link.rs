@@ -104,8 +104,16 @@ fn controller(domain: u16, ns: &str, duration_s: f64) -> Proc {
 }
 
 /// deploy/dinova/planner.toml with a solver budget for unoptimised test builds (a cold
-/// solve of the debug build takes a few hundred ms; warm cycles are much faster).
+/// solve of the debug build takes a few hundred ms; warm cycles are much faster), written
+/// once per test process: rewriting it for every planner let a second planner's write
+/// truncate the file while the first was reading it ("missing field `cycle`", that robot
+/// never planned).
 fn planner_config() -> PathBuf {
+    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PATH.get_or_init(write_planner_config).clone()
+}
+
+fn write_planner_config() -> PathBuf {
     let text = std::fs::read_to_string(repo("deploy/dinova/planner.toml")).unwrap();
     let budget = if cfg!(debug_assertions) { 400 } else { 80 };
     let text: String = text
@@ -124,7 +132,10 @@ fn planner_config() -> PathBuf {
         .collect();
     let path =
         std::env::temp_dir().join(format!("rgf-ros-test-planner-{}.toml", std::process::id()));
-    std::fs::write(&path, text).unwrap();
+    // Write beside, then rename: a reader sees the old file or the whole new one.
+    let tmp = path.with_extension("toml.part");
+    std::fs::write(&tmp, text).unwrap();
+    std::fs::rename(&tmp, &path).unwrap();
     path
 }
 
