@@ -89,6 +89,7 @@ fn min_table_clearance(deployed: bool) -> f64 {
 #[test]
 fn deployed_settings_keep_the_chassis_off_the_table() {
     let c = min_table_clearance(true);
+    eprintln!("deployed settings: min clearance to the table {c:.4} m");
     assert!(
         c > 0.0,
         "deployed integration touched the table: clearance {c:.3} m"
@@ -98,6 +99,7 @@ fn deployed_settings_keep_the_chassis_off_the_table() {
 #[test]
 fn one_explicit_step_per_tick_drives_into_the_table() {
     let c = min_table_clearance(false);
+    eprintln!("one explicit step per tick: min clearance to the table {c:.4} m");
     assert!(
         c < 0.0,
         "expected the single explicit step to penetrate (clearance {c:.3} m); if it no \

@@ -1,10 +1,9 @@
 //! The mock HAL end to end: real drivers over simulated devices, simulated time.
-//! (Its own test binary, so the counting allocator sees only this file's tests.)
+//! (The counting allocator counts per thread, so the harness's threads do not interfere.)
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::time::Duration;
 
+use rgf_hal::alloc_count::{count_this_thread as allocs, CountingAlloc};
 use rgf_hal::can::CanFrame;
 use rgf_hal::config::HalConfig;
 use rgf_hal::mecanum::Mecanum;
@@ -13,22 +12,8 @@ use rgf_hal::puma::codec::{self, mode, Faults};
 use rgf_hal::traits::{Base, ROBOT_DOF};
 use rgf_hal::{Clock, Error, ErrorKind, Lifecycle, LifecycleState, Robot, SimClock};
 
-thread_local! { static ALLOCS: Cell<u64> = const { Cell::new(0) }; }
-struct Counting;
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.with(|a| a.set(a.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-}
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-fn allocs() -> u64 {
-    ALLOCS.with(|a| a.get())
-}
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 const TICK: Duration = Duration::from_millis(40);
 

@@ -564,17 +564,17 @@ impl<K: Kinematics> Worker<K> {
         deadline: Instant,
         sh: &Shared,
     ) {
+        // Start 0 is the grasp from the robot's own side; then the fixed rotations,
+        // skipping those within 0.3 rad of it.
+        let facing = guess::facing_theta(nlp);
         loop {
             if Instant::now() >= deadline || sh.done(st, None) {
                 break;
             }
-            // Start 0 is the grasp from the robot's own side; then the fixed rotations,
-            // skipping those within 0.3 rad of it.
             let k = sh.next.fetch_add(1, Ordering::Relaxed);
             if k > st.thetas.len() {
                 break;
             }
-            let facing = guess::facing_theta(nlp);
             let th = if k == 0 { facing } else { st.thetas[k - 1] };
             if k > 0 && (th - facing).abs() < 0.3 {
                 sh.skip(k);

@@ -253,6 +253,30 @@ pub struct RunResult {
     pub people_trace: Vec<Vec<[f64; 2]>>,
 }
 
+/// A condition that must hold for `hold_s` without a break; `at` is when it began to hold
+/// that long (s), and once set it stays.
+#[derive(Debug, Clone, Copy, Default)]
+struct Hold {
+    since: Option<f64>,
+    at: Option<f64>,
+}
+
+impl Hold {
+    fn update(&mut self, ok: bool, t: f64, hold_s: f64) {
+        if self.at.is_some() {
+            return;
+        }
+        if ok {
+            let since = *self.since.get_or_insert(t);
+            if t - since >= hold_s - 1e-9 {
+                self.at = Some(since);
+            }
+        } else {
+            self.since = None;
+        }
+    }
+}
+
 struct Bot {
     ns: String,
     hw: MockRobot,
@@ -266,11 +290,10 @@ struct Bot {
     pending: Option<([f64; 3], Matrix3<f64>)>,
     current: Option<([f64; 3], Matrix3<f64>)>,
     seq: u64,
-    hold_since: Option<f64>,
-    grasped_at: Option<f64>,
+    /// Grasped as commanded.
+    grasp: Hold,
     /// The looser criterion: a valid grasp pose anywhere in the object's interval.
-    any_hold_since: Option<f64>,
-    any_pose_at: Option<f64>,
+    any_pose: Hold,
     trace: Vec<Sample>,
     solve_ms: Vec<f64>,
     step_us: Vec<f64>,
@@ -399,10 +422,8 @@ pub fn run(
                 pending: None,
                 current: None,
                 seq: 0,
-                hold_since: None,
-                grasped_at: None,
-                any_hold_since: None,
-                any_pose_at: None,
+                grasp: Hold::default(),
+                any_pose: Hold::default(),
                 trace: Vec::new(),
                 solve_ms: Vec::new(),
                 step_us: Vec::new(),
@@ -481,7 +502,7 @@ pub fn run(
         // Planner cycles (10 Hz).
         if step % plan_every == 0 {
             for i in 0..bots.len() {
-                if bots[i].grasped_at.is_some() {
+                if bots[i].grasp.at.is_some() {
                     continue;
                 }
                 let obj = &scene.objects[bots[i].object];
@@ -745,25 +766,9 @@ pub fn run(
             let as_sent = b.current.is_some_and(|(_, r)| {
                 rot.column(2).dot(&r.column(2)).clamp(-1.0, 1.0).acos() <= tol
             });
-            if b.any_pose_at.is_none() {
-                if pos_ok && ori_ok {
-                    let since = *b.any_hold_since.get_or_insert(t);
-                    if t - since >= succ.hold_s - 1e-9 {
-                        b.any_pose_at = Some(since);
-                    }
-                } else {
-                    b.any_hold_since = None;
-                }
-            }
-            if b.grasped_at.is_none() {
-                if pos_ok && ori_ok && as_sent {
-                    let since = *b.hold_since.get_or_insert(t);
-                    if t - since >= succ.hold_s - 1e-9 {
-                        b.grasped_at = Some(since);
-                    }
-                } else {
-                    b.hold_since = None;
-                }
+            b.any_pose.update(pos_ok && ori_ok, t, succ.hold_s);
+            if b.grasp.at.is_none() {
+                b.grasp.update(pos_ok && ori_ok && as_sent, t, succ.hold_s);
                 let v_ee = b.kin.frame(ee_frame).velocity.norm();
                 let v_base = b.state.qd[0].hypot(b.state.qd[1]);
                 if v_ee > succ.stall_speed_mps || v_base > succ.stall_speed_mps {
@@ -789,7 +794,7 @@ pub fn run(
         if cfg.trace {
             people_trace.push(people.iter().map(|p| p.0).collect());
         }
-        let all_done = bots.iter().all(|b| b.grasped_at.is_some());
+        let all_done = bots.iter().all(|b| b.grasp.at.is_some());
         let people_still = people_stop.is_none_or(|s| t >= s);
         if all_done || (!any_moving && people_still) {
             end_t = t;
@@ -804,7 +809,7 @@ pub fn run(
             let min_all = b.min_c.iter().cloned().fold(f64::INFINITY, f64::min);
             let success = if min_all < 0.0 {
                 -1
-            } else if b.grasped_at.is_some() {
+            } else if b.grasp.at.is_some() {
                 1
             } else {
                 -2
@@ -813,8 +818,8 @@ pub fn run(
             RobotResult {
                 namespace: b.ns.clone(),
                 success,
-                time_to_grasp_s: b.grasped_at,
-                any_pose_grasp_s: b.any_pose_at,
+                time_to_grasp_s: b.grasp.at,
+                any_pose_grasp_s: b.any_pose.at,
                 min_clearance_m: min_all,
                 min_clearance_table_m: b.min_c[0],
                 min_clearance_robots_m: b.min_c[1],
