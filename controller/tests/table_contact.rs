@@ -82,6 +82,19 @@ fn min_table_clearance(deployed: bool) -> f64 {
         }
         let cmd = ctrl.tick(now, read.as_ref().map_err(|k| *k));
         let _ = hw.write(now, &cmd);
+        // The reported tool position is the measured state's (FK of what was read), not
+        // the last substep's prediction.
+        if read.is_ok() && k > 0 {
+            let ee = kin.frame_position(model.ee_frame());
+            let off = (ctrl.ee_position() - ee).norm();
+            assert!(
+                off < 1e-12,
+                "tick {k}: ee_position {off:e} m from the measured FK"
+            );
+            let e = ctrl.ee_error().expect("subgoal");
+            let want = (ee - Vector3::new(0.5, 0.0, 0.6)).norm();
+            assert!((e - want).abs() < 1e-12, "tick {k}: ee_error {e} vs {want}");
+        }
     }
     min_c
 }

@@ -62,7 +62,9 @@ pub struct Controller {
     pub model: Model<ROBOT_DOF>,
     /// The fabric.
     pub fabric: Fabric,
-    /// The fabric workspace (kinematics of the last step inside).
+    /// The fabric workspace. With `substeps` > 1 its kinematics are those of the last
+    /// substep (a state predicted up to one period ahead); clearance and active leaves are
+    /// restored to the first, measured, step. Use [`Controller::ee_position`] for the tool.
     pub data: FabricData<ROBOT_DOF>,
     cfg: LoopConfig,
     limits: InputLimits,
@@ -81,6 +83,8 @@ pub struct Controller {
     pub last_speed_scale: f64,
     /// Kinematics workspace of the braking governor (the fabric's stays untouched).
     gov_kin: Data<ROBOT_DOF>,
+    /// Tool-frame origin at the last measured state (world, m).
+    ee_measured: nalgebra::Vector3<f64>,
 }
 
 impl Controller {
@@ -114,6 +118,7 @@ impl Controller {
             last_step_error: None,
             last_speed_scale: 1.0,
             gov_kin,
+            ee_measured: nalgebra::Vector3::zeros(),
         }
     }
 
@@ -250,6 +255,7 @@ impl Controller {
         let mut result =
             self.fabric
                 .step(&self.model, &mut self.data, &st, &goal, &self.obstacles, h);
+        self.ee_measured = *self.data.kin.frame_position(self.model.ee_frame());
         if n > 1 {
             let (min_clearance, min_leaf) = (self.data.min_clearance, self.data.min_leaf);
             let (active, active_self) = (self.data.active_leaves, self.data.active_self_pairs);
@@ -324,10 +330,15 @@ impl Controller {
         scale.clamp(0.0, 1.0)
     }
 
-    /// Distance from the tool frame (after the last step) to the last subgoal (m).
+    /// Tool-frame origin (world, m) at the state measured by the last tick that ran the
+    /// fabric (not the substeps' prediction); zeros before the first.
+    pub fn ee_position(&self) -> nalgebra::Vector3<f64> {
+        self.ee_measured
+    }
+
+    /// Distance from the tool frame at the last measured state to the last subgoal (m).
     pub fn ee_error(&self) -> Option<f64> {
         let sg = self.subgoal()?;
-        let p = self.data.kin.frame_position(self.model.ee_frame());
-        Some((p - nalgebra::Vector3::from(sg.position)).norm())
+        Some((self.ee_measured - nalgebra::Vector3::from(sg.position)).norm())
     }
 }

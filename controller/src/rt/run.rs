@@ -125,7 +125,7 @@ pub fn run_loop<R: Robot, C: Clock>(
             min_clearance = min_clearance.min(ctrl.data.min_clearance);
         }
         if let Some(tx) = telemetry.as_deref_mut() {
-            let ee = ctrl.data.kin.frame_position(ctrl.model.ee_frame());
+            let ee = ctrl.ee_position();
             let sample = Telemetry {
                 now: wake,
                 q: state.q,
