@@ -7,129 +7,47 @@
 //! * `/scene/markers` — `visualization_msgs/msg/MarkerArray` (Humble layout): tables, people,
 //!   objects with their candidate approach, robot footprints, in frame `world`.
 //!
-//! The CDR writer is a minimal little-endian XCDR1 encoder for exactly these types.
+//! Messages are the ROS 2 node's own types (`rgf_controller::ros::msgs`), encoded by
+//! ros2-client's CDR encoder (`msgs::to_cdr`), with their `.msg` definitions as schemas
+//! (`msgs::definitions`) — the bytes a live topic carries.
 
 use super::run::RunResult;
 use super::scenario::{PersonShape, Scene};
 use rgf_controller::model::Model;
+use rgf_controller::ros::msgs::builtin::Time;
+use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
+use rgf_controller::ros::msgs::sensor_msgs::JointState;
+use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
+use rgf_controller::ros::msgs::visualization_msgs::{Marker, MarkerArray};
+use rgf_controller::ros::msgs::{definitions, to_cdr};
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::Path;
 
-const SEP: &str =
-    "================================================================================\n";
-
-const HEADER: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
-const TIME: &str = "int32 sec\nuint32 nanosec\n";
-const DURATION: &str = "int32 sec\nuint32 nanosec\n";
-const POSE: &str = "Point position\nQuaternion orientation\n";
-const POINT: &str = "float64 x\nfloat64 y\nfloat64 z\n";
-const QUAT: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
-const VEC3: &str = "float64 x\nfloat64 y\nfloat64 z\n";
-const COLOR: &str = "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n";
-
-fn dep(name: &str, body: &str) -> String {
-    format!("{SEP}MSG: {name}\n{body}")
-}
-
-fn joint_state_schema() -> String {
-    format!(
-        "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n{}{}",
-        dep("std_msgs/Header", HEADER),
-        dep("builtin_interfaces/Time", TIME)
-    )
-}
-
-fn pose_stamped_schema() -> String {
-    format!(
-        "std_msgs/Header header\ngeometry_msgs/Pose pose\n{}{}{}{}{}",
-        dep("std_msgs/Header", HEADER),
-        dep("builtin_interfaces/Time", TIME),
-        dep("geometry_msgs/Pose", POSE),
-        dep("geometry_msgs/Point", POINT),
-        dep("geometry_msgs/Quaternion", QUAT)
-    )
-}
-
-fn marker_array_schema() -> String {
-    let marker =
-        "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n\
-int32 ADD=0\nint32 DELETE=2\nint32 DELETEALL=3\n\
-std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\ngeometry_msgs/Pose pose\n\
-geometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\nbuiltin_interfaces/Duration lifetime\n\
-bool frame_locked\ngeometry_msgs/Point[] points\nstd_msgs/ColorRGBA[] colors\nstring text\n\
-string mesh_resource\nbool mesh_use_embedded_materials\n";
-    format!(
-        "visualization_msgs/Marker[] markers\n{}{}{}{}{}{}{}{}{}",
-        dep("visualization_msgs/Marker", marker),
-        dep("std_msgs/Header", HEADER),
-        dep("builtin_interfaces/Time", TIME),
-        dep("geometry_msgs/Pose", POSE),
-        dep("geometry_msgs/Point", POINT),
-        dep("geometry_msgs/Quaternion", QUAT),
-        dep("geometry_msgs/Vector3", VEC3),
-        dep("std_msgs/ColorRGBA", COLOR),
-        dep("builtin_interfaces/Duration", DURATION)
-    )
-}
-
-/// A little-endian CDR (XCDR1) encoder.
-struct Cdr(Vec<u8>);
-
-impl Cdr {
-    fn new() -> Self {
-        Cdr(vec![0x00, 0x01, 0x00, 0x00])
-    }
-    fn align(&mut self, n: usize) {
-        while !(self.0.len() - 4).is_multiple_of(n) {
-            self.0.push(0);
-        }
-    }
-    fn u32(&mut self, v: u32) {
-        self.align(4);
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn i32(&mut self, v: i32) {
-        self.align(4);
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f32(&mut self, v: f32) {
-        self.align(4);
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.align(8);
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn bool(&mut self, v: bool) {
-        self.0.push(v as u8);
-    }
-    fn string(&mut self, s: &str) {
-        self.u32(s.len() as u32 + 1);
-        self.0.extend_from_slice(s.as_bytes());
-        self.0.push(0);
-    }
-    fn header(&mut self, t_ns: u64, frame: &str) {
-        self.i32((t_ns / 1_000_000_000) as i32);
-        self.u32((t_ns % 1_000_000_000) as u32);
-        self.string(frame);
-    }
-    fn f64s(&mut self, v: &[f64]) {
-        self.u32(v.len() as u32);
-        for x in v {
-            self.f64(*x);
-        }
-    }
-    fn pose(&mut self, p: [f64; 3], q: [f64; 4]) {
-        for x in p {
-            self.f64(x);
-        }
-        for x in q {
-            self.f64(x);
-        }
+fn header(t_ns: u64) -> Header {
+    Header {
+        stamp: Time::from_nanos(t_ns as i64),
+        frame_id: "world".into(),
     }
 }
 
+fn pose(p: [f64; 3], q: [f64; 4]) -> Pose {
+    Pose {
+        position: Point {
+            x: p[0],
+            y: p[1],
+            z: p[2],
+        },
+        orientation: Quaternion {
+            x: q[0],
+            y: q[1],
+            z: q[2],
+            w: q[3],
+        },
+    }
+}
+
+/// A marker in frame `world` (ADD, no lifetime).
 struct MarkerSpec {
     ns: &'static str,
     id: i32,
@@ -141,32 +59,36 @@ struct MarkerSpec {
     points: Vec<[f64; 3]>,
 }
 
-fn marker(c: &mut Cdr, t_ns: u64, m: &MarkerSpec) {
-    c.header(t_ns, "world");
-    c.string(m.ns);
-    c.i32(m.id);
-    c.i32(m.kind);
-    c.i32(0);
-    c.pose(m.pos, m.quat);
-    for x in m.scale {
-        c.f64(x);
+fn marker(t_ns: u64, m: &MarkerSpec) -> Marker {
+    Marker {
+        header: header(t_ns),
+        ns: m.ns.into(),
+        id: m.id,
+        type_: m.kind,
+        action: Marker::ADD,
+        pose: pose(m.pos, m.quat),
+        scale: Vector3 {
+            x: m.scale[0],
+            y: m.scale[1],
+            z: m.scale[2],
+        },
+        color: ColorRGBA {
+            r: m.color[0],
+            g: m.color[1],
+            b: m.color[2],
+            a: m.color[3],
+        },
+        points: m
+            .points
+            .iter()
+            .map(|p| Point {
+                x: p[0],
+                y: p[1],
+                z: p[2],
+            })
+            .collect(),
+        ..Default::default()
     }
-    for x in m.color {
-        c.f32(x);
-    }
-    c.i32(0);
-    c.u32(0);
-    c.bool(false);
-    c.u32(m.points.len() as u32);
-    for p in &m.points {
-        for x in p {
-            c.f64(*x);
-        }
-    }
-    c.u32(0);
-    c.string("");
-    c.string("");
-    c.bool(false);
 }
 
 fn yaw_quat(yaw: f64) -> [f64; 4] {
@@ -189,17 +111,17 @@ fn write_inner(
     let js = w.add_schema(
         "sensor_msgs/msg/JointState",
         "ros2msg",
-        joint_state_schema().as_bytes(),
+        definitions::joint_state().as_bytes(),
     )?;
     let ps = w.add_schema(
         "geometry_msgs/msg/PoseStamped",
         "ros2msg",
-        pose_stamped_schema().as_bytes(),
+        definitions::pose_stamped().as_bytes(),
     )?;
     let ma = w.add_schema(
         "visualization_msgs/msg/MarkerArray",
         "ros2msg",
-        marker_array_schema().as_bytes(),
+        definitions::marker_array().as_bytes(),
     )?;
     let meta = BTreeMap::new();
     let markers = w.add_channel(ma, "/scene/markers", "cdr", &meta)?;
@@ -236,25 +158,25 @@ fn write_inner(
         let t = t_base + (run.trace[0][k].t * 1e9).round() as u64;
         for (i, tr) in run.trace.iter().enumerate() {
             let Some(s) = tr.get(k) else { continue };
-            let mut c = Cdr::new();
-            c.header(t, "world");
-            c.u32(names.len() as u32);
-            for nm in &names {
-                c.string(nm);
-            }
-            c.f64s(&s.q);
-            c.f64s(&s.qd);
-            c.f64s(&[]);
-            put(&mut w, chans[i].0, t, &c.0)?;
-            let mut c = Cdr::new();
-            c.header(t, "world");
-            c.pose(s.ee, s.ee_quat);
-            put(&mut w, chans[i].1, t, &c.0)?;
+            let js = JointState {
+                header: header(t),
+                name: names.clone(),
+                position: s.q.to_vec(),
+                velocity: s.qd.to_vec(),
+                effort: vec![],
+            };
+            put(&mut w, chans[i].0, t, &to_cdr(&js)?)?;
+            let ee = PoseStamped {
+                header: header(t),
+                pose: pose(s.ee, s.ee_quat),
+            };
+            put(&mut w, chans[i].1, t, &to_cdr(&ee)?)?;
             if let (Some(p), Some(q)) = (s.subgoal, s.subgoal_quat) {
-                let mut c = Cdr::new();
-                c.header(t, "world");
-                c.pose(p, q);
-                put(&mut w, chans[i].2, t, &c.0)?;
+                let sg = PoseStamped {
+                    header: header(t),
+                    pose: pose(p, q),
+                };
+                put(&mut w, chans[i].2, t, &to_cdr(&sg)?)?;
             }
         }
         // Scene markers at 5 Hz.
@@ -326,12 +248,10 @@ fn write_inner(
                     points: vec![],
                 });
             }
-            let mut c = Cdr::new();
-            c.u32(ms.len() as u32);
-            for m in &ms {
-                marker(&mut c, t, m);
-            }
-            put(&mut w, markers, t, &c.0)?;
+            let arr = MarkerArray {
+                markers: ms.iter().map(|m| marker(t, m)).collect(),
+            };
+            put(&mut w, markers, t, &to_cdr(&arr)?)?;
         }
     }
     w.finish()?;
@@ -342,13 +262,25 @@ fn write_inner(
 mod tests {
     use super::*;
 
+    /// The layout the schema promises, by hand for one PoseStamped: encapsulation, stamp,
+    /// frame string (length with NUL), padding to 8, then seven float64.
     #[test]
-    fn cdr_aligns_after_the_header() {
-        let mut c = Cdr::new();
-        c.bool(true);
-        c.f64(1.0);
-        assert_eq!(c.0.len(), 4 + 8 + 8);
-        c.string("ab");
-        assert_eq!(&c.0[20..27], &[3, 0, 0, 0, b'a', b'b', 0]);
+    fn pose_stamped_bytes_are_plain_cdr() {
+        let m = PoseStamped {
+            header: header(1_500_000_000),
+            pose: pose([1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 1.0]),
+        };
+        let b = to_cdr(&m).unwrap();
+        assert_eq!(&b[..4], &[0, 1, 0, 0]);
+        let body = &b[4..];
+        assert_eq!(&body[0..8], &[1, 0, 0, 0, 0x00, 0x65, 0xcd, 0x1d]); // 1 s, 5e8 ns
+        assert_eq!(&body[8..18], &[6, 0, 0, 0, b'w', b'o', b'r', b'l', b'd', 0]);
+        assert_eq!(
+            body.len(),
+            24 + 7 * 8,
+            "18 bytes, padded to 24, then the pose"
+        );
+        assert_eq!(&body[24..32], &1.0f64.to_le_bytes());
+        assert_eq!(&body[24 + 6 * 8..], &1.0f64.to_le_bytes());
     }
 }

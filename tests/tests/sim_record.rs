@@ -1,0 +1,111 @@
+//! `rgf-sim --record`: the MCAP file of a deadlock-2 run is read back by Foxglove's own MCAP
+//! reader and ROS 2 decoder (Python `mcap`, `mcap-ros2-support`; tests/tests/check_mcap.py)
+//! and what they decode must be the run that was recorded: every tick of every robot, the
+//! same joint positions, tool poses and times.
+//!
+//! Needs `python3` with `mcap` and `mcap-ros2-support` (`pip install mcap
+//! mcap-ros2-support`); without them the test is skipped, except under CI (`CI` set), where
+//! it fails.
+
+use rgf_controller::app::Setup;
+use rgf_planner::sim::{record, run, Mode, Scenario, SimConfig};
+use std::path::Path;
+use std::process::Command;
+
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+
+fn have_decoder() -> bool {
+    Command::new("python3")
+        .args(["-c", "import mcap.reader, mcap_ros2.decoder"])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn recording_decodes_with_foxglove_libraries_as_the_run() {
+    if !have_decoder() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI needs `pip install mcap mcap-ros2-support`"
+        );
+        eprintln!("skipped: python3 modules mcap / mcap_ros2 not installed");
+        return;
+    }
+    let root = Path::new(ROOT);
+    let setup = Setup::load(&root.join("deploy/dinova/controller.toml")).unwrap();
+    let sc = Scenario::load(&root.join("deploy/scenarios/deadlock-2.toml")).unwrap();
+    let scene = sc.instantiate(1);
+    let proxies = run::proxy_spheres(&setup.model);
+    let r = run::run(&setup, &proxies, &SimConfig::default(), &scene, Mode::Rgf);
+    let dir = std::env::temp_dir().join(format!("rgf-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("run.mcap");
+    record::write(&file, &setup.model, &scene, &r).unwrap();
+
+    let out = Command::new("python3")
+        .arg(root.join("tests/tests/check_mcap.py"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        out.status.success(),
+        "check_mcap.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = rgf_system_tests::last_json(&String::from_utf8_lossy(&out.stdout));
+
+    assert_eq!(v["schemas"]["sensor_msgs/msg/JointState"], "ros2msg");
+    assert_eq!(
+        v["topics"]["/scene/markers"],
+        "visualization_msgs/msg/MarkerArray"
+    );
+    let names: Vec<String> = setup.model.joint_names().to_vec();
+    for (robot, trace) in scene.robots.iter().zip(&r.trace) {
+        let ns = &robot.namespace;
+        let js = format!("/{ns}/joint_states");
+        let pose = format!("/{ns}/ee_pose");
+        assert_eq!(v["topics"][&js], "sensor_msgs/msg/JointState");
+        assert_eq!(v["counts"][&js], trace.len(), "{js}: one message per tick");
+        assert_eq!(v["counts"][&pose], trace.len(), "{pose}");
+        let last = trace.last().unwrap();
+        let q: Vec<f64> = v["last"][&js]["position"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(q, last.q.to_vec(), "{js}: last positions");
+        let got_names: Vec<String> = v["last"][&js]["name"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_str().unwrap().to_string())
+            .collect();
+        assert_eq!(got_names, names);
+        let ee: Vec<f64> = v["last"][&pose]["position"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(ee, last.ee.to_vec(), "{pose}: last tool position");
+    }
+    // Stamps: 1 s after the epoch plus simulated time.
+    let end = r.trace[0].last().unwrap().t;
+    assert_eq!(
+        v["end_time_ns"].as_u64().unwrap(),
+        1_000_000_000 + (end * 1e9).round() as u64
+    );
+    let markers = v["counts"]["/scene/markers"].as_u64().unwrap();
+    assert_eq!(
+        markers,
+        r.trace[0].len().div_ceil(5) as u64,
+        "markers at 5 Hz"
+    );
+    println!(
+        "decoded {} joint states per robot, {markers} marker arrays, end {:.2} s",
+        r.trace[0].len(),
+        end
+    );
+}
