@@ -18,6 +18,7 @@ pub mod nlp;
 pub mod problem;
 pub mod qp;
 pub mod receding;
+pub mod separation;
 pub mod sim;
 pub mod sqp;
 

@@ -27,6 +27,7 @@ use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
 use rgf_planner::problem::{AxisName, CollisionLink, Obstacle};
 use rgf_planner::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState};
+use rgf_planner::separation::{self, SafetyConfig};
 use rgf_planner::sqp::SqpSettings;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -68,6 +69,9 @@ pub struct NodeConfig {
     /// `[topics]`.
     #[serde(default)]
     pub topics: Topics,
+    /// `[safety]`.
+    #[serde(default)]
+    pub safety: SafetyConfig,
 }
 
 /// `[cycle]`.
@@ -205,6 +209,7 @@ impl NodeConfig {
         if self.nlp.waypoints < 3 {
             return Err("nlp.waypoints must be >= 3".into());
         }
+        self.safety.validate()?;
         if self.nlp.max_obstacles > 16 {
             return Err("nlp.max_obstacles must be <= 16 (the NLP's limit)".into());
         }
@@ -315,28 +320,33 @@ fn candidate_from(p: &PoseStamped) -> Option<GraspCandidate> {
     })
 }
 
-/// Obstacles the NLP understands (spheres; capsules as spheres along the axis). Boxes and
-/// planes are left to the controller's fabric.
-fn spheres_from(m: &ObstacleArray, out: &mut Vec<Obstacle>) -> bool {
+/// Obstacles the NLP understands (spheres; capsules as spheres along the axis), each at its
+/// protective radius for `horizon_s` (see [`separation`]). Boxes and planes are left
+/// to the controller's fabric. `false` (message refused) on a non-finite value.
+fn spheres_from(m: &ObstacleArray, horizon_s: f64, out: &mut Vec<Obstacle>) -> bool {
     for o in &m.obstacles {
         let c = [o.pose.position.x, o.pose.position.y, o.pose.position.z];
-        if !c.iter().chain([o.radius].iter()).all(|v| v.is_finite()) || o.radius < 0.0 {
+        let v = [o.velocity.x, o.velocity.y, o.velocity.z];
+        if !c.iter().all(|v| v.is_finite()) {
             return false;
         }
+        let Some(radius) = separation::protective_radius(o.radius, v, horizon_s) else {
+            return false;
+        };
         match o.type_ {
-            ObstacleMsg::SPHERE => out.push(Obstacle {
-                center: c,
-                radius: o.radius,
-            }),
+            ObstacleMsg::SPHERE => out.push(Obstacle { center: c, radius }),
             ObstacleMsg::CAPSULE => {
                 let a = Vector3::from(c);
                 let b = Vector3::new(o.point_b.x, o.point_b.y, o.point_b.z);
+                if !b.iter().all(|v| v.is_finite()) {
+                    return false;
+                }
                 let n = (((b - a).norm() / o.radius.max(0.05)).ceil() as usize).clamp(1, 8);
                 for i in 0..=n {
                     let p = a + (b - a) * (i as f64 / n as f64);
                     out.push(Obstacle {
                         center: [p.x, p.y, p.z],
-                        radius: o.radius,
+                        radius,
                     });
                 }
             }
@@ -450,7 +460,9 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         }
         while let Ok(Some((m, _))) = obs_sub.take() {
             let mut v = Vec::new();
-            if valid_frame(&m.header.frame_id) && spheres_from(&m, &mut v) {
+            if valid_frame(&m.header.frame_id)
+                && spheres_from(&m, cfg.safety.moving_obstacle_horizon_s, &mut v)
+            {
                 perception = v;
             } else {
                 rep.rejected_inputs += 1;
@@ -814,6 +826,43 @@ mod tests {
         assert_eq!(c.cycle.rate_hz, 10.0);
         assert_eq!(c.planner().waypoints, 5);
         assert_eq!(c.topics.subgoal, "subgoal");
+    }
+
+    #[test]
+    fn moving_obstacles_get_their_protective_radius() {
+        let mut o = ObstacleMsg {
+            type_: ObstacleMsg::SPHERE,
+            radius: 0.25,
+            ..Default::default()
+        };
+        o.velocity.x = 0.6;
+        o.velocity.y = 0.8;
+        let mut m = ObstacleArray {
+            obstacles: vec![o.clone()],
+            ..Default::default()
+        };
+        let mut out = Vec::new();
+        assert!(spheres_from(&m, 2.0, &mut out));
+        assert!((out[0].radius - 2.25).abs() < 1e-12, "{}", out[0].radius);
+        out.clear();
+        assert!(spheres_from(&m, 0.0, &mut out));
+        assert_eq!(out[0].radius, 0.25);
+        // A capsule: every sphere along it grows the same.
+        let mut c = o.clone();
+        c.type_ = ObstacleMsg::CAPSULE;
+        c.point_b.z = 1.0;
+        m.obstacles = vec![c.clone()];
+        out.clear();
+        assert!(spheres_from(&m, 1.0, &mut out));
+        assert!(out.len() > 2 && out.iter().all(|s| (s.radius - 1.25).abs() < 1e-12));
+        // Non-finite velocity or capsule end: the message is refused, nothing half-read.
+        let mut bad = o.clone();
+        bad.velocity.y = f64::NAN;
+        m.obstacles = vec![bad];
+        assert!(!spheres_from(&m, 1.0, &mut Vec::new()));
+        c.point_b.x = f64::INFINITY;
+        m.obstacles = vec![c];
+        assert!(!spheres_from(&m, 1.0, &mut Vec::new()));
     }
 
     #[test]

@@ -43,11 +43,16 @@ struct Args {
     /// Controller config (robot model, HAL/mock settings, fabric parameters).
     #[arg(long, default_value = "deploy/dinova/controller.toml")]
     config: PathBuf,
+    /// Planner config; `rgf-sim` reads its `[safety]` (the planner's own settings are the
+    /// simulator's: one thread, the budget and iterations below).
+    #[arg(long, default_value = "deploy/dinova/planner.toml")]
+    planner_config: PathBuf,
     /// Worker threads of a batch.
     #[arg(long, default_value_t = 2)]
     threads: usize,
-    /// Planner wall budget per solve (ms).
-    #[arg(long, default_value_t = 150)]
+    /// Planner wall budget per solve (ms); far above any solve so that it never binds and
+    /// runs stay deterministic under load.
+    #[arg(long, default_value_t = 2000)]
     planner_budget_ms: u64,
     /// Planner SQP iterations per start.
     #[arg(long, default_value_t = 30)]
@@ -75,7 +80,17 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let mut cfg = SimConfig::default();
+    let safety = match rgf_planner::separation::SafetyConfig::from_planner_toml(&a.planner_config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("rgf-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut cfg = SimConfig {
+        moving_obstacle_horizon_s: safety.moving_obstacle_horizon_s,
+        ..SimConfig::default()
+    };
     cfg.planner.settings.time_budget = std::time::Duration::from_millis(a.planner_budget_ms);
     cfg.planner.settings.max_iter = a.planner_max_iter;
     let wall = Instant::now();

@@ -63,16 +63,21 @@ pub struct SimConfig {
     pub planner_robot_wrist_r: f64,
     /// Keep the per-tick trace (plots, MCAP).
     pub trace: bool,
+    /// The planner's speed-and-separation horizon (s, `[safety]` of planner.toml): people
+    /// are planned around at their protective radius (see [`crate::separation`]).
+    pub moving_obstacle_horizon_s: f64,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
         let mut planner = PlannerConfig::default();
-        // One thread (deterministic multi-start order); iteration-bounded, with a wall
-        // budget that only binds on pathological cycles (then a run may differ between
-        // machines).
+        // One thread (deterministic multi-start order), iteration-bounded: the wall budget
+        // (2 s) is far above any cycle seen (≈ 0.2 s at worst) so that it never binds and a
+        // seed gives the same run on any machine and under any load. (At 150 ms it bound on
+        // a few pathological cycles and deadlock-3 seed 54 succeeded or stalled depending on
+        // the machine's load.)
         planner.settings.threads = 1;
-        planner.settings.time_budget = Duration::from_millis(150);
+        planner.settings.time_budget = Duration::from_millis(2000);
         planner.settings.max_iter = 30;
         Self {
             planner,
@@ -81,6 +86,7 @@ impl Default for SimConfig {
             planner_robot_chassis_r: 0.7,
             planner_robot_wrist_r: 0.2,
             trace: true,
+            moving_obstacle_horizon_s: 0.0,
         }
     }
 }
@@ -528,11 +534,18 @@ pub fn run(
                                 radius: cfg.planner_robot_wrist_r,
                             });
                         }
-                        for (p, (xy, _)) in scene.people.iter().zip(&people) {
+                        for (p, (xy, v)) in scene.people.iter().zip(&people) {
+                            // Scenario values are validated finite: the radius exists.
+                            let radius = crate::separation::protective_radius(
+                                p.radius,
+                                [v[0], v[1], 0.0],
+                                cfg.moving_obstacle_horizon_s,
+                            )
+                            .unwrap_or(p.radius);
                             for z in [0.015, 0.5, 0.9] {
                                 obs.push(PlanObstacle {
                                     center: [xy[0], xy[1], z],
-                                    radius: p.radius,
+                                    radius,
                                 });
                             }
                         }
@@ -604,8 +617,9 @@ pub fn run(
                                         serde_json::to_string(&p).unwrap_or_default()
                                     );
                                 }
+                                // As the planner node: no subgoal this cycle; the last one
+                                // expires and the controller holds.
                                 b.failures += 1;
-                                b.pending = b.current;
                             }
                         }
                     }
@@ -795,7 +809,9 @@ pub fn run(
             people_trace.push(people.iter().map(|p| p.0).collect());
         }
         let all_done = bots.iter().all(|b| b.grasp.at.is_some());
-        let people_still = people_stop.is_none_or(|s| t >= s);
+        // A robot waiting for a person is not stalled: its stall clock starts when the
+        // last person stops.
+        let people_still = people_stop.is_none_or(|s| t >= s + succ.stall_s);
         if all_done || (!any_moving && people_still) {
             end_t = t;
             break;

@@ -667,7 +667,7 @@ impl ScenePerson {
         let len = self.path_length();
         let total = self.laps * len;
         let s_raw = ((t - self.start_delay_s) * self.speed).max(0.0);
-        let moving = s_raw > 0.0 && s_raw < total && len > 0.0;
+        let moving = t >= self.start_delay_s && s_raw < total && len > 0.0;
         let mut s = s_raw.min(total);
         if self.closed && len > 0.0 {
             s %= len;
@@ -762,7 +762,10 @@ mod tests {
             height: 1.7,
             shape: PersonShape::Capsule,
         };
-        assert_eq!(p.at(0.5).0, [0.0, 0.0]);
+        assert_eq!(p.at(0.5), ([0.0, 0.0], [0.0, 0.0]), "waiting");
+        // Walking from the start delay on, its first instant included (the planner
+        // sees a person who starts the run walking as moving at t = 0).
+        assert_eq!(p.at(1.0), ([0.0, 0.0], [1.0, 0.0]));
         let (pos, v) = p.at(2.5);
         assert!((pos[0] - 1.0).abs() < 1e-12 && (pos[1] - 0.5).abs() < 1e-12);
         assert!((v[1] - 1.0).abs() < 1e-12);

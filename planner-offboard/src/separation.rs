@@ -1,0 +1,147 @@
+//! Speed and separation for moving obstacles (people, carts): the planner keeps its
+//! waypoints clear of the space a moving obstacle can reach before the robot could be out
+//! of its way, not only of where it is now.
+//!
+//! This is the separation term of ISO/TS 15066 speed and separation monitoring: a person
+//! moving at speed v_h covers v_h·T while the robot reacts and stops (T = T_r + T_s), so the
+//! protective radius of an obstacle observed with radius r and velocity v is
+//!
+//! ```text
+//! r_p = r + ‖v‖ · T        (m; T = `moving_obstacle_horizon_s`, s)
+//! ```
+//!
+//! isotropic, because a walking person can turn. A standing obstacle keeps its radius; a
+//! robot peer's spheres carry no velocity and keep theirs. With T of a few seconds the
+//! planner finds no grasp while someone walks close by (the robot holds), and grasps once
+//! they stand still.
+
+use serde::Deserialize;
+use std::path::Path;
+
+/// `[safety]` of `planner.toml` (read by the planner node and by `rgf-sim`).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// T (s): moving obstacles are planned around at their protective radius r + ‖v‖·T;
+    /// 0 plans around where they are now. At most 10.
+    pub moving_obstacle_horizon_s: f64,
+}
+
+impl SafetyConfig {
+    /// Checks the values (the message names the field).
+    pub fn validate(&self) -> Result<(), String> {
+        let h = self.moving_obstacle_horizon_s;
+        if !(h.is_finite() && (0.0..=10.0).contains(&h)) {
+            return Err(format!(
+                "safety.moving_obstacle_horizon_s = {h} must be in [0, 10]"
+            ));
+        }
+        Ok(())
+    }
+
+    /// The `[safety]` table of a planner config file (defaults if it has none); the rest
+    /// of the file is the node's and is not checked here.
+    pub fn from_planner_toml(path: &Path) -> Result<Self, String> {
+        #[derive(Deserialize)]
+        struct File {
+            #[serde(default)]
+            safety: SafetyConfig,
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let f: File = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        f.safety
+            .validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(f.safety)
+    }
+}
+
+/// The protective radius (m) of a sphere of `radius` (m) moving at `velocity` (m/s, world)
+/// for `horizon_s` (s). `None` for a non-finite input, a negative radius or horizon: the
+/// caller refuses the obstacle message rather than guessing.
+pub fn protective_radius(radius: f64, velocity: [f64; 3], horizon_s: f64) -> Option<f64> {
+    let finite = [radius, horizon_s]
+        .iter()
+        .chain(velocity.iter())
+        .all(|v| v.is_finite());
+    if !finite || radius < 0.0 || horizon_s < 0.0 {
+        return None;
+    }
+    let [x, y, z] = velocity;
+    Some(radius + (x * x + y * y + z * z).sqrt() * horizon_s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn standing_obstacle_keeps_its_radius() {
+        assert_eq!(protective_radius(0.25, [0.0; 3], 2.5), Some(0.25));
+    }
+
+    #[test]
+    fn walking_person_grows_by_the_distance_covered() {
+        // 3-4-5: 0.5 m/s for 2 s is 1 m.
+        let r = protective_radius(0.25, [0.3, -0.4, 0.0], 2.0).unwrap();
+        assert!((r - 1.25).abs() < 1e-12, "{r}");
+    }
+
+    #[test]
+    fn bad_values_are_refused() {
+        assert_eq!(protective_radius(f64::NAN, [0.0; 3], 1.0), None);
+        assert_eq!(protective_radius(0.2, [0.0, f64::INFINITY, 0.0], 1.0), None);
+        assert_eq!(protective_radius(-0.1, [0.0; 3], 1.0), None);
+        assert_eq!(protective_radius(0.2, [0.0; 3], -1.0), None);
+    }
+
+    #[test]
+    fn config_is_read_and_checked() {
+        let dir = std::env::temp_dir().join(format!("rgf-safety-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("p.toml");
+        std::fs::write(
+            &f,
+            "[cycle]\nrate_hz = 10\n[safety]\nmoving_obstacle_horizon_s = 1.5\n",
+        )
+        .unwrap();
+        let c = SafetyConfig::from_planner_toml(&f).unwrap();
+        assert_eq!(c.moving_obstacle_horizon_s, 1.5);
+        std::fs::write(&f, "[safety]\nmoving_obstacle_horizon_s = -1\n").unwrap();
+        let e = SafetyConfig::from_planner_toml(&f).unwrap_err();
+        assert!(e.contains("safety.moving_obstacle_horizon_s"), "{e}");
+        std::fs::write(&f, "[safety]\nhorizon = 1\n").unwrap();
+        assert!(
+            SafetyConfig::from_planner_toml(&f).is_err(),
+            "unknown key accepted"
+        );
+        std::fs::write(&f, "[cycle]\nrate_hz = 10\n").unwrap();
+        assert_eq!(
+            SafetyConfig::from_planner_toml(&f).unwrap(),
+            SafetyConfig::default()
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn deployed_horizon_is_set() {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/planner.toml");
+        let c = SafetyConfig::from_planner_toml(Path::new(p)).unwrap();
+        assert!(c.moving_obstacle_horizon_s > 0.0);
+    }
+
+    proptest! {
+        /// Against a second formula: the radius is the farthest point the sphere's surface
+        /// reaches moving straight at v for T, seen from the centre now.
+        #[test]
+        fn equals_the_reach_of_a_straight_walk(
+            r in 0.0..1.0f64, vx in -2.0..2.0f64, vy in -2.0..2.0f64, t in 0.0..5.0f64
+        ) {
+            let p = protective_radius(r, [vx, vy, 0.0], t).unwrap();
+            let end = nalgebra::Vector2::new(vx, vy) * t;
+            prop_assert!((p - (end.norm() + r)).abs() < 1e-9);
+            prop_assert!(p >= r);
+        }
+    }
+}
