@@ -24,6 +24,27 @@ pub fn last_json(out: &str) -> serde_json::Value {
     serde_json::from_str(line).unwrap_or_else(|e| panic!("bad JSON {line:?}: {e}"))
 }
 
+/// Whether `python3` can import `modules` (e.g. `"mcap.reader, mcap_ros2.decoder"`), for a
+/// test that talks to an independent Python peer. When it cannot, the test is to skip
+/// (this prints why, naming the `pip` packages) — except under CI (`CI` set, as `.ci/run`
+/// does), where this panics: there a missing peer is a broken setup, not a skip.
+pub fn python_peer(modules: &str, pip: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", &format!("import {modules}")])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI needs `pip install {pip}` (python3 cannot import {modules})"
+        );
+        eprintln!("skipped: python3 cannot import {modules} (pip install {pip})");
+    }
+    ok
+}
+
 /// Path of a file under `../shared`.
 pub fn shared(path: &str) -> PathBuf {
     repo("../shared").join(path)

@@ -9,25 +9,9 @@
 //! Needs `python3` with `cyclonedds` (`pip install cyclonedds`); without it the test is
 //! skipped, except under CI (`CI` set), where it fails.
 
-use std::path::PathBuf;
+use rgf_system_tests::{last_json, python_peer, repo};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// A path under the repository root.
-fn repo(path: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(path)
-}
-
-fn have_cyclone() -> bool {
-    Command::new("python3")
-        .args(["-c", "import cyclonedds.domain"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
 
 fn bin(name: &str) -> std::path::PathBuf {
     let exe = std::env::current_exe().unwrap();
@@ -61,23 +45,9 @@ fn wait(mut c: std::process::Child, timeout: Duration, what: &str) -> String {
     s
 }
 
-fn last_json(s: &str) -> serde_json::Value {
-    let l = s
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON in {s:?}"));
-    serde_json::from_str(l).unwrap()
-}
-
 #[test]
 fn cyclone_dds_peer_talks_to_controller_and_planner() {
-    if !have_cyclone() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI needs `pip install cyclonedds`"
-        );
-        eprintln!("skipped: python3 module cyclonedds not installed (pip install cyclonedds)");
+    if !python_peer("cyclonedds.domain", "cyclonedds") {
         return;
     }
     let domain = "64";

@@ -9,26 +9,24 @@
 
 use rgf_controller::app::Setup;
 use rgf_planner::sim::{record, run, Mode, Scenario, SimConfig};
+use rgf_system_tests::{last_json, python_peer};
 use std::path::Path;
 use std::process::Command;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 
-fn have_decoder() -> bool {
-    Command::new("python3")
-        .args(["-c", "import mcap.reader, mcap_ros2.decoder"])
-        .status()
-        .is_ok_and(|s| s.success())
+/// A JSON array of numbers.
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
 }
 
 #[test]
 fn recording_decodes_with_foxglove_libraries_as_the_run() {
-    if !have_decoder() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI needs `pip install mcap mcap-ros2-support`"
-        );
-        eprintln!("skipped: python3 modules mcap / mcap_ros2 not installed");
+    if !python_peer("mcap.reader, mcap_ros2.decoder", "mcap mcap-ros2-support") {
         return;
     }
     let root = Path::new(ROOT);
@@ -53,7 +51,7 @@ fn recording_decodes_with_foxglove_libraries_as_the_run() {
         "check_mcap.py: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v = rgf_system_tests::last_json(&String::from_utf8_lossy(&out.stdout));
+    let v = last_json(&String::from_utf8_lossy(&out.stdout));
 
     assert_eq!(v["schemas"]["sensor_msgs/msg/JointState"], "ros2msg");
     assert_eq!(
@@ -69,12 +67,7 @@ fn recording_decodes_with_foxglove_libraries_as_the_run() {
         assert_eq!(v["counts"][&js], trace.len(), "{js}: one message per tick");
         assert_eq!(v["counts"][&pose], trace.len(), "{pose}");
         let last = trace.last().unwrap();
-        let q: Vec<f64> = v["last"][&js]["position"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect();
+        let q = floats(&v["last"][&js]["position"]);
         assert_eq!(q, last.q.to_vec(), "{js}: last positions");
         let got_names: Vec<String> = v["last"][&js]["name"]
             .as_array()
@@ -83,12 +76,7 @@ fn recording_decodes_with_foxglove_libraries_as_the_run() {
             .map(|x| x.as_str().unwrap().to_string())
             .collect();
         assert_eq!(got_names, names);
-        let ee: Vec<f64> = v["last"][&pose]["position"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect();
+        let ee = floats(&v["last"][&pose]["position"]);
         assert_eq!(ee, last.ee.to_vec(), "{pose}: last tool position");
     }
     // Stamps: 1 s after the epoch plus simulated time.
