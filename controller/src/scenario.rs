@@ -30,6 +30,29 @@ pub fn random_goal<const N: usize>(q: &SVector<f64, N>, rng: &mut impl Rng) -> V
     )
 }
 
+/// A sphere obstacle at `c` of radius `r` if it is at least `margin` clear of every robot
+/// sphere in `data` and 0.1 m clear of `goal`.
+fn placed<const N: usize>(
+    model: &Model<N>,
+    data: &Data<N>,
+    c: Vector3<f64>,
+    r: f64,
+    goal: &Vector3<f64>,
+    margin: f64,
+) -> Option<Obstacle> {
+    let clear_robot = model
+        .spheres()
+        .iter()
+        .enumerate()
+        .all(|(i, s)| (data.spheres[i].p - c).norm() - r - s.radius >= margin);
+    (clear_robot && (goal - c).norm() >= r + 0.1).then(|| {
+        Obstacle::fixed(Shape::Sphere {
+            center: c,
+            radius: r,
+        })
+    })
+}
+
 /// `k` spheres near the straight path from the tool to `goal` (c = p_tool + t(goal −
 /// p_tool) + noise, r ∈ [0.05, 0.3]), each at least `margin` clear of every robot sphere
 /// at `q` and of the goal. Gives up on a sphere after 300 tries.
@@ -52,16 +75,8 @@ pub fn obstacles_near_path<const N: usize>(
             let noise = Vector3::from_fn(|_, _| gauss(rng) * 0.08);
             let c = tool + (goal - tool) * t + noise;
             let r = rng.random_range(0.05..0.3);
-            let clear_robot = model
-                .spheres()
-                .iter()
-                .enumerate()
-                .all(|(i, s)| (data.spheres[i].p - c).norm() - r - s.radius >= margin);
-            if clear_robot && (goal - c).norm() >= r + 0.1 {
-                out.push(Obstacle::fixed(Shape::Sphere {
-                    center: c,
-                    radius: r,
-                }));
+            if let Some(o) = placed(model, data, c, r, goal, margin) {
+                out.push(o);
                 continue 'outer;
             }
         }
@@ -219,16 +234,8 @@ pub fn obstacles_around<const N: usize>(
                 rng.random_range(0.0..1.5),
             );
             let r = rng.random_range(0.05..0.3);
-            let clear_robot = model
-                .spheres()
-                .iter()
-                .enumerate()
-                .all(|(i, s)| (data.spheres[i].p - c).norm() - r - s.radius >= margin);
-            if clear_robot && (goal - c).norm() >= r + 0.1 {
-                out.push(Obstacle::fixed(Shape::Sphere {
-                    center: c,
-                    radius: r,
-                }));
+            if let Some(o) = placed(model, data, c, r, goal, margin) {
+                out.push(o);
                 continue 'outer;
             }
         }

@@ -4,7 +4,7 @@
 //! ROS time is the system clock (nanoseconds since the Unix epoch); loop time is the RT
 //! loop's monotonic clock. A [`TimeMap`] taken at receipt maps one onto the other.
 
-use super::msgs::{builtin, geometry_msgs, rgf};
+use super::msgs::{builtin, geometry_msgs, rgf, std_msgs};
 use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
 use crate::rt::input::{
     check_obstacles, check_subgoal, InputLimits, ObstacleSet, Rejection, Subgoal,
@@ -299,17 +299,28 @@ pub fn obstacle(o: &rgf::Obstacle) -> Result<Obstacle, Reject> {
     Ok(ob)
 }
 
+/// The loop time of a world-frame header no older than `lim.max_age_s` (obstacle and peer
+/// snapshots).
+fn fresh_world_stamp(
+    h: &std_msgs::Header,
+    map: &TimeMap,
+    lim: &InputLimits,
+) -> Result<Time, Reject> {
+    check_frame(&h.frame_id)?;
+    let stamp = stamp_to_loop(h.stamp, map)?;
+    if map.loop_now.secs_since(stamp) > lim.max_age_s {
+        return Err(Rejection::Stale.into());
+    }
+    Ok(stamp)
+}
+
 /// An obstacle array: its loop stamp and obstacles.
 pub fn obstacles(
     m: &rgf::ObstacleArray,
     map: &TimeMap,
     lim: &InputLimits,
 ) -> Result<(Time, Vec<Obstacle>), Reject> {
-    check_frame(&m.header.frame_id)?;
-    let stamp = stamp_to_loop(m.header.stamp, map)?;
-    if map.loop_now.secs_since(stamp) > lim.max_age_s {
-        return Err(Rejection::Stale.into());
-    }
+    let stamp = fresh_world_stamp(&m.header, map, lim)?;
     if m.obstacles.len() > MAX_OBSTACLES {
         return Err(Reject::TooMany);
     }
@@ -327,11 +338,7 @@ pub fn peer_spheres(
     map: &TimeMap,
     lim: &InputLimits,
 ) -> Result<(Time, Vec<Obstacle>), Reject> {
-    check_frame(&m.header.frame_id)?;
-    let stamp = stamp_to_loop(m.header.stamp, map)?;
-    if map.loop_now.secs_since(stamp) > lim.max_age_s {
-        return Err(Rejection::Stale.into());
-    }
+    let stamp = fresh_world_stamp(&m.header, map, lim)?;
     let n = m.centers.len();
     if m.radii.len() != n || !(m.velocities.is_empty() || m.velocities.len() == n) {
         return Err(Reject::Malformed);

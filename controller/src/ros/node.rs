@@ -2,6 +2,7 @@
 //! its spinner on a thread, and topic helpers with the QoS profiles used by RGF.
 
 use super::msgs::RosType;
+use ros2_client::dds::rustdds::Topic;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile,
@@ -146,17 +147,21 @@ impl RosNode {
         }
     }
 
+    /// The DDS topic of `T` named `topic` (relative to the namespace unless absolute).
+    fn topic<T: RosType>(&mut self, topic: &str, qos: &QosProfile) -> Result<Topic, String> {
+        let name = self.name(topic)?;
+        self.node
+            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), qos)
+            .map_err(|e| format!("topic {topic}: {e:?}"))
+    }
+
     /// A publisher of `T` on `topic` (relative to the namespace unless it starts with `/`).
     pub fn publisher<T: RosType>(
         &mut self,
         topic: &str,
         qos: QosProfile,
     ) -> Result<Publisher<T>, String> {
-        let name = self.name(topic)?;
-        let t = self
-            .node
-            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), &qos)
-            .map_err(|e| format!("topic {topic}: {e:?}"))?;
+        let t = self.topic::<T>(topic, &qos)?;
         self.node
             .create_publisher::<T>(&t, Some(qos))
             .map_err(|e| format!("publisher {topic}: {e:?}"))
@@ -168,11 +173,7 @@ impl RosNode {
         topic: &str,
         qos: QosProfile,
     ) -> Result<Subscription<T>, String> {
-        let name = self.name(topic)?;
-        let t = self
-            .node
-            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), &qos)
-            .map_err(|e| format!("topic {topic}: {e:?}"))?;
+        let t = self.topic::<T>(topic, &qos)?;
         self.node
             .create_subscription::<T>(&t, Some(qos))
             .map_err(|e| format!("subscription {topic}: {e:?}"))
