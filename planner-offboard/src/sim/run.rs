@@ -72,7 +72,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         let mut planner = PlannerConfig::default();
         // One thread (deterministic multi-start order), iteration-bounded: the wall budget
-        // (2 s) is far above any cycle seen (≈ 0.2 s at worst) so that it never binds and a
+        // (2 s) is far above any cycle seen (0.36 s at worst) so that it never binds and a
         // seed gives the same run on any machine and under any load. (At 150 ms it bound on
         // a few pathological cycles and deadlock-3 seed 54 succeeded or stalled depending on
         // the machine's load.)
