@@ -28,6 +28,13 @@ fn table() -> Obstacle {
 /// Smallest clearance (m) between any robot sphere and the table over 12 s, driving from
 /// x = −1.5 m toward a tool goal 0.25 m past the table's far edge (out of reach).
 fn min_table_clearance(deployed: bool) -> f64 {
+    at_table(deployed, -1.5, [0.5, 0.0, 0.6], None).0
+}
+
+/// The closed loop of [`min_table_clearance`] from base x = `start_x` toward tool goal
+/// `goal` (orientation `wxyz` if given): smallest clearance to the table (m) and the
+/// ticks the controller held because the goal was inside it.
+fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], wxyz: Option<[f64; 4]>) -> (f64, u64) {
     let setup = Setup::load(&common::repo("deploy/dinova/controller.toml")).expect("deploy");
     let mut cfg = setup.loaded.config.clone();
     if !deployed {
@@ -46,7 +53,7 @@ fn min_table_clearance(deployed: bool) -> f64 {
     let mut clock = SimClock::default();
     hw.configure(&mut clock).expect("configure");
     hw.activate(&mut clock).expect("activate");
-    hw.base_mut().set_pose([-1.5, 0.0, 0.0]);
+    hw.base_mut().set_pose([start_x, 0.0, 0.0]);
     let t0 = clock.now() + Duration::from_millis(40);
     let table = table();
     let mut kin = Data::new(&model);
@@ -62,10 +69,9 @@ fn min_table_clearance(deployed: bool) -> f64 {
                 obstacles: set,
             }),
         );
-        ctrl.handle(
-            now,
-            Input::Subgoal(Subgoal::at(k + 1, now, 0.5, [0.5, 0.0, 0.6])),
-        );
+        let mut sg = Subgoal::at(k + 1, now, 0.5, goal);
+        sg.orientation = wxyz;
+        ctrl.handle(now, Input::Subgoal(sg));
         let read = hw.read(now).map_err(|e| rgf_hal::error::Error::kind(&e));
         if let Ok(s) = &read {
             kinematics::forward(
@@ -92,11 +98,11 @@ fn min_table_clearance(deployed: bool) -> f64 {
                 "tick {k}: ee_position {off:e} m from the measured FK"
             );
             let e = ctrl.ee_error().expect("subgoal");
-            let want = (ee - Vector3::new(0.5, 0.0, 0.6)).norm();
+            let want = (ee - Vector3::from(goal)).norm();
             assert!((e - want).abs() < 1e-12, "tick {k}: ee_error {e} vs {want}");
         }
     }
-    min_c
+    (min_c, ctrl.stats.goal_inside_obstacle_ticks)
 }
 
 #[test]
@@ -118,4 +124,22 @@ fn one_explicit_step_per_tick_drives_into_the_table() {
         "expected the single explicit step to penetrate (clearance {c:.3} m); if it no \
          longer does, the companion test above proves nothing"
     );
+}
+
+/// A tool goal inside the table top (tool pointing down, 12 cm below the top, over the
+/// table's middle) can only be reached through the table; pursuing it left the gripper
+/// sphere 4.3 cm inside (the arm driver ramps at robot.toml's limits, slower than the
+/// governor assumes). The controller holds instead and counts it; a goal 3 cm above the
+/// top is pursued as usual.
+#[test]
+fn goal_inside_the_table_is_held_not_pursued() {
+    let down = Some([0.0, 0.0, 1.0, 0.0]);
+    let (c, held) = at_table(true, -1.0, [0.0, 0.0, 0.30], down);
+    eprintln!("goal inside the table: min clearance {c:.4} m, {held} ticks held");
+    assert!(c > 0.0, "clearance {c:.4} m");
+    assert!(held > 250, "held {held} of 300 ticks");
+    let (c, held) = at_table(true, -1.0, [0.0, 0.0, 0.45], down);
+    eprintln!("goal 3 cm above the table: min clearance {c:.4} m, {held} ticks held");
+    assert_eq!(held, 0);
+    assert!(c > 0.0, "clearance {c:.4} m");
 }

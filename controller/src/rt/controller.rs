@@ -175,6 +175,14 @@ impl Controller {
         }
     }
 
+    /// Whether `p` (world, m) lies inside one of the current box obstacles.
+    fn inside_a_box(&self, p: &[f64; 3]) -> bool {
+        let p = nalgebra::Vector3::from(*p);
+        self.obstacles.iter().any(|o| {
+            matches!(o.shape, fabrics::Shape::Box { .. }) && o.shape.distance(&p).core < 0.0
+        })
+    }
+
     /// Starts a controlled stop (the first reason is kept).
     pub fn begin_stop(&mut self, reason: StopReason) {
         if self.stop_reason.is_none() {
@@ -223,9 +231,16 @@ impl Controller {
         let Ok(s) = state else {
             return self.decelerate();
         };
-        let fresh = self.subgoal.filter(|(sg, received)| {
+        let mut fresh = self.subgoal.filter(|(sg, received)| {
             now < sg.valid_until && now.secs_since(*received) <= self.cfg.subgoal_timeout_s
         });
+        // A tool goal inside a box (a table top, a shelf) can only be reached through it,
+        // and the fabric's barriers are not proof against an attractor pulling that way:
+        // hold instead, and count it.
+        if fresh.is_some_and(|(sg, _)| self.inside_a_box(&sg.position)) {
+            self.stats.goal_inside_obstacle_ticks += 1;
+            fresh = None;
+        }
         let goal = match fresh {
             Some((sg, _)) => {
                 self.mode = Mode::Running;

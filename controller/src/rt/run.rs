@@ -57,6 +57,8 @@ pub struct LoopReport {
     pub stop_reason: String,
     /// Inputs rejected.
     pub rejected_inputs: u64,
+    /// Ticks held because the subgoal lay inside a box obstacle.
+    pub goal_inside_obstacle_ticks: u64,
     /// Fabric step errors answered with a deceleration.
     pub step_errors: u64,
     /// HAL write errors.
@@ -179,6 +181,7 @@ pub fn run_loop<R: Robot, C: Clock>(
             .map(|r| r.to_string())
             .unwrap_or_else(|| "none".into()),
         rejected_inputs: s.rejected_inputs,
+        goal_inside_obstacle_ticks: s.goal_inside_obstacle_ticks,
         step_errors: s.step_errors,
         write_errors,
         sim_time: opts.sim_time,

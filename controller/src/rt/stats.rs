@@ -87,6 +87,9 @@ pub struct LoopStats {
     pub step_errors: u64,
     /// Telemetry samples dropped because the consumer was behind.
     pub telemetry_dropped: u64,
+    /// Ticks held because the subgoal's position lay inside a box obstacle (a table,
+    /// a shelf): reaching it would push the robot through the box.
+    pub goal_inside_obstacle_ticks: u64,
 }
 
 impl LoopStats {
@@ -100,6 +103,7 @@ impl LoopStats {
             rejected_inputs: 0,
             step_errors: 0,
             telemetry_dropped: 0,
+            goal_inside_obstacle_ticks: 0,
         }
     }
 }
