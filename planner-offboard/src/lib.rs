@@ -11,6 +11,7 @@
 
 pub use rgf_hal::alloc_count;
 pub mod bench;
+pub mod config;
 pub mod controller_kin;
 pub mod guess;
 pub mod kin;

@@ -16,9 +16,8 @@
 //! they stand still.
 
 use serde::Deserialize;
-use std::path::Path;
 
-/// `[safety]` of `planner.toml` (read by the planner node and by `rgf-sim`).
+/// `[safety]` of `planner.toml` ([`crate::config::NodeConfig`]; the node and `rgf-sim`).
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
@@ -37,22 +36,6 @@ impl SafetyConfig {
             ));
         }
         Ok(())
-    }
-
-    /// The `[safety]` table of a planner config file (defaults if it has none); the rest
-    /// of the file is the node's and is not checked here.
-    pub fn from_planner_toml(path: &Path) -> Result<Self, String> {
-        #[derive(Deserialize)]
-        struct File {
-            #[serde(default)]
-            safety: SafetyConfig,
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let f: File = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-        f.safety
-            .validate()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(f.safety)
     }
 }
 
@@ -94,41 +77,6 @@ mod tests {
         assert_eq!(protective_radius(0.2, [0.0, f64::INFINITY, 0.0], 1.0), None);
         assert_eq!(protective_radius(-0.1, [0.0; 3], 1.0), None);
         assert_eq!(protective_radius(0.2, [0.0; 3], -1.0), None);
-    }
-
-    #[test]
-    fn config_is_read_and_checked() {
-        let dir = std::env::temp_dir().join(format!("rgf-safety-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let f = dir.join("p.toml");
-        std::fs::write(
-            &f,
-            "[cycle]\nrate_hz = 10\n[safety]\nmoving_obstacle_horizon_s = 1.5\n",
-        )
-        .unwrap();
-        let c = SafetyConfig::from_planner_toml(&f).unwrap();
-        assert_eq!(c.moving_obstacle_horizon_s, 1.5);
-        std::fs::write(&f, "[safety]\nmoving_obstacle_horizon_s = -1\n").unwrap();
-        let e = SafetyConfig::from_planner_toml(&f).unwrap_err();
-        assert!(e.contains("safety.moving_obstacle_horizon_s"), "{e}");
-        std::fs::write(&f, "[safety]\nhorizon = 1\n").unwrap();
-        assert!(
-            SafetyConfig::from_planner_toml(&f).is_err(),
-            "unknown key accepted"
-        );
-        std::fs::write(&f, "[cycle]\nrate_hz = 10\n").unwrap();
-        assert_eq!(
-            SafetyConfig::from_planner_toml(&f).unwrap(),
-            SafetyConfig::default()
-        );
-        std::fs::remove_dir_all(&dir).ok();
-    }
-
-    #[test]
-    fn deployed_horizon_is_set() {
-        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/planner.toml");
-        let c = SafetyConfig::from_planner_toml(Path::new(p)).unwrap();
-        assert!(c.moving_obstacle_horizon_s > 0.0);
     }
 
     proptest! {

@@ -6,7 +6,7 @@
 //! the robot to the table while the person is still walking.
 
 use rgf_controller::app::Setup;
-use rgf_planner::separation::SafetyConfig;
+use rgf_planner::config::NodeConfig;
 use rgf_planner::sim::{run, Mode, RunResult, Scenario, SimConfig};
 use std::path::Path;
 
@@ -27,9 +27,9 @@ fn run_with(horizon_s: f64, seed: u64) -> RunResult {
 
 #[test]
 fn robot_waits_for_the_walking_person_then_grasps() {
-    let safety =
-        SafetyConfig::from_planner_toml(&Path::new(ROOT).join("deploy/dinova/planner.toml"))
-            .unwrap();
+    let safety = NodeConfig::load(&Path::new(ROOT).join("deploy/dinova/planner.toml"))
+        .unwrap()
+        .safety;
     let seed = 3;
     let r = run_with(safety.moving_obstacle_horizon_s, seed);
     let stop = r.people_stop_s.expect("the scene has a person who stops");

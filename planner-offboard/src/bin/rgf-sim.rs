@@ -43,8 +43,8 @@ struct Args {
     /// Controller config (robot model, HAL/mock settings, fabric parameters).
     #[arg(long, default_value = "deploy/dinova/controller.toml")]
     config: PathBuf,
-    /// Planner config; `rgf-sim` reads its `[safety]` (the planner's own settings are the
-    /// simulator's: one thread, the budget and iterations below).
+    /// Planner config (checked whole); `rgf-sim` takes its `[safety]` (the solver settings
+    /// are the simulator's: one thread, the budget and iterations below).
     #[arg(long, default_value = "deploy/dinova/planner.toml")]
     planner_config: PathBuf,
     /// Worker threads of a batch.
@@ -80,8 +80,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let safety = match rgf_planner::separation::SafetyConfig::from_planner_toml(&a.planner_config) {
-        Ok(s) => s,
+    let safety = match rgf_planner::config::NodeConfig::load(&a.planner_config) {
+        Ok(c) => c.safety,
         Err(e) => {
             eprintln!("rgf-sim: {e}");
             return ExitCode::from(2);
