@@ -4,7 +4,8 @@
 use crate::fabrics::Fabric;
 use crate::model::Model;
 use crate::rt::config::{ControllerConfig, LoadedConfig};
-use crate::rt::Controller;
+use crate::rt::input::InputLimits;
+use crate::rt::{CommandLimits, Controller};
 use rgf_hal::config::HalConfig;
 use std::path::Path;
 
@@ -54,7 +55,8 @@ impl Setup {
         }
     }
 
-    /// A controller built from this setup.
+    /// A controller built from this setup, its commands kept inside the drivers' limits
+    /// (the strictest of the URDF and `hal.toml`, each in the frame its driver checks).
     pub fn controller(&self) -> Controller {
         let c = &self.loaded.config;
         Controller::new(
@@ -63,6 +65,27 @@ impl Setup {
             c.rt,
             c.input,
         )
+        .with_command_limits(self.command_limits())
+    }
+
+    /// The effective command limits: `[dingo] max_velocity` (both base drivers check it,
+    /// in the body frame) and `[kinova] max_velocity`, each with the model's.
+    pub fn command_limits(&self) -> CommandLimits {
+        CommandLimits::effective(
+            &self.model,
+            self.hal.dingo.max_velocity,
+            self.hal.kinova.max_velocity,
+        )
+    }
+
+    /// The limits the bridge checks inputs against (`[input]`).
+    pub fn input_limits(&self) -> InputLimits {
+        let i = &self.loaded.config.input;
+        InputLimits {
+            workspace_min: i.workspace_min,
+            workspace_max: i.workspace_max,
+            max_age_s: i.max_age_s,
+        }
     }
 
     /// A one-paragraph human summary.

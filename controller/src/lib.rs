@@ -11,6 +11,7 @@ pub mod fabrics;
 pub mod golden;
 pub mod kinematics;
 pub mod model;
+pub mod proxies;
 #[cfg(feature = "ros2")]
 pub mod ros;
 pub mod rt;

@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, Vector3};
 use rgf_controller::app::Setup;
 use rgf_controller::fabrics::{Obstacle, Shape};
 use rgf_controller::kinematics::{self, Data};
-use rgf_controller::rt::{Controller, Input, ObstacleSet, Subgoal};
+use rgf_controller::rt::{Controller, Input, ObstacleSet, Source, Subgoal};
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Lifecycle, Robot, SimClock, Time};
 use std::time::Duration;
@@ -65,6 +65,7 @@ fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], wxyz: Option<[f64; 4]>
         ctrl.handle(
             now,
             Input::Obstacles(ObstacleSet {
+                source: Source::Perception,
                 stamp: now,
                 obstacles: set,
             }),

@@ -50,6 +50,6 @@ pub mod traits;
 pub use error::{Error, ErrorKind};
 pub use time::{Clock, SimClock, Time, WallClock};
 pub use traits::{
-    Arm, ArmCommand, ArmState, Base, BaseArm, BaseState, BodyTwist, ErrorType, Lifecycle,
-    LifecycleState, Robot, RobotError, RobotState, ARM_DOF, ROBOT_DOF,
+    world_to_body, Arm, ArmCommand, ArmState, Base, BaseArm, BaseState, BodyTwist, ErrorType,
+    Lifecycle, LifecycleState, Robot, RobotError, RobotState, ARM_DOF, ROBOT_DOF,
 };

@@ -42,6 +42,8 @@ pub struct CycleConfig {
     pub state_timeout_s: f64,
     /// Candidates older than this are dropped; 0 keeps them (s).
     pub candidate_timeout_s: f64,
+    /// Obstacle sources (perception, each peer) older than this are dropped (s).
+    pub obstacle_timeout_s: f64,
     /// Whether the controller tracks the orientation.
     pub orientation_constrained: bool,
 }
@@ -80,6 +82,10 @@ pub struct SolverConfig {
     pub time_budget_ms: u64,
     /// Iterations per start.
     pub max_iter: u32,
+    /// Worker threads of the multi-start (≥ 1). The answer does not depend on it (the
+    /// multi-start's order-based rule); one thread keeps a core free and is what the
+    /// simulator runs.
+    pub threads: usize,
 }
 
 /// `[ros]`.
@@ -101,8 +107,10 @@ pub struct RosConfig {
 pub struct Topics {
     /// In: robot state.
     pub joint_states: String,
-    /// In: grasp candidate.
+    /// In: grasp candidate as a bare pose (the configured interval applies).
     pub grasp_candidate: String,
+    /// In: grasp candidate with its own approach interval (`rgf_msgs/GraspCandidate`).
+    pub grasp: String,
     /// In: obstacles.
     pub obstacles: String,
     /// Out: subgoal for the controller.
@@ -123,6 +131,7 @@ impl Default for Topics {
         Self {
             joint_states: t::JOINT_STATES.into(),
             grasp_candidate: t::GRASP_CANDIDATE.into(),
+            grasp: t::GRASP.into(),
             obstacles: t::OBSTACLES.into(),
             subgoal: t::SUBGOAL.into(),
             ee_subgoal: t::EE_SUBGOAL.into(),
@@ -154,6 +163,7 @@ impl NodeConfig {
         for (v, n) in [
             (c.subgoal_validity_s, "cycle.subgoal_validity_s"),
             (c.state_timeout_s, "cycle.state_timeout_s"),
+            (c.obstacle_timeout_s, "cycle.obstacle_timeout_s"),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{n} = {v} must be finite and > 0"));
@@ -166,6 +176,12 @@ impl NodeConfig {
             return Err("nlp.waypoints must be >= 3".into());
         }
         self.safety.validate()?;
+        if !(1..=64).contains(&self.solver.threads) {
+            return Err(format!(
+                "solver.threads = {} must be in 1..=64",
+                self.solver.threads
+            ));
+        }
         if self.nlp.max_obstacles > 16 {
             return Err("nlp.max_obstacles must be <= 16 (the NLP's limit)".into());
         }
@@ -181,6 +197,7 @@ impl NodeConfig {
         let settings = SqpSettings {
             time_budget: Duration::from_millis(self.solver.time_budget_ms),
             max_iter: self.solver.max_iter,
+            threads: self.solver.threads,
             ..SqpSettings::default()
         };
         PlannerConfig {

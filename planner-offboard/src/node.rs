@@ -1,8 +1,9 @@
 //! `rgf-planner node`: the receding-horizon planner as a ROS 2 node.
 //!
-//! Subscribes the robot's joint states, the grasp candidate, the obstacles and the other
-//! robots' collision spheres; at `cycle.rate_hz` solves the grasp NLP from the latest state
-//! (warm-started) and publishes the end-effector subgoal (`rgf_msgs/Subgoal` for the
+//! Subscribes the robot's joint states, the grasp candidate (`rgf_msgs/GraspCandidate` with
+//! the object's approach interval, or a bare `PoseStamped` with the configured one), the
+//! obstacles and the other robots' collision spheres; at `cycle.rate_hz` runs the
+//! [`PlannerCycle`] (the simulator's too) from the latest state (warm-started) and publishes the end-effector subgoal (`rgf_msgs/Subgoal` for the
 //! controller, `geometry_msgs/PoseStamped` for everyone), the waypoints
 //! (`trajectory_msgs/JointTrajectory`), RViz markers and diagnostics. Topic names and QoS
 //! are in `deploy/dinova/planner.toml` and the README.
@@ -13,7 +14,7 @@ use rgf_controller::ros::msgs::builtin::{self, system_now_ns};
 use rgf_controller::ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
 use rgf_controller::ros::msgs::rgf::{
-    CollisionSpheres, Obstacle as ObstacleMsg, ObstacleArray, Subgoal,
+    CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal,
 };
 use rgf_controller::ros::msgs::sensor_msgs::JointState;
 use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
@@ -25,10 +26,10 @@ use rgf_controller::ros::msgs::{
 use rgf_controller::ros::node::{domain_id, qos, RosNode};
 use rgf_planner::config::NodeConfig;
 use rgf_planner::controller_kin::ControllerKin;
+use rgf_planner::cycle::{candidate_from_msg, candidate_from_pose, subgoal_msg, PlannerCycle};
 use rgf_planner::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
 use rgf_planner::problem::Obstacle;
-use rgf_planner::receding::{GraspCandidate, RecedingPlanner, RobotState};
-use rgf_planner::separation;
+use rgf_planner::receding::GraspCandidate;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -103,10 +104,6 @@ fn kv(k: &str, v: impl ToString) -> KeyValue {
     }
 }
 
-fn valid_frame(f: &str) -> bool {
-    f.is_empty() || f == "world" || f == "/world"
-}
-
 /// Joint positions in planner order from a JointState (by name).
 fn state_from(js: &JointState) -> Option<Config> {
     let mut q = [f64::NAN; NQ];
@@ -117,56 +114,6 @@ fn state_from(js: &JointState) -> Option<Config> {
     q.iter().all(|v| v.is_finite()).then_some(q)
 }
 
-fn candidate_from(p: &PoseStamped) -> Option<GraspCandidate> {
-    let (a, o) = (p.pose.position, p.pose.orientation);
-    let n = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
-    let ok = [a.x, a.y, a.z, o.x, o.y, o.z, o.w]
-        .iter()
-        .all(|v| v.is_finite())
-        && (n - 1.0).abs() < 1e-3
-        && valid_frame(&p.header.frame_id);
-    ok.then_some(GraspCandidate {
-        position: [a.x, a.y, a.z],
-        orientation: [o.x, o.y, o.z, o.w],
-    })
-}
-
-/// Obstacles the NLP understands (spheres; capsules as spheres along the axis), each at its
-/// protective radius for `horizon_s` (see [`separation`]). Boxes and planes are left
-/// to the controller's fabric. `false` (message refused) on a non-finite value.
-fn spheres_from(m: &ObstacleArray, horizon_s: f64, out: &mut Vec<Obstacle>) -> bool {
-    for o in &m.obstacles {
-        let c = [o.pose.position.x, o.pose.position.y, o.pose.position.z];
-        let v = [o.velocity.x, o.velocity.y, o.velocity.z];
-        if !c.iter().all(|v| v.is_finite()) {
-            return false;
-        }
-        let Some(radius) = separation::protective_radius(o.radius, v, horizon_s) else {
-            return false;
-        };
-        match o.type_ {
-            ObstacleMsg::SPHERE => out.push(Obstacle { center: c, radius }),
-            ObstacleMsg::CAPSULE => {
-                let a = Vector3::from(c);
-                let b = Vector3::new(o.point_b.x, o.point_b.y, o.point_b.z);
-                if !b.iter().all(|v| v.is_finite()) {
-                    return false;
-                }
-                let n = (((b - a).norm() / o.radius.max(0.05)).ceil() as usize).clamp(1, 8);
-                for i in 0..=n {
-                    let p = a + (b - a) * (i as f64 / n as f64);
-                    out.push(Obstacle {
-                        center: [p.x, p.y, p.z],
-                        radius,
-                    });
-                }
-            }
-            _ => {}
-        }
-    }
-    true
-}
-
 /// Runs the node until `--duration` elapses or SIGINT/SIGTERM.
 pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let cfg = NodeConfig::load(&args.config)?;
@@ -174,7 +121,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let mut peers = cfg.ros.peers.clone();
     peers.extend(args.peers.iter().cloned());
     let domain = domain_id(cfg.ros.domain_id)?;
-    let mut planner = RecedingPlanner::dinova(cfg.planner()).map_err(|e| e.to_string())?;
+    let mut cycle = PlannerCycle::new(&cfg, peers.len())?;
     let mut kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
     let ee = kin
         .frame_index(&cfg.nlp.ee_frame)
@@ -190,6 +137,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let mut node = RosNode::new(&ns, "rgf_planner", domain)?;
     let mut state_sub = node.subscription::<JointState>(&t.joint_states, qos::sensor(1))?;
     let mut cand_sub = node.subscription::<PoseStamped>(&t.grasp_candidate, qos::reliable(1))?;
+    let mut grasp_sub = node.subscription::<CandidateMsg>(&t.grasp, qos::reliable(1))?;
     let mut obs_sub = node.subscription::<ObstacleArray>(&t.obstacles, qos::sensor(1))?;
     let mut peer_subs = peers
         .iter()
@@ -216,9 +164,12 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     poll.registry()
         .register(&mut obs_sub, Token(2), Interest::READABLE)
         .map_err(|e| e.to_string())?;
+    poll.registry()
+        .register(&mut grasp_sub, Token(3), Interest::READABLE)
+        .map_err(|e| e.to_string())?;
     for (i, s) in peer_subs.iter_mut().enumerate() {
         poll.registry()
-            .register(s, Token(3 + i), Interest::READABLE)
+            .register(s, Token(4 + i), Interest::READABLE)
             .map_err(|e| e.to_string())?;
     }
     let mut events = Events::with_capacity(16);
@@ -238,19 +189,23 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     };
     let mut solve_ms: Vec<f64> = Vec::new();
     let mut state: Option<(Config, Instant)> = None;
-    let mut cand: Option<(GraspCandidate, Instant, PoseStamped)> = None;
-    let mut perception: Vec<Obstacle> = Vec::new();
-    let mut peer_obs: Vec<Option<(Vec<Obstacle>, Instant)>> = vec![None; peer_subs.len()];
-    let period = Duration::from_secs_f64(1.0 / cfg.cycle.rate_hz);
+    let mut cand: Option<(GraspCandidate, Instant, Pose)> = None;
     let started = Instant::now();
+    let secs = |t: Instant| t.duration_since(started).as_secs_f64();
     let until = args.duration.map(|d| started + Duration::from_secs_f64(d));
+    let period = Duration::from_secs_f64(1.0 / cfg.cycle.rate_hz);
     let mut next = Instant::now() + period;
     let mut last_status = String::from("starting");
     while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| Instant::now() < u) {
-        let _ = poll.poll(
+        if let Err(e) = poll.poll(
             &mut events,
             Some(next.saturating_duration_since(Instant::now())),
-        );
+        ) {
+            // EINTR (a signal) is the normal way out; anything else is worth a line.
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                eprintln!("rgf-planner {ns}: poll: {e}");
+            }
+        }
         while let Ok(Some((js, _))) = state_sub.take() {
             match state_from(&js) {
                 Some(q) => {
@@ -261,42 +216,35 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             }
         }
         while let Ok(Some((p, _))) = cand_sub.take() {
-            match candidate_from(&p) {
-                Some(c) => {
+            match candidate_from_pose(&p) {
+                Ok(c) => {
                     rep.candidates_received += 1;
-                    cand = Some((c, Instant::now(), p));
+                    cand = Some((c, Instant::now(), p.pose));
                 }
-                None => rep.rejected_inputs += 1,
+                Err(_) => rep.rejected_inputs += 1,
             }
         }
+        while let Ok(Some((m, _))) = grasp_sub.take() {
+            match candidate_from_msg(&m) {
+                Ok(c) => {
+                    rep.candidates_received += 1;
+                    cand = Some((c, Instant::now(), m.pose));
+                }
+                Err(_) => rep.rejected_inputs += 1,
+            }
+        }
+        let base = state.map_or(Vector3::zeros(), |(q, _)| Vector3::new(q[0], q[1], 0.3));
         while let Ok(Some((m, _))) = obs_sub.take() {
-            let mut v = Vec::new();
-            if valid_frame(&m.header.frame_id)
-                && spheres_from(&m, cfg.safety.moving_obstacle_horizon_s, &mut v)
+            if cycle
+                .take_obstacles(secs(Instant::now()), &m, base)
+                .is_err()
             {
-                perception = v;
-            } else {
                 rep.rejected_inputs += 1;
             }
         }
         for (i, s) in peer_subs.iter().enumerate() {
             while let Ok(Some((m, _))) = s.take() {
-                let ok = m.radii.len() == m.centers.len()
-                    && m.centers.iter().zip(&m.radii).all(|(c, r)| {
-                        [c.x, c.y, c.z, *r].iter().all(|v| v.is_finite()) && *r >= 0.0
-                    });
-                if ok {
-                    let v = m
-                        .centers
-                        .iter()
-                        .zip(&m.radii)
-                        .map(|(c, r)| Obstacle {
-                            center: [c.x, c.y, c.z],
-                            radius: *r,
-                        })
-                        .collect();
-                    peer_obs[i] = Some((v, Instant::now()));
-                } else {
+                if cycle.take_peer(i, secs(Instant::now()), &m).is_err() {
                     rep.rejected_inputs += 1;
                 }
             }
@@ -321,54 +269,28 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             cand =
                 cand.filter(|(_, t, _)| t.elapsed().as_secs_f64() <= cfg.cycle.candidate_timeout_s);
         }
-        let Some((c, _, cand_msg)) = cand.clone() else {
+        let Some((c, _, cand_pose)) = cand else {
             rep.no_candidate += 1;
             last_status = "no grasp candidate".into();
             publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
             continue;
         };
-        // Obstacles: perception's spheres and the fresh peer spheres, nearest first.
-        let mut obs: Vec<Obstacle> = perception.clone();
-        for (v, t) in peer_obs.iter().flatten() {
-            if t.elapsed().as_secs_f64() <= 0.5 {
-                obs.extend(v.iter().cloned());
-            }
-        }
-        let base = Vector3::new(q[0], q[1], 0.3);
-        obs.sort_by(|a, b| {
-            let da = (Vector3::from(a.center) - base).norm() - a.radius;
-            let db = (Vector3::from(b.center) - base).norm() - b.radius;
-            da.total_cmp(&db)
-        });
-        obs.truncate(cfg.nlp.max_obstacles);
         let t0 = Instant::now();
-        match planner.update(&RobotState { q }, &c, &obs) {
+        match cycle.plan(secs(t0), &q, &c) {
             Ok(sg) => {
                 solve_ms.push(t0.elapsed().as_secs_f64() * 1e3);
                 seq += 1;
                 let stamp = builtin::Time::now();
-                let valid = builtin::Time::from_nanos(
-                    stamp.to_nanos() + (cfg.cycle.subgoal_validity_s * 1e9) as i64,
-                );
-                let o = sg.ee_orientation;
-                let pose = Pose {
-                    position: pt(&sg.ee_position),
-                    orientation: Quaternion {
-                        x: o.i,
-                        y: o.j,
-                        z: o.k,
-                        w: o.w,
-                    },
-                };
-                let msg = Subgoal {
-                    header: Header::new(stamp, "world"),
+                let msg = subgoal_msg(
                     seq,
-                    valid_until: valid,
-                    pose,
-                    orientation_constrained: cfg.cycle.orientation_constrained,
-                    joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
-                    q_final: sg.q_final.to_vec(),
-                };
+                    stamp,
+                    cfg.cycle.subgoal_validity_s,
+                    &sg.ee_position,
+                    &sg.ee_rotation,
+                    cfg.cycle.orientation_constrained,
+                    &sg.q_final,
+                );
+                let pose = msg.pose;
                 if sub_pub.publish(msg).is_ok() {
                     rep.subgoals += 1;
                     rep.last_seq = seq;
@@ -397,9 +319,9 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                     ee,
                     &links,
                     &sg.waypoints,
-                    &cand_msg,
+                    &cand_pose,
                     &pose,
-                    &obs,
+                    cycle.selected(),
                     stamp,
                 );
                 let _ = mark_pub.publish(markers);
@@ -475,7 +397,7 @@ fn markers(
     ee: usize,
     links: &[(usize, f64)],
     waypoints: &[Config],
-    cand: &PoseStamped,
+    cand: &Pose,
     goal: &Pose,
     obs: &[Obstacle],
     stamp: builtin::Time,
@@ -510,7 +432,7 @@ fn markers(
             ns: "candidate".into(),
             id: 0,
             type_: Marker::ARROW,
-            pose: cand.pose,
+            pose: *cand,
             scale: V3Msg {
                 x: 0.15,
                 y: 0.02,
@@ -629,43 +551,6 @@ pub fn main(args: &NodeArgs) -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn moving_obstacles_get_their_protective_radius() {
-        let mut o = ObstacleMsg {
-            type_: ObstacleMsg::SPHERE,
-            radius: 0.25,
-            ..Default::default()
-        };
-        o.velocity.x = 0.6;
-        o.velocity.y = 0.8;
-        let mut m = ObstacleArray {
-            obstacles: vec![o.clone()],
-            ..Default::default()
-        };
-        let mut out = Vec::new();
-        assert!(spheres_from(&m, 2.0, &mut out));
-        assert!((out[0].radius - 2.25).abs() < 1e-12, "{}", out[0].radius);
-        out.clear();
-        assert!(spheres_from(&m, 0.0, &mut out));
-        assert_eq!(out[0].radius, 0.25);
-        // A capsule: every sphere along it grows the same.
-        let mut c = o.clone();
-        c.type_ = ObstacleMsg::CAPSULE;
-        c.point_b.z = 1.0;
-        m.obstacles = vec![c.clone()];
-        out.clear();
-        assert!(spheres_from(&m, 1.0, &mut out));
-        assert!(out.len() > 2 && out.iter().all(|s| (s.radius - 1.25).abs() < 1e-12));
-        // Non-finite velocity or capsule end: the message is refused, nothing half-read.
-        let mut bad = o.clone();
-        bad.velocity.y = f64::NAN;
-        m.obstacles = vec![bad];
-        assert!(!spheres_from(&m, 1.0, &mut Vec::new()));
-        c.point_b.x = f64::INFINITY;
-        m.obstacles = vec![c];
-        assert!(!spheres_from(&m, 1.0, &mut Vec::new()));
-    }
 
     #[test]
     fn state_by_name() {

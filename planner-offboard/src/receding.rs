@@ -5,7 +5,11 @@
 //! use rgf_planner::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState};
 //! let mut planner = RecedingPlanner::dinova(PlannerConfig::default()).unwrap();
 //! let state = RobotState { q: [0.0; 9] };
-//! let candidate = GraspCandidate { position: [1.2, 0.3, 0.72], orientation: [0.0, 0.7, 0.0, 0.7] };
+//! let candidate = GraspCandidate {
+//!     position: [1.2, 0.3, 0.72],
+//!     orientation: [0.0, 0.7, 0.0, 0.7],
+//!     approach: None,
+//! };
 //! match planner.update(&state, &candidate, &[]) {
 //!     Ok(sub) => println!("EE subgoal {:?} (q_T {:?})", sub.ee_position, sub.q_final),
 //!     Err(e) => eprintln!("keep the previous subgoal: {e}"),
@@ -87,6 +91,21 @@ pub struct GraspCandidate {
     pub position: [f64; 3],
     /// Orientation, quaternion x, y, z, w.
     pub orientation: [f64; 4],
+    /// The object's own approach interval and axes (`rgf_msgs/GraspCandidate`); `None`
+    /// (a bare `PoseStamped`) takes the configured `[nlp]` ones.
+    pub approach: Option<Approach>,
+}
+
+/// How an object may be grasped: the free axis the tool aligns with and the approach
+/// axis, tilted about the free axis anywhere in `angle` (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Approach {
+    /// Approach-angle interval [min, max] (rad).
+    pub angle: [f64; 2],
+    /// The candidate's axis the tool's aligned axis matches (the free axis).
+    pub align_axis: AxisName,
+    /// The candidate's approach axis.
+    pub approach_axis: AxisName,
 }
 
 /// What the controller receives.
@@ -171,6 +190,11 @@ impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
         obstacles: &[Obstacle],
     ) -> Problem {
         let c = &self.cfg;
+        let a = candidate.approach.unwrap_or(Approach {
+            angle: c.angle,
+            align_axis: c.align_axis,
+            approach_axis: c.approach_axis,
+        });
         Problem {
             format: PROBLEM_FORMAT.into(),
             waypoints: c.waypoints,
@@ -179,9 +203,9 @@ impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
             grasp: Grasp {
                 position: candidate.position,
                 orientation: candidate.orientation,
-                align_axis: c.align_axis,
-                approach_axis: c.approach_axis,
-                angle: c.angle,
+                align_axis: a.align_axis,
+                approach_axis: a.approach_axis,
+                angle: a.angle,
                 align_tolerance: c.align_tolerance,
                 position_tolerance: c.position_tolerance,
             },
@@ -252,6 +276,7 @@ mod tests {
             let cand = GraspCandidate {
                 position: p.grasp.position,
                 orientation: p.grasp.orientation,
+                approach: None,
             };
             let sub = planner
                 .update(&RobotState { q: p.q_start }, &cand, &p.obstacles)
@@ -280,6 +305,7 @@ mod tests {
         let cand = GraspCandidate {
             position: [1.2, 0.3, 0.72],
             orientation: [0.0, 0.7, 0.0, 0.7],
+            approach: None,
         };
         let e = planner
             .update(&RobotState { q: [0.0; 9] }, &cand, &obs)

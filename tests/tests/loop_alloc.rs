@@ -5,7 +5,7 @@
 use heapless::spsc::Queue;
 use rgf_controller::fabrics::{Obstacle, Shape};
 use rgf_controller::rt::{
-    run_loop, Controller, Input, ObstacleSet, RunOptions, Subgoal, Telemetry,
+    run_loop, Controller, Input, ObstacleSet, RunOptions, Source, Subgoal, Telemetry,
 };
 use rgf_hal::alloc_count::{count, CountingAlloc};
 use rgf_hal::mock::MockRobot;
@@ -45,6 +45,7 @@ fn loop_ticks_do_not_allocate() {
         let _ = tx.enqueue(Input::Subgoal(Subgoal::at(tick, now, 0.5, [1.0, 0.4, 0.6])));
         if tick.is_multiple_of(5) {
             let _ = tx.enqueue(Input::Obstacles(ObstacleSet {
+                source: Source::Perception,
                 stamp: now,
                 obstacles: obstacles.clone(),
             }));

@@ -3,7 +3,9 @@
 //! limits, and input rejection.
 
 use heapless::spsc::Queue;
-use rgf_controller::rt::{run_loop, Controller, Input, LoopReport, Mode, RunOptions, Subgoal};
+use rgf_controller::rt::{
+    run_loop, Controller, Input, LoopReport, Mode, ObstacleSet, RunOptions, Source, Subgoal,
+};
 use rgf_hal::can::CanFrame;
 use rgf_hal::mock::Fault;
 use rgf_hal::{Clock, Lifecycle, SimClock, Time};
@@ -30,6 +32,12 @@ fn run(robot: &mut Faulty, secs: f64, feed_until: f64) -> (LoopReport, Controlle
         modes.push(c.mode());
         if now.secs_since(start) < feed_until && seq.is_multiple_of(3) || seq == 0 {
             let _ = tx.enqueue(Input::Subgoal(Subgoal::at(seq + 1, now, 0.5, GOAL)));
+            // Perception, as the command line does: an empty world.
+            let _ = tx.enqueue(Input::Obstacles(ObstacleSet {
+                source: Source::Perception,
+                stamp: now,
+                obstacles: heapless::Vec::new(),
+            }));
         }
         seq += 1;
     };

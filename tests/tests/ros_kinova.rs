@@ -23,6 +23,7 @@ use rgf_controller::ros::hw::yaw_quaternion;
 use rgf_controller::ros::msgs::builtin;
 use rgf_controller::ros::msgs::geometry_msgs::Twist;
 use rgf_controller::ros::msgs::nav_msgs::Odometry;
+use rgf_controller::ros::msgs::rgf::ObstacleArray;
 use rgf_controller::ros::msgs::sensor_msgs::JointState;
 use rgf_controller::ros::msgs::std_msgs::Header;
 use rgf_controller::ros::msgs::trajectory_msgs::JointTrajectory;
@@ -171,6 +172,8 @@ struct Peer {
     odom_pub: Publisher<Odometry>,
     traj_sub: Subscription<JointTrajectory>,
     twist_sub: Subscription<Twist>,
+    /// Perception: an empty world, every step (the controller holds without it).
+    perception: Publisher<ObstacleArray>,
     q: [f64; 6],
     qd: [f64; 6],
     active: Option<Active>,
@@ -203,6 +206,7 @@ impl Peer {
             twist_sub: node
                 .subscription(&b.cmd_vel_topic, qos::reliable(10))
                 .unwrap(),
+            perception: node.publisher("obstacles", qos::sensor(1)).unwrap(),
             _node: node,
             q: setup.hal.mock.arm.initial_positions,
             qd: [0.0; 6],
@@ -250,6 +254,10 @@ impl Peer {
     /// Takes what arrived, integrates 10 ms of arm and base, publishes the state.
     fn step(&mut self) {
         let now = Instant::now();
+        let _ = self.perception.publish(ObstacleArray {
+            header: Header::new(builtin::Time::now(), "world"),
+            obstacles: vec![],
+        });
         while let Ok(Some((t, _))) = self.traj_sub.take() {
             assert_eq!(t.joint_names, self.names, "trajectory joint names");
             let points = t

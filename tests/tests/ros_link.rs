@@ -12,6 +12,7 @@
 
 use rgf_controller::ros::msgs::diagnostic_msgs::DiagnosticArray;
 use rgf_controller::ros::msgs::geometry_msgs::{Pose, PoseStamped, Quaternion};
+use rgf_controller::ros::msgs::rgf::ObstacleArray;
 use rgf_controller::ros::msgs::{builtin, std_msgs::Header};
 use rgf_controller::ros::node::{qos, Publisher, RosNode, Subscription};
 use rgf_system_tests::last_json as json;
@@ -154,6 +155,8 @@ fn planner(domain: u16, ns: &str, duration_s: f64) -> Proc {
 struct Observer {
     _node: RosNode,
     cand: Publisher<PoseStamped>,
+    perception: Publisher<ObstacleArray>,
+    last_perception: Option<Instant>,
     ee: Subscription<PoseStamped>,
     diag: Subscription<DiagnosticArray>,
     target: [f64; 3],
@@ -169,6 +172,8 @@ impl Observer {
         let mut node = RosNode::new(ns, "rgf_test_observer", domain).expect("observer node");
         Self {
             cand: node.publisher("grasp_candidate", qos::reliable(1)).unwrap(),
+            perception: node.publisher("obstacles", qos::sensor(1)).unwrap(),
+            last_perception: None,
             ee: node.subscription("ee_pose", qos::sensor(1)).unwrap(),
             diag: node.subscription("diagnostics", qos::reliable(10)).unwrap(),
             _node: node,
@@ -180,8 +185,19 @@ impl Observer {
         }
     }
 
-    /// Publishes the candidate at 2 Hz and reads what arrived.
+    /// Publishes the candidate at 2 Hz and perception (an empty world) at 10 Hz, and reads
+    /// what arrived.
     fn spin(&mut self) {
+        if self
+            .last_perception
+            .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+        {
+            let _ = self.perception.publish(ObstacleArray {
+                header: Header::new(builtin::Time::now(), "world"),
+                obstacles: vec![],
+            });
+            self.last_perception = Some(Instant::now());
+        }
         if self
             .last_cand
             .is_none_or(|t| t.elapsed() >= Duration::from_millis(500))

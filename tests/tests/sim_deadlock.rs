@@ -3,6 +3,7 @@
 //! collide more. Small batch, bounded time.
 
 use rgf_controller::app::Setup;
+use rgf_planner::config::NodeConfig;
 use rgf_planner::sim::{batch, Mode, Scenario, SimConfig};
 use std::path::Path;
 
@@ -12,13 +13,15 @@ const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 fn rgf_beats_vanilla_on_deadlock_2() {
     let setup = Setup::load(&Path::new(ROOT).join("deploy/dinova/controller.toml")).unwrap();
     let sc = Scenario::load(&Path::new(ROOT).join("deploy/scenarios/deadlock-2.toml")).unwrap();
-    let cfg = SimConfig {
-        trace: false,
-        ..SimConfig::default()
-    };
+    let node = NodeConfig::load(&Path::new(ROOT).join("deploy/dinova/planner.toml")).unwrap();
+    let mut cfg = SimConfig::new(node);
+    cfg.trace = false;
     let n = 6;
-    let van = batch::run_batch(&setup, &cfg, &sc, Mode::Vanilla, 0, n, 2);
-    let rgf = batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 0, n, 2);
+    let van = batch::run_batch(&setup, &cfg, &sc, Mode::Vanilla, 0, n, 2).unwrap();
+    let rgf = batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 0, n, 2).unwrap();
+    // The drivers never refuse a command: no run ends in a HAL fault.
+    let faults = |r: &[rgf_planner::sim::RunResult]| r.iter().filter(|x| x.success == -3).count();
+    assert_eq!((faults(&van), faults(&rgf)), (0, 0), "HAL faults");
     let ok = |r: &[rgf_planner::sim::RunResult]| r.iter().filter(|x| x.success == 1).count();
     let coll = |r: &[rgf_planner::sim::RunResult]| r.iter().filter(|x| x.success == -1).count();
     assert_eq!(van.len(), n);

@@ -6,6 +6,7 @@
 //! the robot to the table while the person is still walking.
 
 use rgf_controller::app::Setup;
+use rgf_controller::proxies::proxy_spheres;
 use rgf_planner::config::NodeConfig;
 use rgf_planner::sim::{run, Mode, RunResult, Scenario, SimConfig};
 use std::path::Path;
@@ -16,13 +17,12 @@ fn run_with(horizon_s: f64, seed: u64) -> RunResult {
     let root = Path::new(ROOT);
     let setup = Setup::load(&root.join("deploy/dinova/controller.toml")).unwrap();
     let sc = Scenario::load(&root.join("deploy/scenarios/human-walk.toml")).unwrap();
-    let cfg = SimConfig {
-        trace: false,
-        moving_obstacle_horizon_s: horizon_s,
-        ..SimConfig::default()
-    };
-    let proxies = run::proxy_spheres(&setup.model);
-    run::run(&setup, &proxies, &cfg, &sc.instantiate(seed), Mode::Rgf)
+    let mut node = NodeConfig::load(&root.join("deploy/dinova/planner.toml")).unwrap();
+    node.safety.moving_obstacle_horizon_s = horizon_s;
+    let mut cfg = SimConfig::new(node);
+    cfg.trace = false;
+    let proxies = proxy_spheres(&setup.model);
+    run::run(&setup, &proxies, &cfg, &sc.instantiate(seed), Mode::Rgf).unwrap()
 }
 
 #[test]

@@ -8,6 +8,8 @@
 //! it fails.
 
 use rgf_controller::app::Setup;
+use rgf_controller::proxies::proxy_spheres;
+use rgf_planner::config::NodeConfig;
 use rgf_planner::sim::{record, run, Mode, Scenario, SimConfig};
 use rgf_system_tests::{last_json, python_peer};
 use std::path::Path;
@@ -33,8 +35,9 @@ fn recording_decodes_with_foxglove_libraries_as_the_run() {
     let setup = Setup::load(&root.join("deploy/dinova/controller.toml")).unwrap();
     let sc = Scenario::load(&root.join("deploy/scenarios/deadlock-2.toml")).unwrap();
     let scene = sc.instantiate(1);
-    let proxies = run::proxy_spheres(&setup.model);
-    let r = run::run(&setup, &proxies, &SimConfig::default(), &scene, Mode::Rgf);
+    let node = NodeConfig::load(&root.join("deploy/dinova/planner.toml")).unwrap();
+    let proxies = proxy_spheres(&setup.model);
+    let r = run::run(&setup, &proxies, &SimConfig::new(node), &scene, Mode::Rgf).unwrap();
     let dir = std::env::temp_dir().join(format!("rgf-record-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("run.mcap");

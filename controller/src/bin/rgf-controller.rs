@@ -26,7 +26,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use heapless::spsc::Queue;
 use rgf_controller::app::Setup;
 use rgf_controller::rt::clock::{setup_realtime, MonotonicClock};
-use rgf_controller::rt::{run_loop, Controller, Input, LoopReport, RunOptions, Subgoal, Telemetry};
+use rgf_controller::rt::{
+    run_loop, Controller, Input, LoopReport, ObstacleSet, RunOptions, Source, Subgoal, Telemetry,
+};
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Robot, SimClock, Time};
 use std::path::PathBuf;
@@ -622,7 +624,8 @@ fn drive_local<R: Robot, C: Clock>(
             let mut last_sent: Option<Time> = None;
             let mut last_print = start;
             // The command-line subgoal is re-sent at 10 Hz through the same queue a
-            // planner uses. Once a second (loop time) the newest telemetry sample is copied
+            // planner uses; without ROS 2 the command line is also the robot's perception
+            // and declares the world free (`[input] obstacles_required`). Once a second (loop time) the newest telemetry sample is copied
             // into the progress queue: the RT thread neither formats nor prints.
             let mut hook = |now: Time, _c: &mut Controller| {
                 if let Some(p) = subgoal {
@@ -634,6 +637,12 @@ fn drive_local<R: Robot, C: Clock>(
                             CLI_SUBGOAL_VALIDITY_S,
                             p,
                         )));
+                        let free = ObstacleSet {
+                            source: Source::Perception,
+                            stamp: now,
+                            obstacles: heapless::Vec::new(),
+                        };
+                        let _ = tx.enqueue(Input::Obstacles(free));
                         last_sent = Some(now);
                     }
                 }

@@ -6,20 +6,21 @@
 //! joint states, the tool pose, this robot's collision spheres and diagnostics. The RT
 //! thread never touches DDS.
 
-use super::convert::{self, Counters, TimeMap, WORLD_FRAME};
+use super::convert::{self, proxies_msg, Counters, TimeMap, WORLD_FRAME};
 use super::hw::{Hardware, HwBridge, HwCounters};
 use super::msgs::builtin::{self, system_now_ns};
 use super::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use super::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
+use super::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
 use super::msgs::rgf::{CollisionSpheres, ObstacleArray, Subgoal as SubgoalMsg};
 use super::msgs::sensor_msgs::JointState;
 use super::msgs::std_msgs::Header;
 use super::node::{qos, RosNode};
 use super::topics;
-use crate::fabrics::Obstacle;
 use crate::kinematics::{self, Data};
 use crate::model::Model;
-use crate::rt::input::{Input, InputLimits, Subgoal};
+use crate::proxies::{proxy_spheres, Proxy};
+use crate::rt::input::{Input, InputLimits, ObstacleSet, Subgoal};
+use crate::rt::sources::{Source, MAX_PEERS};
 use crate::rt::stats::Histogram;
 use crate::rt::{Mode, Telemetry};
 use heapless::spsc::{Consumer, Producer};
@@ -159,10 +160,8 @@ struct Bridge<'m> {
     counters: Counters,
     latency: Histogram,
     last_seq: Option<u64>,
-    perception: Option<(Time, Vec<Obstacle>)>,
-    peers: Vec<Option<(Time, Vec<Obstacle>)>>,
-    obstacles_dirty: bool,
-    last_obstacle_send: Option<Instant>,
+    /// The coarse sphere set published for the peers.
+    proxies: Vec<Proxy>,
     fixed_seq: u64,
     last_fixed: Option<Instant>,
     last: Option<Telemetry>,
@@ -181,6 +180,12 @@ const PEER_TOKEN0: usize = 2;
 
 impl<'m> Bridge<'m> {
     fn new(cfg: &BridgeConfig, model: &'m Model<ROBOT_DOF>, hw: Hardware) -> Result<Self, String> {
+        if cfg.peers.len() > MAX_PEERS {
+            return Err(format!(
+                "{} peers given; the loop takes obstacles from at most {MAX_PEERS}",
+                cfg.peers.len()
+            ));
+        }
         let mut node = RosNode::new(&cfg.namespace, "rgf_controller", cfg.domain_id)?;
         let hw = HwBridge::new(&mut node, hw)?;
         let subgoal_sub = match cfg.fixed_subgoal {
@@ -211,14 +216,11 @@ impl<'m> Bridge<'m> {
             _node: node,
             subgoal_sub,
             obstacles_sub,
-            peers: vec![None; peer_subs.len()],
             peer_subs,
             counters: Counters::default(),
             latency: Histogram::new(200_000),
             last_seq: None,
-            perception: None,
-            obstacles_dirty: false,
-            last_obstacle_send: None,
+            proxies: proxy_spheres(model),
             fixed_seq: 0,
             last_fixed: None,
             last: None,
@@ -310,11 +312,12 @@ impl<'m> Bridge<'m> {
         while let Ok(Some((m, _))) = self.obstacles_sub.take() {
             let map = TimeMap::new(system_now_ns(), loop_now());
             self.counters.obstacles_received += 1;
-            match convert::obstacles(&m, &map, &lim) {
-                Ok(o) => {
+            let set = convert::obstacles(&m, &map, &lim)
+                .and_then(|o| convert::snapshot(Source::Perception, &o, &map, &lim));
+            match set {
+                Ok(set) => {
                     self.counters.obstacles_accepted += 1;
-                    self.perception = Some(o);
-                    self.obstacles_dirty = true;
+                    self.send_obstacles(tx, set);
                 }
                 Err(r) => self.counters.count(r),
             }
@@ -323,36 +326,25 @@ impl<'m> Bridge<'m> {
             while let Ok(Some((m, _))) = self.peer_subs[i].take() {
                 let map = TimeMap::new(system_now_ns(), loop_now());
                 self.counters.peer_spheres_received += 1;
-                match convert::peer_spheres(&m, &map, &lim) {
-                    Ok(o) => {
+                // The peer list is checked against MAX_PEERS at start: `i` fits a u8.
+                let set = convert::peer_spheres(&m, &map, &lim)
+                    .and_then(|o| convert::snapshot(Source::Peer(i as u8), &o, &map, &lim));
+                match set {
+                    Ok(set) => {
                         self.counters.peer_spheres_accepted += 1;
-                        self.peers[i] = Some(o);
-                        self.obstacles_dirty = true;
+                        self.send_obstacles(tx, set);
                     }
                     Err(r) => self.counters.count(r),
                 }
             }
         }
-        // Obstacle snapshots at most every 20 ms, so they never crowd subgoals out.
-        if self.obstacles_dirty
-            && self
-                .last_obstacle_send
-                .is_none_or(|t| t.elapsed() >= Duration::from_millis(20))
-        {
-            let map = TimeMap::new(system_now_ns(), loop_now());
-            let sources = self.perception.iter().chain(self.peers.iter().flatten());
-            match convert::merge(sources, &map, &lim) {
-                Ok(set) => {
-                    if tx.enqueue(Input::Obstacles(set)).is_ok() {
-                        self.counters.obstacle_sets_sent += 1;
-                    } else {
-                        self.counters.queue_full += 1;
-                    }
-                }
-                Err(r) => self.counters.count(r),
-            }
-            self.obstacles_dirty = false;
-            self.last_obstacle_send = Some(Instant::now());
+    }
+
+    fn send_obstacles(&mut self, tx: &mut Producer<'_, Input>, set: ObstacleSet) {
+        if tx.enqueue(Input::Obstacles(set)).is_ok() {
+            self.counters.obstacle_sets_sent += 1;
+        } else {
+            self.counters.queue_full += 1;
         }
     }
 
@@ -445,29 +437,12 @@ impl<'m> Bridge<'m> {
         if self.ee_pub.publish(pose).is_err() {
             self.publish_errors += 1;
         }
-        let n = self.model.spheres().len();
-        let mut msg = CollisionSpheres {
-            header: Header::new(stamp, WORLD_FRAME),
-            robot: self.cfg.namespace.clone(),
-            centers: Vec::with_capacity(n),
-            radii: Vec::with_capacity(n),
-            velocities: Vec::with_capacity(n),
-        };
-        for (i, s) in self.model.spheres().iter().enumerate() {
-            let k = &self.data.spheres[i];
-            let v = k.j * qd;
-            msg.centers.push(Point {
-                x: k.p.x,
-                y: k.p.y,
-                z: k.p.z,
-            });
-            msg.radii.push(s.radius);
-            msg.velocities.push(Vector3 {
-                x: v.x,
-                y: v.y,
-                z: v.z,
-            });
-        }
+        let msg = proxies_msg(
+            &self.proxies,
+            &self.data,
+            &self.cfg.namespace,
+            Header::new(stamp, WORLD_FRAME),
+        );
         if self.spheres_pub.publish(msg).is_err() {
             self.publish_errors += 1;
         }

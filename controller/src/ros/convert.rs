@@ -6,9 +6,12 @@
 
 use super::msgs::{builtin, geometry_msgs, rgf, std_msgs};
 use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
+use crate::kinematics::Data;
+use crate::proxies::{world_proxies, Proxy};
 use crate::rt::input::{
     check_obstacles, check_subgoal, InputLimits, ObstacleSet, Rejection, Subgoal,
 };
+use crate::rt::sources::Source;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use rgf_hal::Time;
 use serde::Serialize;
@@ -299,6 +302,69 @@ pub fn obstacle(o: &rgf::Obstacle) -> Result<Obstacle, Reject> {
     Ok(ob)
 }
 
+fn vmsg(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
+    geometry_msgs::Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+fn pmsg(v: &Vector3<f64>) -> geometry_msgs::Point {
+    geometry_msgs::Point {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+/// A fabric obstacle as the `rgf_msgs/Obstacle` perception publishes (the inverse of
+/// [`obstacle`]: what a world publisher and the simulator send).
+pub fn obstacle_msg(o: &Obstacle) -> rgf::Obstacle {
+    let mut m = rgf::Obstacle {
+        velocity: vmsg(&o.velocity),
+        acceleration: vmsg(&o.acceleration),
+        ..Default::default()
+    };
+    match o.shape {
+        Shape::Sphere { center, radius } => {
+            m.type_ = rgf::Obstacle::SPHERE;
+            m.pose.position = pmsg(&center);
+            m.radius = radius;
+        }
+        Shape::Box {
+            center,
+            rotation,
+            half_extents,
+        } => {
+            let q = UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_matrix_unchecked(rotation),
+            );
+            m.type_ = rgf::Obstacle::BOX;
+            m.pose.position = pmsg(&center);
+            m.pose.orientation = geometry_msgs::Quaternion {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            };
+            m.half_extents = vmsg(&half_extents);
+        }
+        Shape::Capsule { a, b, radius } => {
+            m.type_ = rgf::Obstacle::CAPSULE;
+            m.pose.position = pmsg(&a);
+            m.point_b = pmsg(&b);
+            m.radius = radius;
+        }
+        Shape::Plane { normal, offset } => {
+            m.type_ = rgf::Obstacle::PLANE;
+            m.normal = vmsg(&normal);
+            m.offset = offset;
+        }
+    }
+    m
+}
+
 /// The loop time of a world-frame header no older than `lim.max_age_s` (obstacle and peer
 /// snapshots).
 fn fresh_world_stamp(
@@ -376,28 +442,57 @@ pub fn peer_spheres(
     Ok((stamp, v))
 }
 
-/// One obstacle snapshot for the loop from the sources still fresh at `map.loop_now`
-/// (perception's array, each peer's spheres); stamped with the oldest source included.
-pub fn merge<'a>(
-    sources: impl IntoIterator<Item = &'a (Time, Vec<Obstacle>)>,
+/// One source's snapshot for the loop: perception's array or one peer's spheres, as
+/// converted by [`obstacles`] or [`peer_spheres`]. The loop ages and merges the sources
+/// itself, every tick ([`crate::rt::sources`]).
+pub fn snapshot(
+    source: Source,
+    (stamp, obs): &(Time, Vec<Obstacle>),
     map: &TimeMap,
     lim: &InputLimits,
 ) -> Result<ObstacleSet, Reject> {
     let mut set = ObstacleSet {
-        stamp: map.loop_now,
+        source,
+        stamp: *stamp,
         obstacles: heapless::Vec::new(),
     };
-    for (stamp, obs) in sources {
-        if map.loop_now.secs_since(*stamp) > lim.max_age_s {
-            continue;
-        }
-        set.stamp = set.stamp.min(*stamp);
-        for o in obs {
-            set.obstacles.push(*o).map_err(|_| Reject::TooMany)?;
-        }
+    for o in obs {
+        set.obstacles.push(*o).map_err(|_| Reject::TooMany)?;
     }
     check_obstacles(&set, map.loop_now, lim)?;
     Ok(set)
+}
+
+/// The coarse proxy set a robot publishes for its peers (`collision_spheres`) at the state
+/// `kin` holds (positions and velocities), one function for the bridge and the simulator.
+pub fn proxies_msg<const N: usize>(
+    proxies: &[Proxy],
+    kin: &Data<N>,
+    robot: &str,
+    header: std_msgs::Header,
+) -> rgf::CollisionSpheres {
+    let mut msg = rgf::CollisionSpheres {
+        header,
+        robot: robot.into(),
+        centers: Vec::with_capacity(proxies.len()),
+        radii: Vec::with_capacity(proxies.len()),
+        velocities: Vec::with_capacity(proxies.len()),
+    };
+    for p in world_proxies(proxies, kin) {
+        let (c, v) = (p.center, p.velocity);
+        msg.centers.push(geometry_msgs::Point {
+            x: c.x,
+            y: c.y,
+            z: c.z,
+        });
+        msg.radii.push(p.radius);
+        msg.velocities.push(geometry_msgs::Vector3 {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        });
+    }
+    msg
 }
 
 #[cfg(test)]
@@ -505,6 +600,50 @@ mod tests {
     }
 
     #[test]
+    fn obstacle_message_round_trips_every_shape() {
+        let rot = *nalgebra::Rotation3::from_euler_angles(0.1, -0.2, 0.7).matrix();
+        let shapes = [
+            Shape::Sphere {
+                center: Vector3::new(1.0, 2.0, 0.3),
+                radius: 0.2,
+            },
+            Shape::Box {
+                center: Vector3::new(-1.0, 0.5, 0.4),
+                rotation: rot,
+                half_extents: Vector3::new(0.6, 0.4, 0.37),
+            },
+            Shape::Capsule {
+                a: Vector3::new(0.0, 1.0, 0.2),
+                b: Vector3::new(0.1, 1.0, 1.6),
+                radius: 0.22,
+            },
+            Shape::Plane {
+                normal: Vector3::new(0.0, -1.0, 0.0),
+                offset: 3.0,
+            },
+        ];
+        for shape in shapes {
+            let o = Obstacle {
+                shape,
+                velocity: Vector3::new(0.3, -0.1, 0.0),
+                acceleration: Vector3::new(0.0, 0.0, 0.01),
+            };
+            let back = obstacle(&obstacle_msg(&o)).unwrap();
+            // Compare by the distance each gives to probe points (independent of the
+            // representation), and the motion exactly.
+            for p in [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [-0.7, 0.6, 0.5]] {
+                let p = Vector3::from(p);
+                let (a, b) = (o.shape.distance(&p), back.shape.distance(&p));
+                assert!((a.core - a.core_radius - (b.core - b.core_radius)).abs() < 1e-9);
+            }
+            assert_eq!(
+                (o.velocity, o.acceleration),
+                (back.velocity, back.acceleration)
+            );
+        }
+    }
+
+    #[test]
     fn converts_and_checks_obstacles() {
         let sphere = rgf::Obstacle {
             type_: rgf::Obstacle::SPHERE,
@@ -573,11 +712,16 @@ mod tests {
             peer_spheres(&badp, &map(), &lim()).unwrap_err(),
             Reject::Malformed
         );
-        // Merge: stale sources are left out; the set is stamped with the oldest included.
+        // Snapshots: each source on its own, stamped with its message; a stale one refused.
         let a = obstacles(&arr, &map(), &lim()).unwrap();
+        let set = snapshot(Source::Perception, &a, &map(), &lim()).unwrap();
+        assert_eq!((set.obstacles.len(), set.stamp), (2, a.0));
+        let set = snapshot(Source::Peer(1), &p, &map(), &lim()).unwrap();
+        assert_eq!((set.source, set.obstacles.len()), (Source::Peer(1), 1));
         let stale = (Time::from_secs_f64(10.0), v.clone());
-        let set = merge([&a, &p, &stale], &map(), &lim()).unwrap();
-        assert_eq!(set.obstacles.len(), 3);
-        assert_eq!(set.stamp, a.0);
+        assert_eq!(
+            snapshot(Source::Perception, &stale, &map(), &lim()).unwrap_err(),
+            Reject::Input(Rejection::Stale)
+        );
     }
 }

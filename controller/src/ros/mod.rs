@@ -45,6 +45,8 @@ pub mod topics {
     pub const DIAGNOSTICS: &str = "diagnostics";
     /// Perception → planner grasp candidate.
     pub const GRASP_CANDIDATE: &str = "grasp_candidate";
+    /// `rgf_msgs/GraspCandidate` (pose, approach interval and axes): perception → planner.
+    pub const GRASP: &str = "grasp";
     /// Planner → RViz etc.: the subgoal pose.
     pub const EE_SUBGOAL: &str = "ee_subgoal";
     /// Planner waypoints.

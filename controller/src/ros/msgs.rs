@@ -665,6 +665,35 @@ pub mod rgf {
         pub velocities: Vec<Vector3>,
     }
     ros_type!(CollisionSpheres, "rgf_msgs", "CollisionSpheres");
+
+    /// `rgf_msgs/GraspCandidate`: one object's grasp pose and how it may be approached.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct GraspCandidate {
+        /// stamp: observation time; frame_id: world.
+        pub header: std_msgs::Header,
+        /// Object id (may be empty).
+        pub object: String,
+        /// The grasp frame p⁻ (world).
+        pub pose: Pose,
+        /// `AXIS_*`: the candidate's axis the tool aligns with (the grasp may turn about it).
+        pub free_axis: u8,
+        /// `AXIS_*`: the candidate's axis the tool approaches along.
+        pub approach_axis: u8,
+        /// Approach-angle interval about the free axis, min (rad).
+        pub angle_min: f64,
+        /// … max (rad).
+        pub angle_max: f64,
+    }
+
+    impl GraspCandidate {
+        /// The candidate frame's x axis.
+        pub const AXIS_X: u8 = 0;
+        /// y axis.
+        pub const AXIS_Y: u8 = 1;
+        /// z axis.
+        pub const AXIS_Z: u8 = 2;
+    }
+    ros_type!(GraspCandidate, "rgf_msgs", "GraspCandidate");
 }
 
 /// The bytes DDS carries for `m` (and an MCAP `cdr` channel holds): the encapsulation

@@ -70,8 +70,17 @@ pub struct InputConfig {
     pub workspace_min: [f64; 3],
     /// Workspace box maximum corner, world frame (m).
     pub workspace_max: [f64; 3],
-    /// Oldest input accepted (s).
+    /// Oldest input accepted (s); an obstacle source older than this is dropped, checked
+    /// every tick.
     pub max_age_s: f64,
+    /// Whether the robot needs fresh perception to pursue a subgoal: without it the loop
+    /// holds (fabric without attractor, still avoiding what is fresh). Default true.
+    #[serde(default = "yes")]
+    pub obstacles_required: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// `[ros]`.

@@ -4,6 +4,8 @@
 
 use super::config::{InputConfig, LoopConfig};
 use super::input::{check_obstacles, check_subgoal, Input, InputLimits, Subgoal};
+use super::limits::CommandLimits;
+use super::sources::ObstacleSources;
 use super::stats::LoopStats;
 use crate::fabrics::{self, Fabric, FabricData, Goal, Obstacles, State, StepError};
 use crate::kinematics::{self, Data};
@@ -67,10 +69,15 @@ pub struct Controller {
     /// restored to the first, measured, step. Use [`Controller::ee_position`] for the tool.
     pub data: FabricData<ROBOT_DOF>,
     cfg: LoopConfig,
-    limits: InputLimits,
+    input_limits: InputLimits,
     subgoal: Option<(Subgoal, Time)>,
     last_seq: Option<u64>,
+    /// Every source's latest snapshot, aged and merged into `obstacles` each tick.
+    sources: ObstacleSources,
+    /// The merged set the fabric and governor see this tick.
     obstacles: Obstacles,
+    obstacles_required: bool,
+    limits: CommandLimits,
     mode: Mode,
     stop_reason: Option<StopReason>,
     cmd: V9,
@@ -81,6 +88,8 @@ pub struct Controller {
     pub last_step_error: Option<StepError>,
     /// Factor the braking governor applied to the last command (1 = not limited).
     pub last_speed_scale: f64,
+    /// Factor the command limits applied to the last command (1 = inside every limit).
+    pub last_limit_scale: f64,
     /// Kinematics workspace of the braking governor (the fabric's stays untouched).
     gov_kin: Data<ROBOT_DOF>,
     /// Tool-frame origin at the last measured state (world, m).
@@ -97,19 +106,23 @@ impl Controller {
     ) -> Self {
         let data = FabricData::new(&model);
         let gov_kin = Data::new(&model);
+        let limits = CommandLimits::of_model(&model);
         Self {
             model,
             fabric,
             data,
             cfg,
-            limits: InputLimits {
+            input_limits: InputLimits {
                 workspace_min: input.workspace_min,
                 workspace_max: input.workspace_max,
                 max_age_s: input.max_age_s,
             },
             subgoal: None,
             last_seq: None,
+            sources: ObstacleSources::new(),
             obstacles: Obstacles::new(),
+            obstacles_required: input.obstacles_required,
+            limits,
             mode: Mode::Holding,
             stop_reason: None,
             cmd: V9::zeros(),
@@ -117,9 +130,22 @@ impl Controller {
             stats: LoopStats::new(),
             last_step_error: None,
             last_speed_scale: 1.0,
+            last_limit_scale: 1.0,
             gov_kin,
             ee_measured: nalgebra::Vector3::zeros(),
         }
+    }
+
+    /// The same controller, its commands kept inside `limits` (the drivers'; see
+    /// [`CommandLimits::effective`]). Without this, the model's own limits apply.
+    pub fn with_command_limits(mut self, limits: CommandLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// The limits every command is kept inside.
+    pub fn command_limits(&self) -> &CommandLimits {
+        &self.limits
     }
 
     /// The control period (s).
@@ -160,16 +186,16 @@ impl Controller {
     /// Validates and applies one input; rejected inputs are counted and dropped.
     pub fn handle(&mut self, now: Time, input: Input) {
         match input {
-            Input::Subgoal(s) => match check_subgoal(&s, now, self.last_seq, &self.limits) {
+            Input::Subgoal(s) => match check_subgoal(&s, now, self.last_seq, &self.input_limits) {
                 Ok(()) => {
                     self.last_seq = Some(s.seq);
                     self.subgoal = Some((s, now));
                 }
                 Err(_) => self.stats.rejected_inputs += 1,
             },
-            Input::Obstacles(o) => match check_obstacles(&o, now, &self.limits) {
-                Ok(()) => self.obstacles = o.obstacles,
-                Err(_) => self.stats.rejected_inputs += 1,
+            Input::Obstacles(o) => match check_obstacles(&o, now, &self.input_limits) {
+                Ok(()) if self.sources.accept(o.source, o.stamp, &o.obstacles) => {}
+                _ => self.stats.rejected_inputs += 1,
             },
             Input::Stop => self.begin_stop(StopReason::Requested),
         }
@@ -231,9 +257,16 @@ impl Controller {
         let Ok(s) = state else {
             return self.decelerate();
         };
+        self.merge_obstacles(now, s);
         let mut fresh = self.subgoal.filter(|(sg, received)| {
             now < sg.valid_until && now.secs_since(*received) <= self.cfg.subgoal_timeout_s
         });
+        // Without fresh perception the robot does not know what is in its way: hold (the
+        // fabric still avoids what is fresh, e.g. the peers).
+        if fresh.is_some() && self.obstacles_required && !self.sources.perception_fresh() {
+            self.stats.perception_stale_ticks += 1;
+            fresh = None;
+        }
         // A tool goal inside a box (a table top, a shelf) can only be reached through it,
         // and the fabric's barriers are not proof against an attractor pulling that way:
         // hold instead, and count it.
@@ -291,7 +324,13 @@ impl Controller {
             Ok(c) => {
                 let scale = self.braking_scale(&V9::from(s.q), &c.velocity);
                 self.last_speed_scale = scale;
-                self.cmd = c.velocity * scale;
+                // Last: inside every driver's limit, in its own frame, by one factor.
+                let limit = self.limits.scale(&(c.velocity * scale), s.q[2]);
+                if limit < 1.0 {
+                    self.stats.limited_ticks += 1;
+                }
+                self.last_limit_scale = limit;
+                self.cmd = c.velocity * (scale * limit);
                 self.last_step_error = None;
                 self.cmd.into()
             }
@@ -302,6 +341,28 @@ impl Controller {
                 self.cmd = fabrics::decelerate(&self.model, &self.cmd, dt);
                 self.cmd.into()
             }
+        }
+    }
+
+    /// Ages the obstacle sources and merges the fresh ones into the fabric's set, nearest
+    /// to the robot's collision spheres at the measured state first (see
+    /// [`super::sources`]).
+    fn merge_obstacles(&mut self, now: Time, s: &RobotState) {
+        self.stats.stale_sources +=
+            u64::from(self.sources.expire(now, self.input_limits.max_age_s));
+        let (model, kin) = (&self.model, &mut self.gov_kin);
+        kinematics::forward(model, kin, &V9::from(s.q), &V9::from(s.qd));
+        let kin = &*kin;
+        let spheres = || {
+            model.spheres().iter().map(move |sp| {
+                let f = kin.frame(sp.frame);
+                (f.position + f.rotation * sp.center, sp.radius)
+            })
+        };
+        let dropped = self.sources.merge(&mut self.obstacles, spheres);
+        if dropped > 0 {
+            self.stats.obstacles_dropped += u64::from(dropped);
+            self.stats.obstacles_dropped_max = self.stats.obstacles_dropped_max.max(dropped);
         }
     }
 

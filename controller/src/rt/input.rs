@@ -4,6 +4,7 @@
 //!
 //! Times are [`Time`] on the loop's monotonic clock; the bridge converts ROS stamps.
 
+use super::sources::Source;
 use crate::fabrics::{Obstacle, MAX_OBSTACLES};
 use heapless::spsc::Queue;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -46,9 +47,12 @@ impl Subgoal {
     }
 }
 
-/// A snapshot of the obstacles (replaces the previous one).
+/// A snapshot of one source's obstacles (replaces that source's previous one; see
+/// [`super::sources`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObstacleSet {
+    /// Which source: perception or a peer robot.
+    pub source: Source,
     /// When it was observed (loop clock).
     pub stamp: Time,
     /// The obstacles.
@@ -150,7 +154,7 @@ pub fn check_obstacles(o: &ObstacleSet, now: Time, lim: &InputLimits) -> Result<
 }
 
 /// Capacity of the input queue (one slot is kept free by the SPSC design).
-pub const INPUT_QUEUE: usize = 16;
+pub const INPUT_QUEUE: usize = 32;
 /// The input queue.
 pub type InputQueue = Queue<Input, INPUT_QUEUE>;
 

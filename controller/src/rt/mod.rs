@@ -7,9 +7,13 @@ pub mod clock;
 pub mod config;
 pub mod controller;
 pub mod input;
+pub mod limits;
 pub mod run;
+pub mod sources;
 pub mod stats;
 
 pub use controller::{Controller, Mode, StopReason};
 pub use input::{Input, ObstacleSet, Subgoal};
-pub use run::{run_loop, LoopReport, RunOptions, Telemetry};
+pub use limits::CommandLimits;
+pub use run::{loop_body, run_loop, BodyOutcome, LoopReport, RunOptions, Telemetry};
+pub use sources::{ObstacleSources, Source, MAX_PEERS};

@@ -6,7 +6,7 @@ use super::controller::{Controller, Mode, StopReason};
 use super::input::Input;
 use heapless::spsc::{Consumer, Producer};
 use rgf_hal::error::Error as _;
-use rgf_hal::{Clock, Robot, RobotState, Time, ROBOT_DOF};
+use rgf_hal::{Clock, ErrorKind, Robot, RobotState, Time, ROBOT_DOF};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -59,6 +59,14 @@ pub struct LoopReport {
     pub rejected_inputs: u64,
     /// Ticks held because the subgoal lay inside a box obstacle.
     pub goal_inside_obstacle_ticks: u64,
+    /// Ticks held because perception was stale (`[input] obstacles_required`).
+    pub perception_stale_ticks: u64,
+    /// Obstacle sources dropped for age.
+    pub stale_sources: u64,
+    /// Obstacles left out for capacity, summed over ticks (the farthest from the robot).
+    pub obstacles_dropped: u64,
+    /// Ticks whose command the drivers' velocity limits scaled down.
+    pub limited_ticks: u64,
     /// Fabric step errors answered with a deceleration.
     pub step_errors: u64,
     /// HAL write errors.
@@ -76,6 +84,45 @@ pub struct RunOptions<'a> {
     pub stop: &'a AtomicBool,
     /// Whether the clock is simulated (for the report).
     pub sim_time: bool,
+}
+
+/// What one pass of the loop body did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyOutcome {
+    /// The state read, if the read succeeded.
+    pub state: Option<RobotState>,
+    /// The command written.
+    pub command: [f64; ROBOT_DOF],
+    /// The HAL's read error, if any (the controller is stopping).
+    pub read_error: Option<ErrorKind>,
+    /// The HAL's write error, if any (the controller is stopping).
+    pub write_error: Option<ErrorKind>,
+}
+
+/// The loop body, shared by [`run_loop`] and the simulator: the pending inputs in, read
+/// the HAL, one controller tick, write the command. A read or write error starts the
+/// controlled stop, exactly as on the robot. Allocation-free.
+pub fn loop_body<R: Robot>(
+    ctrl: &mut Controller,
+    robot: &mut R,
+    now: Time,
+    inputs: &mut dyn FnMut() -> Option<Input>,
+) -> BodyOutcome {
+    while let Some(input) = inputs() {
+        ctrl.handle(now, input);
+    }
+    let read = robot.read(now).map_err(|e| e.kind());
+    let command = ctrl.tick(now, read.as_ref().map_err(|k| *k));
+    let write_error = robot.write(now, &command).err().map(|e| e.kind());
+    if let Some(k) = write_error {
+        ctrl.begin_stop(StopReason::Hal(k));
+    }
+    BodyOutcome {
+        state: read.as_ref().ok().copied(),
+        command,
+        read_error: read.err(),
+        write_error,
+    }
 }
 
 /// Runs the loop until the controller is stopped. The HAL must be active; lifecycle
@@ -111,17 +158,13 @@ pub fn run_loop<R: Robot, C: Clock>(
             }
         }
         hook(wake, ctrl);
-        while let Some(input) = inputs.dequeue() {
-            ctrl.handle(wake, input);
+        let out = loop_body(ctrl, robot, wake, &mut || inputs.dequeue());
+        if let Some(s) = out.state {
+            state = s;
         }
-        let read = robot.read(wake).map_err(|e| e.kind());
-        if let Ok(s) = &read {
-            state = *s;
-        }
-        let cmd = ctrl.tick(wake, read.as_ref().map_err(|k| *k));
-        if let Err(e) = robot.write(wake, &cmd) {
+        let cmd = out.command;
+        if out.write_error.is_some() {
             write_errors += 1;
-            ctrl.begin_stop(StopReason::Hal(e.kind()));
         }
         if matches!(ctrl.mode(), Mode::Running | Mode::Holding) {
             min_clearance = min_clearance.min(ctrl.data.min_clearance);
@@ -182,6 +225,10 @@ pub fn run_loop<R: Robot, C: Clock>(
             .unwrap_or_else(|| "none".into()),
         rejected_inputs: s.rejected_inputs,
         goal_inside_obstacle_ticks: s.goal_inside_obstacle_ticks,
+        perception_stale_ticks: s.perception_stale_ticks,
+        stale_sources: s.stale_sources,
+        obstacles_dropped: s.obstacles_dropped,
+        limited_ticks: s.limited_ticks,
         step_errors: s.step_errors,
         write_errors,
         sim_time: opts.sim_time,

@@ -90,6 +90,16 @@ pub struct LoopStats {
     /// Ticks held because the subgoal's position lay inside a box obstacle (a table,
     /// a shelf): reaching it would push the robot through the box.
     pub goal_inside_obstacle_ticks: u64,
+    /// Ticks held because perception was stale (`[input] obstacles_required`).
+    pub perception_stale_ticks: u64,
+    /// Obstacle sources dropped for age (`input.max_age_s`), checked every tick.
+    pub stale_sources: u64,
+    /// Obstacles left out of the fabric's set for capacity, summed over ticks.
+    pub obstacles_dropped: u64,
+    /// The most left out in one tick.
+    pub obstacles_dropped_max: u32,
+    /// Ticks whose command the drivers' limits scaled down.
+    pub limited_ticks: u64,
 }
 
 impl LoopStats {
@@ -104,6 +114,11 @@ impl LoopStats {
             step_errors: 0,
             telemetry_dropped: 0,
             goal_inside_obstacle_ticks: 0,
+            perception_stale_ticks: 0,
+            stale_sources: 0,
+            obstacles_dropped: 0,
+            obstacles_dropped_max: 0,
+            limited_ticks: 0,
         }
     }
 }

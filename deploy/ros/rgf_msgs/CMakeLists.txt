@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Obstacle.msg"
   "msg/ObstacleArray.msg"
   "msg/CollisionSpheres.msg"
+  "msg/GraspCandidate.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -8,6 +8,7 @@
 
 use clap::Parser;
 use rgf_controller::app::Setup;
+use rgf_controller::proxies::proxy_spheres;
 use rgf_planner::sim::{batch, plot, record, run, Mode, Scenario, SimConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,20 +44,13 @@ struct Args {
     /// Controller config (robot model, HAL/mock settings, fabric parameters).
     #[arg(long, default_value = "deploy/dinova/controller.toml")]
     config: PathBuf,
-    /// Planner config (checked whole); `rgf-sim` takes its `[safety]` (the solver settings
-    /// are the simulator's: one thread, the budget and iterations below).
+    /// Planner config (`planner.toml`, as the node reads it; the simulator runs it without
+    /// the wall budget — `[solver] max_iter` bounds a solve — and counts cycles over it).
     #[arg(long, default_value = "deploy/dinova/planner.toml")]
     planner_config: PathBuf,
     /// Worker threads of a batch.
     #[arg(long, default_value_t = 2)]
     threads: usize,
-    /// Planner wall budget per solve (ms); far above any solve so that it never binds and
-    /// runs stay deterministic under load.
-    #[arg(long, default_value_t = 2000)]
-    planner_budget_ms: u64,
-    /// Planner SQP iterations per start.
-    #[arg(long, default_value_t = 30)]
-    planner_max_iter: u32,
     /// With --batch: also print every run's result as one JSON line on stderr.
     #[arg(long)]
     runs_jsonl: bool,
@@ -80,19 +74,14 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let safety = match rgf_planner::config::NodeConfig::load(&a.planner_config) {
-        Ok(c) => c.safety,
+    let node = match rgf_planner::config::NodeConfig::load(&a.planner_config) {
+        Ok(c) => c,
         Err(e) => {
             eprintln!("rgf-sim: {e}");
             return ExitCode::from(2);
         }
     };
-    let mut cfg = SimConfig {
-        moving_obstacle_horizon_s: safety.moving_obstacle_horizon_s,
-        ..SimConfig::default()
-    };
-    cfg.planner.settings.time_budget = std::time::Duration::from_millis(a.planner_budget_ms);
-    cfg.planner.settings.max_iter = a.planner_max_iter;
+    let mut cfg = SimConfig::new(node);
     let wall = Instant::now();
     let runs = match a.batch {
         Some(n) => {
@@ -100,9 +89,16 @@ fn main() -> ExitCode {
             batch::run_batch(&setup, &cfg, &scenario, a.mode, a.seed, n, a.threads)
         }
         None => {
-            let proxies = run::proxy_spheres(&setup.model);
+            let proxies = proxy_spheres(&setup.model);
             let scene = scenario.instantiate(a.seed);
-            vec![run::run(&setup, &proxies, &cfg, &scene, a.mode)]
+            run::run(&setup, &proxies, &cfg, &scene, a.mode).map(|r| vec![r])
+        }
+    };
+    let runs = match runs {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("rgf-sim: {e}");
+            return ExitCode::from(2);
         }
     };
     let wall = wall.elapsed().as_secs_f64();
@@ -173,6 +169,7 @@ fn main() -> ExitCode {
             match first.success {
                 1 => "success",
                 -1 => "collision",
+                -3 => "stopped by a HAL fault",
                 _ => "not reached / deadlock",
             },
             first.sim_time_s,

@@ -1,9 +1,11 @@
 //! Seeded batches: runs seeds S, S+1, …, S+N−1 on worker threads (results in seed order,
 //! each run deterministic), and summarizes them.
 
-use super::run::{self, Mode, Proxy, RunResult, SimConfig};
+use super::result::RunResult;
+use super::run::{self, Mode, SimConfig};
 use super::scenario::Scenario;
 use rgf_controller::app::Setup;
+use rgf_controller::proxies::{proxy_spheres, Proxy};
 use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -17,10 +19,11 @@ pub fn run_batch(
     seed: u64,
     n: usize,
     threads: usize,
-) -> Vec<RunResult> {
-    let proxies: Vec<Proxy> = run::proxy_spheres(&setup.model);
+) -> Result<Vec<RunResult>, String> {
+    let proxies: Vec<Proxy> = proxy_spheres(&setup.model);
     let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<RunResult>>> = Mutex::new((0..n).map(|_| None).collect());
+    let out: Mutex<Vec<Option<Result<RunResult, String>>>> =
+        Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..threads.max(1) {
             s.spawn(|| loop {
@@ -37,9 +40,9 @@ pub fn run_batch(
         }
     });
     out.into_inner()
-        .unwrap_or_default()
+        .map_err(|_| "a batch worker panicked".to_string())?
         .into_iter()
-        .flatten()
+        .map(|r| r.unwrap_or_else(|| Err("a run did not finish".into())))
         .collect()
 }
 
@@ -92,6 +95,15 @@ pub struct Summary {
     pub collision_runs: usize,
     /// Runs without collision in which some robot did not grasp.
     pub deadlock_runs: usize,
+    /// Runs without collision in which some robot's loop was stopped by a HAL fault (the
+    /// drivers refused a command or failed): on the robot the controller would have ended.
+    pub hal_fault_runs: usize,
+    /// Controller ticks whose command the drivers' limits scaled down, over all robots.
+    pub limited_ticks: u64,
+    /// Obstacles the controllers left out for capacity, over all robots and ticks.
+    pub obstacles_dropped: u64,
+    /// Planner cycles over the deployed wall budget (`[solver] time_budget_ms`).
+    pub planner_over_budget: usize,
     /// Robots over all runs.
     pub robot_runs: usize,
     /// Fraction of robots (over all runs) with success 1.
@@ -134,6 +146,7 @@ pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall
     let ok = runs.iter().filter(|r| r.success == 1).count();
     let coll = runs.iter().filter(|r| r.success == -1).count();
     let dead = runs.iter().filter(|r| r.success == -2).count();
+    let fault = runs.iter().filter(|r| r.success == -3).count();
     let robots: Vec<_> = runs.iter().flat_map(|r| r.robots.iter()).collect();
     let mut ttg: Vec<f64> = robots
         .iter()
@@ -204,6 +217,10 @@ pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall
         },
         collision_runs: coll,
         deadlock_runs: dead,
+        hal_fault_runs: fault,
+        limited_ticks: robots.iter().map(|r| r.controller_limited_ticks).sum(),
+        obstacles_dropped: robots.iter().map(|r| r.controller_obstacles_dropped).sum(),
+        planner_over_budget: robots.iter().map(|r| r.planner_over_budget).sum(),
         robot_runs: robots.len(),
         robot_success_rate: if robots.is_empty() {
             0.0

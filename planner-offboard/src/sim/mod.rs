@@ -10,8 +10,11 @@
 pub mod batch;
 pub mod plot;
 pub mod record;
+pub mod result;
 pub mod run;
 pub mod scenario;
+pub mod world;
 
-pub use run::{Mode, RunResult, SimConfig};
+pub use result::RunResult;
+pub use run::{Mode, SimConfig};
 pub use scenario::{Scenario, Scene};

@@ -3,7 +3,7 @@
 //! candidates (grey arrows) and the adapted grasps the controller was given (coloured
 //! arrows) — and a clearance-over-time panel per robot.
 
-use super::run::RunResult;
+use super::result::RunResult;
 use super::scenario::Scene;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use plotters::prelude::*;

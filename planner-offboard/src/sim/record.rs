@@ -11,7 +11,7 @@
 //! ros2-client's CDR encoder (`msgs::to_cdr`), with their `.msg` definitions as schemas
 //! (`msgs::definitions`) — the bytes a live topic carries.
 
-use super::run::RunResult;
+use super::result::RunResult;
 use super::scenario::{PersonShape, Scene};
 use rgf_controller::model::Model;
 use rgf_controller::ros::msgs::builtin::Time;

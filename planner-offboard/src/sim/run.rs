@@ -1,27 +1,43 @@
-//! One simulated run of a scene: every robot is a mock HAL (the real drivers over simulated
-//! devices) driven by its own 25 Hz [`Controller`] (the RT loop's tick logic) and, in the
-//! RGF modes, its own 10 Hz [`RecedingPlanner`]. Decentralized: a robot learns about the
-//! others only from the collision spheres they publish (a coarse proxy set per robot,
-//! with velocities), never from their plans. Time is simulated (20 ms grid), so a run is
-//! deterministic for its seed and runs much faster than real time.
+//! One simulated run of a scene, running the robot's own code paths on simulated time:
 //!
-//! Ground truth (for the metrics) uses every collision sphere of the robot model against
-//! the exact shapes: table boxes, person capsules/spheres, static spheres and every sphere
-//! of every other robot.
+//! * the world publishes what perception would ([`super::world`]: an `rgf_msgs/ObstacleArray`
+//!   and each object's `rgf_msgs/GraspCandidate`); every robot publishes its proxy spheres
+//!   through the bridge's [`proxies_msg`];
+//! * each robot's planner is the node's [`PlannerCycle`] (10 Hz, `planner.toml`), fed those
+//!   messages; its plan becomes the node's `rgf_msgs/Subgoal` ([`subgoal_msg`]); no plan,
+//!   nothing sent;
+//! * each robot's controller gets its inputs through the bridge's conversions
+//!   ([`convert::obstacles`], [`convert::peer_spheres`], [`convert::subgoal`],
+//!   [`convert::snapshot`]) and runs the RT loop's own body ([`loop_body`]: read the mock HAL
+//!   — the real drivers over simulated devices —, tick, write) at 25 Hz. A HAL fault stops
+//!   the robot's loop as on the robot; the run reports it as that robot's outcome.
+//!
+//! Decentralized: a robot knows the others only from their published spheres. Time is
+//! simulated (20 ms grid) and the planner runs without its wall budget (`max_iter` bounds
+//! it; cycles over the budget are counted), so a run is deterministic for its seed.
+//!
+//! Ground truth (the metrics) uses every collision sphere of the robot model against the
+//! exact shapes: tables, people, static spheres and every sphere of every other robot.
 
-use super::scenario::{PersonShape, Scene};
-use crate::problem::Obstacle as PlanObstacle;
-use crate::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState as PlanState};
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use super::result::{percentile, Hold, RobotResult, RunResult, Sample};
+use super::scenario::Scene;
+use super::world::{candidate_msg, time_map, World};
+use crate::config::NodeConfig;
+use crate::cycle::{candidate_from_msg, subgoal_msg, PlannerCycle};
+use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
 use rgf_controller::app::Setup;
-use rgf_controller::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
-use rgf_controller::rt::{Controller, Input, ObstacleSet, Subgoal};
-use rgf_hal::error::Error as _;
+use rgf_controller::proxies::Proxy;
+use rgf_controller::ros::convert::{self, proxies_msg};
+use rgf_controller::ros::msgs::rgf::{CollisionSpheres, Subgoal as SubgoalMsg};
+use rgf_controller::ros::msgs::std_msgs::Header;
+use rgf_controller::rt::input::InputLimits;
+use rgf_controller::rt::{loop_body, Controller, Input, Source};
 use rgf_hal::mock::MockRobot;
-use rgf_hal::{Clock, Lifecycle, Robot, RobotState, SimClock, Time};
+use rgf_hal::{Clock, Lifecycle, RobotState, SimClock, Time};
 use serde::Serialize;
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 /// How the controller's subgoal is chosen.
@@ -51,235 +67,30 @@ impl Mode {
 /// Simulator settings shared by every run.
 #[derive(Debug, Clone)]
 pub struct SimConfig {
-    /// Planner problem template (angle interval is set per object).
-    pub planner: PlannerConfig,
-    /// Planner rate (Hz); must divide the 50 Hz simulation grid.
-    pub planner_hz: f64,
+    /// The planner's config (`planner.toml`, as the node reads it).
+    pub node: NodeConfig,
     /// Look-ahead distance of `rgf-waypoints` (m).
     pub waypoint_lookahead_m: f64,
-    /// Radius of another robot's chassis in the planner (m), centred on its chassis_link.
-    pub planner_robot_chassis_r: f64,
-    /// Radius of another robot's wrist in the planner (m), centred on its upper_wrist_link.
-    pub planner_robot_wrist_r: f64,
     /// Keep the per-tick trace (plots, MCAP).
     pub trace: bool,
-    /// The planner's speed-and-separation horizon (s, `[safety]` of planner.toml): people
-    /// are planned around at their protective radius (see [`crate::separation`]).
-    pub moving_obstacle_horizon_s: f64,
 }
 
-impl Default for SimConfig {
-    fn default() -> Self {
-        let mut planner = PlannerConfig::default();
-        // One thread (deterministic multi-start order), iteration-bounded: the wall budget
-        // (2 s) is far above any cycle seen (0.36 s at worst) so that it never binds and a
-        // seed gives the same run on any machine and under any load. (At 150 ms it bound on
-        // a few pathological cycles and deadlock-3 seed 54 succeeded or stalled depending on
-        // the machine's load.)
-        planner.settings.threads = 1;
-        planner.settings.time_budget = Duration::from_millis(2000);
-        planner.settings.max_iter = 30;
+impl SimConfig {
+    /// The simulator on a planner config.
+    pub fn new(node: NodeConfig) -> Self {
         Self {
-            planner,
-            planner_hz: 10.0,
+            node,
             waypoint_lookahead_m: 0.3,
-            planner_robot_chassis_r: 0.7,
-            planner_robot_wrist_r: 0.2,
             trace: true,
-            moving_obstacle_horizon_s: 0.0,
         }
     }
-}
 
-/// A coarse sphere a robot publishes about itself (bounding sphere of some of its model
-/// spheres, in a link frame).
-#[derive(Debug, Clone, Copy)]
-pub struct Proxy {
-    /// Frame index.
-    pub frame: usize,
-    /// Centre in the frame.
-    pub center: Vector3<f64>,
-    /// Radius.
-    pub radius: f64,
-}
-
-/// The published sphere set: per link, the bounding sphere of its collision spheres; a
-/// link whose bounding sphere is larger than 0.25 m is split in two along its longest axis.
-pub fn proxy_spheres(model: &Model<9>) -> Vec<Proxy> {
-    let mut frames: Vec<usize> = model.spheres().iter().map(|s| s.frame).collect();
-    frames.dedup();
-    let mut out = Vec::new();
-    let bound = |idx: &[usize]| -> Proxy {
-        let sp = model.spheres();
-        let c = idx.iter().map(|&i| sp[i].center).sum::<Vector3<f64>>() / idx.len() as f64;
-        let r = idx
-            .iter()
-            .map(|&i| (sp[i].center - c).norm() + sp[i].radius)
-            .fold(0.0, f64::max);
-        Proxy {
-            frame: sp[idx[0]].frame,
-            center: c,
-            radius: r,
-        }
-    };
-    for f in frames {
-        let idx: Vec<usize> = (0..model.spheres().len())
-            .filter(|&i| model.spheres()[i].frame == f)
-            .collect();
-        let b = bound(&idx);
-        if b.radius > 0.25 && idx.len() >= 2 {
-            let sp = model.spheres();
-            let spread = |k: usize| {
-                let v: Vec<f64> = idx.iter().map(|&i| sp[i].center[k]).collect();
-                v.iter().cloned().fold(f64::MIN, f64::max)
-                    - v.iter().cloned().fold(f64::MAX, f64::min)
-            };
-            let k = (0..3)
-                .max_by(|&a, &b| spread(a).total_cmp(&spread(b)))
-                .unwrap_or(0);
-            let (lo, hi): (Vec<usize>, Vec<usize>) =
-                idx.iter().partition(|&&i| sp[i].center[k] < b.center[k]);
-            for part in [lo, hi] {
-                if !part.is_empty() {
-                    out.push(bound(&part));
-                }
-            }
-        } else {
-            out.push(b);
-        }
-    }
-    out
-}
-
-/// One trace sample of one robot (one controller tick).
-#[derive(Debug, Clone, Serialize)]
-pub struct Sample {
-    /// Time since start (s).
-    pub t: f64,
-    /// Joint positions.
-    pub q: [f64; 9],
-    /// Joint velocities.
-    pub qd: [f64; 9],
-    /// Tool-frame position.
-    pub ee: [f64; 3],
-    /// Tool-frame orientation [x, y, z, w].
-    pub ee_quat: [f64; 4],
-    /// Current subgoal position, if any.
-    pub subgoal: Option<[f64; 3]>,
-    /// Current subgoal orientation [x, y, z, w], if any.
-    pub subgoal_quat: Option<[f64; 4]>,
-    /// True clearance to the nearest thing (m).
-    pub clearance: f64,
-}
-
-/// Per-robot outcome and metrics of a run.
-#[derive(Debug, Clone, Serialize)]
-pub struct RobotResult {
-    /// Namespace.
-    pub namespace: String,
-    /// 1 grasped with clearance >= 0, -1 collision, -2 not reached / deadlock.
-    pub success: i32,
-    /// First time the grasp held, as commanded: tool at the object within the position
-    /// tolerance, aligned, approach inside the object's interval and within the angle
-    /// tolerance of the subgoal's approach (s).
-    pub time_to_grasp_s: Option<f64>,
-    /// First time a valid grasp pose held, whatever the subgoal (the approach anywhere in
-    /// the object's interval): a controller that ends at the object in another pose than
-    /// the one it was sent counts here but not as a success (s).
-    pub any_pose_grasp_s: Option<f64>,
-    /// Smallest true clearance to anything (m).
-    pub min_clearance_m: f64,
-    /// … to tables.
-    pub min_clearance_table_m: f64,
-    /// … to other robots.
-    pub min_clearance_robots_m: f64,
-    /// … to people and static spheres.
-    pub min_clearance_obstacles_m: f64,
-    /// Tool-frame path length (m).
-    pub ee_path_length_m: f64,
-    /// Base path length (m).
-    pub base_path_length_m: f64,
-    /// Final tool-to-grasp-point distance (m).
-    pub final_position_error_m: f64,
-    /// Final angle between the tool's approach axis and the candidate's (rad).
-    pub final_tool_angle_rad: f64,
-    /// Planner cycles run.
-    pub planner_cycles: usize,
-    /// Cycles without a solution (the previous subgoal was kept).
-    pub planner_failures: usize,
-    /// Planner solve wall time, median (ms).
-    pub planner_solve_ms_p50: Option<f64>,
-    /// … 95th percentile (ms).
-    pub planner_solve_ms_p95: Option<f64>,
-    /// … max (ms).
-    pub planner_solve_ms_max: Option<f64>,
-    /// Inputs the controller rejected.
-    pub controller_rejected_inputs: u64,
-    /// Fabric steps that failed (answered with a deceleration).
-    pub controller_step_errors: u64,
-    /// Controller tick wall time (fabric step + input checks), median (µs).
-    pub controller_step_us_p50: f64,
-    /// … max (µs).
-    pub controller_step_us_max: f64,
-    /// Approach angle of the subgoal w.r.t. the candidate at the first subgoal (rad).
-    pub grasp_angle_first_rad: Option<f64>,
-    /// … at the end (rad).
-    pub grasp_angle_final_rad: Option<f64>,
-    /// Total variation of the approach angle over the run (rad).
-    pub grasp_angle_variation_rad: f64,
-    /// (t, angle) at every planner cycle (rad); empty in batch results.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub grasp_angle_series: Vec<(f64, f64)>,
-}
-
-/// Everything a run produced.
-#[derive(Debug, Clone, Serialize)]
-pub struct RunResult {
-    /// Scenario name.
-    pub scenario: String,
-    /// Mode.
-    pub mode: Mode,
-    /// Seed.
-    pub seed: u64,
-    /// 1 if every robot grasped, -1 if any collided, -2 otherwise.
-    pub success: i32,
-    /// Simulated time (s).
-    pub sim_time_s: f64,
-    /// Wall time (s).
-    pub wall_time_s: f64,
-    /// When the last person stopped (s), if any person.
-    pub people_stop_s: Option<f64>,
-    /// Per robot.
-    pub robots: Vec<RobotResult>,
-    /// Per-robot trace (not serialized).
-    #[serde(skip)]
-    pub trace: Vec<Vec<Sample>>,
-    /// People positions [x, y] per robot-trace sample time (not serialized).
-    #[serde(skip)]
-    pub people_trace: Vec<Vec<[f64; 2]>>,
-}
-
-/// A condition that must hold for `hold_s` without a break; `at` is when it began to hold
-/// that long (s), and once set it stays.
-#[derive(Debug, Clone, Copy, Default)]
-struct Hold {
-    since: Option<f64>,
-    at: Option<f64>,
-}
-
-impl Hold {
-    fn update(&mut self, ok: bool, t: f64, hold_s: f64) {
-        if self.at.is_some() {
-            return;
-        }
-        if ok {
-            let since = *self.since.get_or_insert(t);
-            if t - since >= hold_s - 1e-9 {
-                self.at = Some(since);
-            }
-        } else {
-            self.since = None;
-        }
+    /// The planner config the simulator runs: the node's, without the wall budget (a
+    /// solve is bounded by `solver.max_iter`; the deployed budget is only measured).
+    fn sim_node(&self) -> NodeConfig {
+        let mut n = self.node.clone();
+        n.solver.time_budget_ms = 60_000;
+        n
     }
 }
 
@@ -287,15 +98,16 @@ struct Bot {
     ns: String,
     hw: MockRobot,
     ctrl: Controller,
-    planner: Option<RecedingPlanner>,
+    cycle: Option<PlannerCycle>,
     kin: Data<9>,
     object: usize,
     state: RobotState,
-    proxies: Vec<(Vector3<f64>, f64)>,
-    proxy_vel: Vec<Vector3<f64>>,
-    pending: Option<([f64; 3], Matrix3<f64>)>,
+    published: CollisionSpheres,
+    pending: Option<SubgoalMsg>,
     current: Option<([f64; 3], Matrix3<f64>)>,
     seq: u64,
+    last_seq: Option<u64>,
+    fault: Option<(String, f64)>,
     /// Grasped as commanded.
     grasp: Hold,
     /// The looser criterion: a valid grasp pose anywhere in the object's interval.
@@ -305,6 +117,9 @@ struct Bot {
     step_us: Vec<f64>,
     cycles: usize,
     failures: usize,
+    over_budget: usize,
+    planner_rejected: usize,
+    last_plan_error: Option<String>,
     angles: Vec<(f64, f64)>,
     min_c: [f64; 3],
     ee_len: f64,
@@ -319,505 +134,444 @@ fn quat_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
     [q.i, q.j, q.k, q.w]
 }
 
-fn quat_wxyz(r: &Matrix3<f64>) -> [f64; 4] {
-    let [x, y, z, w] = quat_xyzw(r);
-    [w, x, y, z]
+fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>, col: usize) -> f64 {
+    a.column(col).dot(&b.column(col)).clamp(-1.0, 1.0).acos()
 }
 
-fn percentile(v: &[f64], p: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
+/// Each robot's new bot: own HAL (own seed, start pose), own controller, own planner.
+fn make_bots(
+    setup: &Setup,
+    cfg: &SimConfig,
+    scene: &Scene,
+    mode: Mode,
+) -> Result<(Vec<Bot>, Time), String> {
+    let mut t_start = Time::ZERO;
+    let mut bots = Vec::new();
+    let node = cfg.sim_node();
+    for (i, r) in scene.robots.iter().enumerate() {
+        let mut hal = setup.hal.clone();
+        hal.mock.seed = hal
+            .mock
+            .seed
+            .wrapping_add(scene.seed.wrapping_mul(1_000_003))
+            .wrapping_add(i as u64 * 7919);
+        if let Some(a) = r.arm {
+            hal.mock.arm.initial_positions = a;
+        }
+        let mut hw = MockRobot::from_config(&hal);
+        let mut clock = SimClock::default();
+        hw.configure(&mut clock)
+            .map_err(|e| format!("{}: mock configure: {e}", r.namespace))?;
+        hw.activate(&mut clock)
+            .map_err(|e| format!("{}: mock activate: {e}", r.namespace))?;
+        hw.base_mut().set_pose(r.start);
+        t_start = t_start.max(clock.now());
+        let cycle = match mode {
+            Mode::Vanilla => None,
+            Mode::Rgf | Mode::RgfWaypoints => {
+                Some(PlannerCycle::new(&node, scene.robots.len() - 1)?)
+            }
+        };
+        bots.push(Bot {
+            ns: r.namespace.clone(),
+            hw,
+            ctrl: setup.controller(),
+            cycle,
+            kin: Data::new(&setup.model),
+            object: r.object,
+            state: RobotState::default(),
+            published: CollisionSpheres::default(),
+            pending: None,
+            current: None,
+            seq: 0,
+            last_seq: None,
+            fault: None,
+            grasp: Hold::default(),
+            any_pose: Hold::default(),
+            trace: Vec::new(),
+            solve_ms: Vec::new(),
+            step_us: Vec::new(),
+            cycles: 0,
+            failures: 0,
+            over_budget: 0,
+            planner_rejected: 0,
+            last_plan_error: None,
+            angles: Vec::new(),
+            min_c: [f64::INFINITY; 3],
+            ee_len: 0.0,
+            base_len: 0.0,
+            last_ee: None,
+            last_base: None,
+            moving_at: 0.0,
+        });
     }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let k = ((s.len() - 1) as f64 * p).round() as usize;
-    Some(s[k])
+    Ok((bots, t_start))
 }
 
-/// Person obstacle shapes at a position.
-fn person_shapes(
-    p: &super::scenario::ScenePerson,
-    xy: [f64; 2],
-) -> Vec<(Shape, Vector3<f64>, f64)> {
-    let r = p.radius;
-    match p.shape {
-        PersonShape::Capsule => vec![(
-            Shape::Capsule {
-                a: Vector3::new(xy[0], xy[1], r),
-                b: Vector3::new(xy[0], xy[1], p.height - r),
-                radius: r,
-            },
-            Vector3::new(xy[0], xy[1], 0.5 * p.height),
-            r,
-        )],
-        PersonShape::Spheres => {
-            let n = ((p.height - 2.0 * r) / r).ceil().max(0.0) as usize + 1;
-            (0..n)
-                .map(|k| {
-                    let z = r + (p.height - 2.0 * r) * k as f64 / (n.max(2) - 1) as f64;
-                    let c = Vector3::new(xy[0], xy[1], z);
-                    (
-                        Shape::Sphere {
-                            center: c,
-                            radius: r,
-                        },
-                        c,
-                        r,
-                    )
-                })
-                .collect()
+/// Forward kinematics at the measured state, and the proxy spheres it publishes.
+fn publish(model: &Model<9>, proxies: &[Proxy], b: &mut Bot, now: Time) {
+    kinematics::forward(
+        model,
+        &mut b.kin,
+        &SVector::from(b.state.q),
+        &SVector::from(b.state.qd),
+    );
+    let header = Header::new(time_map(now).to_ros(now), "world");
+    b.published = proxies_msg(proxies, &b.kin, &b.ns, header);
+}
+
+/// One planner cycle of robot `i` (the node's, on simulated time).
+#[allow(clippy::too_many_arguments)]
+fn plan_cycle(
+    model: &Model<9>,
+    cfg: &SimConfig,
+    scene: &Scene,
+    world: &World,
+    bots: &mut [Bot],
+    i: usize,
+    mode: Mode,
+    t: f64,
+    now: Time,
+) {
+    let stamp = time_map(now).to_ros(now);
+    let obj = &scene.objects[bots[i].object];
+    let peers: Vec<CollisionSpheres> = (0..bots.len())
+        .filter(|&j| j != i)
+        .map(|j| bots[j].published.clone())
+        .collect();
+    let b = &mut bots[i];
+    let validity = cfg.node.cycle.subgoal_validity_s;
+    let constrained = cfg.node.cycle.orientation_constrained;
+    let q = b.state.q;
+    let Some(cycle) = b.cycle.as_mut() else {
+        // Vanilla: the candidate itself, re-sent at the planner's rate.
+        b.seq += 1;
+        let m = subgoal_msg(
+            b.seq,
+            stamp,
+            validity,
+            &obj.position,
+            &obj.rotation,
+            constrained,
+            &q,
+        );
+        b.pending = Some(m);
+        return;
+    };
+    let base = Vector3::new(q[0], q[1], 0.3);
+    let mut refused = usize::from(
+        cycle
+            .take_obstacles(t, &world.perception_msg(stamp), base)
+            .is_err(),
+    );
+    for (k, m) in peers.iter().enumerate() {
+        refused += usize::from(cycle.take_peer(k, t, m).is_err());
+    }
+    b.planner_rejected += refused;
+    let cand = match candidate_from_msg(&candidate_msg(obj, stamp)) {
+        Ok(c) => c,
+        Err(_) => {
+            b.planner_rejected += 1;
+            return;
+        }
+    };
+    let w0 = Instant::now();
+    let res = cycle.plan(t, &q, &cand);
+    let ms = w0.elapsed().as_secs_f64() * 1e3;
+    b.solve_ms.push(ms);
+    b.over_budget += usize::from(ms > cfg.node.solver.time_budget_ms as f64);
+    b.cycles += 1;
+    let sub = match res {
+        Ok(sub) => sub,
+        Err(e) => {
+            // As the node: no subgoal this cycle; the last one expires and the controller
+            // holds.
+            b.failures += 1;
+            b.last_plan_error = Some(e.to_string());
+            return;
+        }
+    };
+    b.angles
+        .push((t, angle_between(&sub.ee_rotation, &obj.rotation, 2)));
+    let mut target = (sub.ee_position, sub.ee_rotation);
+    if mode == Mode::RgfWaypoints {
+        let ee_frame = model.ee_frame();
+        let ee = *b.kin.frame_position(ee_frame);
+        let mut kin = Data::new(model);
+        for wq in &sub.waypoints[1..] {
+            kinematics::forward(model, &mut kin, &SVector::from(*wq), &SVector::zeros());
+            let p = *kin.frame_position(ee_frame);
+            if (p - ee).norm() >= cfg.waypoint_lookahead_m {
+                target = (p, *kin.frame_rotation(ee_frame));
+                break;
+            }
         }
     }
+    b.seq += 1;
+    let m = subgoal_msg(
+        b.seq,
+        stamp,
+        validity,
+        &target.0,
+        &target.1,
+        constrained,
+        &sub.q_final,
+    );
+    b.pending = Some(m);
 }
 
-/// Runs one scene.
+/// The controller inputs robot `i` receives this tick, through the bridge's conversions.
+fn controller_inputs(
+    bots: &mut [Bot],
+    i: usize,
+    world: &World,
+    lim: &InputLimits,
+    now: Time,
+) -> VecDeque<Input> {
+    let map = time_map(now);
+    let mut inputs = VecDeque::new();
+    let perception = world.perception_msg(map.to_ros(now));
+    let peers: Vec<CollisionSpheres> = (0..bots.len())
+        .filter(|&j| j != i)
+        .map(|j| bots[j].published.clone())
+        .collect();
+    let b = &mut bots[i];
+    let mut refused = 0u64;
+    match convert::obstacles(&perception, &map, lim)
+        .and_then(|o| convert::snapshot(Source::Perception, &o, &map, lim))
+    {
+        Ok(s) => inputs.push_back(Input::Obstacles(s)),
+        Err(_) => refused += 1,
+    }
+    for (k, m) in peers.iter().enumerate() {
+        let set = convert::peer_spheres(m, &map, lim)
+            .and_then(|o| convert::snapshot(Source::Peer(k as u8), &o, &map, lim));
+        match set {
+            Ok(s) => inputs.push_back(Input::Obstacles(s)),
+            Err(_) => refused += 1,
+        }
+    }
+    if let Some(m) = b.pending.take() {
+        match convert::subgoal(&m, &map, b.last_seq, lim) {
+            Ok(s) => {
+                b.last_seq = Some(s.seq);
+                b.current = s.rotation().map(|r| (s.position, r));
+                inputs.push_back(Input::Subgoal(s));
+            }
+            Err(_) => refused += 1,
+        }
+    }
+    b.ctrl.stats.rejected_inputs += refused;
+    inputs
+}
+
+/// Runs one scene. `proxies`: the model's published sphere set
+/// ([`rgf_controller::proxies::proxy_spheres`]).
 pub fn run(
     setup: &Setup,
     proxies: &[Proxy],
     cfg: &SimConfig,
     scene: &Scene,
     mode: Mode,
-) -> RunResult {
+) -> Result<RunResult, String> {
     let wall0 = Instant::now();
     let model = &setup.model;
-    let ee_frame = model.ee_frame();
-    let chassis = model.frame_index("chassis_link").expect("dinova model");
-    let wrist = model.frame_index("upper_wrist_link").expect("dinova model");
-    let dt_ctrl = 0.04;
-    let ctrl_every = 2; // 20 ms grid
-    let plan_every = ((50.0 / cfg.planner_hz).round() as u64).max(1);
-    let succ = &scene.success;
-
-    // Robots: own HAL (own seed, start pose), own controller, own planner.
-    let mut t_start = Time::ZERO;
-    let mut bots: Vec<Bot> = scene
-        .robots
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let mut hal = setup.hal.clone();
-            hal.mock.seed = hal
-                .mock
-                .seed
-                .wrapping_add(scene.seed.wrapping_mul(1_000_003))
-                .wrapping_add(i as u64 * 7919);
-            if let Some(a) = r.arm {
-                hal.mock.arm.initial_positions = a;
-            }
-            let mut hw = MockRobot::from_config(&hal);
-            let mut clock = SimClock::default();
-            hw.configure(&mut clock).expect("mock configure");
-            hw.activate(&mut clock).expect("mock activate");
-            hw.base_mut().set_pose(r.start);
-            t_start = t_start.max(clock.now());
-            let planner = (mode != Mode::Vanilla).then(|| {
-                let mut pc = cfg.planner.clone();
-                pc.angle = scene.objects[r.object].angle;
-                RecedingPlanner::dinova(pc).expect("embedded model")
-            });
-            Bot {
-                ns: r.namespace.clone(),
-                hw,
-                ctrl: setup.controller(),
-                planner,
-                kin: Data::new(model),
-                object: r.object,
-                state: RobotState::default(),
-                proxies: vec![(Vector3::zeros(), 0.0); proxies.len()],
-                proxy_vel: vec![Vector3::zeros(); proxies.len()],
-                pending: None,
-                current: None,
-                seq: 0,
-                grasp: Hold::default(),
-                any_pose: Hold::default(),
-                trace: Vec::new(),
-                solve_ms: Vec::new(),
-                step_us: Vec::new(),
-                cycles: 0,
-                failures: 0,
-                angles: Vec::new(),
-                min_c: [f64::INFINITY; 3],
-                ee_len: 0.0,
-                base_len: 0.0,
-                last_ee: None,
-                last_base: None,
-                moving_at: 0.0,
-            }
-        })
-        .collect();
+    let lim = setup.input_limits();
+    let plan_every = ((50.0 / cfg.node.cycle.rate_hz).round() as u64).max(1);
+    let (mut bots, t_start) = make_bots(setup, cfg, scene, mode)?;
     let t0 = t_start + Duration::from_millis(40);
-    // First reads: every robot's state and proxies are known before the first tick.
+    // First reads: every robot's state and spheres are known before the first tick.
     for b in bots.iter_mut() {
-        if let Ok(s) = b.hw.read(t0) {
-            b.state = s;
-        }
-        update_proxies(model, proxies, b, 0.0);
+        b.state = rgf_hal::Robot::read(&mut b.hw, t0)
+            .map_err(|e| format!("{}: first read: {e}", b.ns))?;
+        publish(model, proxies, b, t0);
     }
     let people_stop = scene
         .people
         .iter()
         .map(|p| p.stop_time())
         .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))));
-    let tables: Vec<Obstacle> = scene
-        .tables
-        .iter()
-        .map(|t| {
-            Obstacle::fixed(Shape::Box {
-                center: t.center,
-                rotation: t.rotation(),
-                half_extents: t.half_extents,
-            })
-        })
-        .collect();
-    // Tables for the planner: spheres along the long axis at chassis height.
-    let mut plan_tables: Vec<PlanObstacle> = Vec::new();
-    for t in &scene.tables {
-        let h = t.half_extents;
-        let (long, short, axis) = if h.x >= h.y {
-            (h.x, h.y, t.rotation().column(0).into_owned())
-        } else {
-            (h.y, h.x, t.rotation().column(1).into_owned())
-        };
-        // A stadium inset by 0.15 m on every side (the planner's 0.6 m chassis sphere
-        // reaches 0.17 m beyond the real chassis front): radius short − 0.15, centres on
-        // the long axis up to long − short from the middle (a square table is one sphere).
-        let r = (short - 0.15).max(0.1);
-        let span = (long - short).max(0.0);
-        let n = if span > 0.0 {
-            (2.0 * span / r).ceil() as usize + 1
-        } else {
-            1
-        };
-        for k in 0..n {
-            let s = -span + 2.0 * span * k as f64 / (n - 1).max(1) as f64;
-            let c = Vector3::new(t.center.x, t.center.y, 0.015) + axis * s;
-            plan_tables.push(PlanObstacle {
-                center: [c.x, c.y, c.z],
-                radius: r,
-            });
-        }
-    }
     let mut people_trace: Vec<Vec<[f64; 2]>> = Vec::new();
     let n_steps = (scene.duration_s * 50.0).round() as u64;
     let mut end_t = scene.duration_s;
     for step in 0..=n_steps {
         let t = step as f64 * 0.02;
         let now = t0 + Duration::from_millis(step * 20);
-        let people: Vec<([f64; 2], [f64; 2])> = scene.people.iter().map(|p| p.at(t)).collect();
-
-        // Planner cycles (10 Hz).
+        let world = World::at(scene, t);
         if step % plan_every == 0 {
             for i in 0..bots.len() {
-                if bots[i].grasp.at.is_some() {
-                    continue;
-                }
-                let obj = &scene.objects[bots[i].object];
-                match mode {
-                    Mode::Vanilla => {
-                        bots[i].pending = Some((obj.position.into(), obj.rotation));
-                    }
-                    Mode::Rgf | Mode::RgfWaypoints => {
-                        let own = [bots[i].state.q[0], bots[i].state.q[1]];
-                        let mut obs: Vec<PlanObstacle> = plan_tables.clone();
-                        for (j, o) in bots.iter().enumerate() {
-                            if j == i {
-                                continue;
-                            }
-                            let c = o.kin.frame_position(chassis);
-                            let w = o.kin.frame_position(wrist);
-                            obs.push(PlanObstacle {
-                                center: [c.x, c.y, c.z],
-                                radius: cfg.planner_robot_chassis_r,
-                            });
-                            obs.push(PlanObstacle {
-                                center: [w.x, w.y, w.z],
-                                radius: cfg.planner_robot_wrist_r,
-                            });
-                        }
-                        for (p, (xy, v)) in scene.people.iter().zip(&people) {
-                            // Scenario values are validated finite: the radius exists.
-                            let radius = crate::separation::protective_radius(
-                                p.radius,
-                                [v[0], v[1], 0.0],
-                                cfg.moving_obstacle_horizon_s,
-                            )
-                            .unwrap_or(p.radius);
-                            for z in [0.015, 0.5, 0.9] {
-                                obs.push(PlanObstacle {
-                                    center: [xy[0], xy[1], z],
-                                    radius,
-                                });
-                            }
-                        }
-                        for (c, r) in &scene.spheres {
-                            obs.push(PlanObstacle {
-                                center: [c.x, c.y, c.z],
-                                radius: *r,
-                            });
-                        }
-                        let d = |o: &PlanObstacle| {
-                            (o.center[0] - own[0]).hypot(o.center[1] - own[1]) - o.radius
-                        };
-                        obs.sort_by(|a, b| d(a).total_cmp(&d(b)));
-                        obs.truncate(crate::problem::MAX_OBSTACLES);
-                        let cand = GraspCandidate {
-                            position: obj.position.into(),
-                            orientation: obj.quat_xyzw(),
-                        };
-                        let q = bots[i].state.q;
-                        let b = &mut bots[i];
-                        let Some(planner) = b.planner.as_mut() else {
-                            continue;
-                        };
-                        let w0 = Instant::now();
-                        let res = planner.update(&PlanState { q }, &cand, &obs);
-                        b.solve_ms.push(w0.elapsed().as_secs_f64() * 1e3);
-                        b.cycles += 1;
-                        match res {
-                            Ok(sub) => {
-                                let theta = sub
-                                    .ee_rotation
-                                    .column(2)
-                                    .dot(&obj.rotation.column(2))
-                                    .clamp(-1.0, 1.0)
-                                    .acos();
-                                b.angles.push((t, theta));
-                                let mut target = (sub.ee_position.into(), sub.ee_rotation);
-                                if mode == Mode::RgfWaypoints {
-                                    let ee = *b.kin.frame_position(ee_frame);
-                                    for wq in &sub.waypoints[1..] {
-                                        kinematics::forward(
-                                            model,
-                                            &mut b.kin,
-                                            &nalgebra::SVector::from(*wq),
-                                            &nalgebra::SVector::zeros(),
-                                        );
-                                        let p = *b.kin.frame_position(ee_frame);
-                                        if (p - ee).norm() >= cfg.waypoint_lookahead_m {
-                                            target = (p.into(), *b.kin.frame_rotation(ee_frame));
-                                            break;
-                                        }
-                                    }
-                                    // Restore the kinematics of the measured state.
-                                    kinematics::forward(
-                                        model,
-                                        &mut b.kin,
-                                        &nalgebra::SVector::from(b.state.q),
-                                        &nalgebra::SVector::from(b.state.qd),
-                                    );
-                                }
-                                b.pending = Some(target);
-                            }
-                            Err(e) => {
-                                if std::env::var_os("RGF_SIM_DEBUG").is_some() && b.failures == 0 {
-                                    let p = planner.problem(&PlanState { q }, &cand, &obs);
-                                    eprintln!(
-                                        "{}: {e}\n{}",
-                                        b.ns,
-                                        serde_json::to_string(&p).unwrap_or_default()
-                                    );
-                                }
-                                // As the planner node: no subgoal this cycle; the last one
-                                // expires and the controller holds.
-                                b.failures += 1;
-                            }
-                        }
-                    }
+                if bots[i].grasp.at.is_none() && bots[i].fault.is_none() {
+                    plan_cycle(model, cfg, scene, &world, &mut bots, i, mode, t, now);
                 }
             }
         }
-
-        if step % ctrl_every != 0 {
+        if step % 2 != 0 {
             continue;
         }
-        // Controller ticks (25 Hz): the obstacle snapshot each robot sees.
-        let mut world: Vec<Obstacle> = tables.clone();
-        for (c, r) in &scene.spheres {
-            world.push(Obstacle::fixed(Shape::Sphere {
-                center: *c,
-                radius: *r,
-            }));
-        }
-        for (p, (xy, v)) in scene.people.iter().zip(&people) {
-            for (shape, _, _) in person_shapes(p, *xy) {
-                world.push(Obstacle {
-                    shape,
-                    velocity: Vector3::new(v[0], v[1], 0.0),
-                    acceleration: Vector3::zeros(),
-                });
-            }
-        }
-        let published: Vec<Vec<Obstacle>> = bots
-            .iter()
-            .map(|b| {
-                b.proxies
-                    .iter()
-                    .zip(&b.proxy_vel)
-                    .map(|((c, r), v)| Obstacle {
-                        shape: Shape::Sphere {
-                            center: *c,
-                            radius: *r,
-                        },
-                        velocity: *v,
-                        acceleration: Vector3::zeros(),
-                    })
-                    .collect()
-            })
-            .collect();
         for i in 0..bots.len() {
+            if bots[i].fault.is_some() {
+                continue; // the loop has ended; the drivers' own timeouts stop the devices
+            }
+            let mut inputs = controller_inputs(&mut bots, i, &world, &lim, now);
             let b = &mut bots[i];
-            let base = Vector3::new(b.state.q[0], b.state.q[1], 0.3);
-            let mut obs: Vec<Obstacle> = world.clone();
-            for (j, p) in published.iter().enumerate() {
-                if j != i {
-                    obs.extend_from_slice(p);
-                }
-            }
-            if obs.len() > MAX_OBSTACLES {
-                let d = |o: &Obstacle| o.shape.distance(&base).core;
-                obs.sort_by(|a, b| d(a).total_cmp(&d(b)));
-                obs.truncate(MAX_OBSTACLES);
-            }
-            let mut set = heapless::Vec::new();
-            for o in obs {
-                let _ = set.push(o);
-            }
-            b.ctrl.handle(
-                now,
-                Input::Obstacles(ObstacleSet {
-                    stamp: now,
-                    obstacles: set,
-                }),
-            );
-            if let Some((p, r)) = b.pending.take() {
-                b.seq += 1;
-                let mut sg = Subgoal::at(b.seq, now, 0.5, p);
-                sg.orientation = Some(quat_wxyz(&r));
-                b.ctrl.handle(now, Input::Subgoal(sg));
-                b.current = Some((p, r));
-            }
-            let read = b.hw.read(now).map_err(|e| e.kind());
-            if let Ok(s) = &read {
-                b.state = *s;
-            }
             let w0 = Instant::now();
-            let cmd = b.ctrl.tick(now, read.as_ref().map_err(|k| *k));
+            let out = loop_body(&mut b.ctrl, &mut b.hw, now, &mut || inputs.pop_front());
             b.step_us.push(w0.elapsed().as_secs_f64() * 1e6);
-            let _ = b.hw.write(now, &cmd);
-            update_proxies(model, proxies, b, dt_ctrl);
-        }
-
-        // Ground truth: clearances, grasp check, paths.
-        let mut clear: Vec<f64> = vec![f64::INFINITY; bots.len()];
-        let centers: Vec<Vec<Vector3<f64>>> =
-            bots.iter().map(|b| sphere_centers(model, &b.kin)).collect();
-        let radii: Vec<f64> = model.spheres().iter().map(|s| s.radius).collect();
-        for i in 0..bots.len() {
-            for j in i + 1..bots.len() {
-                let mut m = f64::INFINITY;
-                for (a, ra) in centers[i].iter().zip(&radii) {
-                    for (bb, rb) in centers[j].iter().zip(&radii) {
-                        m = m.min((a - bb).norm() - ra - rb);
-                    }
-                }
-                bots[i].min_c[1] = bots[i].min_c[1].min(m);
-                bots[j].min_c[1] = bots[j].min_c[1].min(m);
-                clear[i] = clear[i].min(m);
-                clear[j] = clear[j].min(m);
+            if let Some(s) = out.state {
+                b.state = s;
+            }
+            if b.ctrl.is_stopped() {
+                let why = b
+                    .ctrl
+                    .stop_reason()
+                    .map_or("stopped".into(), |r| r.to_string());
+                b.fault = Some((why, t));
             }
         }
-        let mut any_moving = false;
-        for (i, b) in bots.iter_mut().enumerate() {
-            // Instantaneous clearance to static things and people for the trace.
-            let sp = &centers[i];
-            let (mut c_t, mut c_o) = (f64::INFINITY, f64::INFINITY);
-            for (k, s) in model.spheres().iter().enumerate() {
-                for o in &tables {
-                    let d = o.shape.distance(&sp[k]);
-                    c_t = c_t.min(d.core - d.core_radius - s.radius);
-                }
-                for (p, (xy, _)) in scene.people.iter().zip(&people) {
-                    for (shape, _, _) in person_shapes(p, *xy) {
-                        let d = shape.distance(&sp[k]);
-                        c_o = c_o.min(d.core - d.core_radius - s.radius);
-                    }
-                }
-                for (c, r) in &scene.spheres {
-                    c_o = c_o.min((sp[k] - c).norm() - r - s.radius);
-                }
-            }
-            b.min_c[0] = b.min_c[0].min(c_t);
-            b.min_c[2] = b.min_c[2].min(c_o);
-            clear[i] = clear[i].min(c_t).min(c_o);
-            let ee = *b.kin.frame_position(ee_frame);
-            let rot = *b.kin.frame_rotation(ee_frame);
-            let obj = &scene.objects[b.object];
-            if let Some(l) = b.last_ee {
-                b.ee_len += (ee - l).norm();
-            }
-            let bxy = [b.state.q[0], b.state.q[1]];
-            if let Some(l) = b.last_base {
-                b.base_len += (bxy[0] - l[0]).hypot(bxy[1] - l[1]);
-            }
-            b.last_ee = Some(ee);
-            b.last_base = Some(bxy);
-            let pos_ok = (ee - obj.position).norm() <= succ.position_tolerance_m;
-            let tol = succ.angle_tolerance_rad;
-            let align = rot
-                .column(0)
-                .dot(&obj.rotation.column(0))
-                .clamp(-1.0, 1.0)
-                .acos();
-            let theta = rot
-                .column(2)
-                .dot(&obj.rotation.column(2))
-                .clamp(-1.0, 1.0)
-                .acos();
-            let ori_ok = align <= tol && theta >= obj.angle[0] - tol && theta <= obj.angle[1] + tol;
-            // Grasped as commanded: the tool's approach axis also within tolerance of the
-            // subgoal it was sent (vanilla: the fixed candidate; RGF: the planner's grasp),
-            // so a controller that drifts to some other pose is not credited with it.
-            let as_sent = b.current.is_some_and(|(_, r)| {
-                rot.column(2).dot(&r.column(2)).clamp(-1.0, 1.0).acos() <= tol
-            });
-            b.any_pose.update(pos_ok && ori_ok, t, succ.hold_s);
-            if b.grasp.at.is_none() {
-                b.grasp.update(pos_ok && ori_ok && as_sent, t, succ.hold_s);
-                let v_ee = b.kin.frame(ee_frame).velocity.norm();
-                let v_base = b.state.qd[0].hypot(b.state.qd[1]);
-                if v_ee > succ.stall_speed_mps || v_base > succ.stall_speed_mps {
-                    b.moving_at = t;
-                }
-                if t - b.moving_at < succ.stall_s {
-                    any_moving = true;
-                }
-            }
-            if cfg.trace {
-                b.trace.push(Sample {
-                    t,
-                    q: b.state.q,
-                    qd: b.state.qd,
-                    ee: ee.into(),
-                    ee_quat: quat_xyzw(&rot),
-                    subgoal: b.current.map(|c| c.0),
-                    subgoal_quat: b.current.map(|c| quat_xyzw(&c.1)),
-                    clearance: clear[i],
-                });
-            }
+        for b in bots.iter_mut() {
+            publish(model, proxies, b, now);
         }
+        let done = score_tick(model, scene, &world, &mut bots, cfg.trace, t);
         if cfg.trace {
-            people_trace.push(people.iter().map(|p| p.0).collect());
+            people_trace.push(world.people_xy.iter().map(|p| p.0).collect());
         }
-        let all_done = bots.iter().all(|b| b.grasp.at.is_some());
-        // A robot waiting for a person is not stalled: its stall clock starts when the
-        // last person stops.
-        let people_still = people_stop.is_none_or(|s| t >= s + succ.stall_s);
-        if all_done || (!any_moving && people_still) {
+        let people_still = people_stop.is_none_or(|s| t >= s + scene.success.stall_s);
+        if done.all_grasped || (!done.any_moving && people_still) {
             end_t = t;
             break;
         }
     }
+    Ok(finish(
+        model,
+        scene,
+        mode,
+        bots,
+        end_t,
+        wall0,
+        people_stop,
+        people_trace,
+    ))
+}
 
+struct TickScore {
+    all_grasped: bool,
+    any_moving: bool,
+}
+
+/// Ground truth of one tick: clearances, the grasp check, paths, the trace.
+fn score_tick(
+    model: &Model<9>,
+    scene: &Scene,
+    world: &World,
+    bots: &mut [Bot],
+    trace: bool,
+    t: f64,
+) -> TickScore {
+    let succ = &scene.success;
+    let ee_frame = model.ee_frame();
+    let mut clear: Vec<f64> = vec![f64::INFINITY; bots.len()];
+    let centers: Vec<Vec<Vector3<f64>>> =
+        bots.iter().map(|b| sphere_centers(model, &b.kin)).collect();
+    let radii: Vec<f64> = model.spheres().iter().map(|s| s.radius).collect();
+    for i in 0..bots.len() {
+        for j in i + 1..bots.len() {
+            let mut m = f64::INFINITY;
+            for (a, ra) in centers[i].iter().zip(&radii) {
+                for (bb, rb) in centers[j].iter().zip(&radii) {
+                    m = m.min((a - bb).norm() - ra - rb);
+                }
+            }
+            bots[i].min_c[1] = bots[i].min_c[1].min(m);
+            bots[j].min_c[1] = bots[j].min_c[1].min(m);
+            clear[i] = clear[i].min(m);
+            clear[j] = clear[j].min(m);
+        }
+    }
+    let mut any_moving = false;
+    for (i, b) in bots.iter_mut().enumerate() {
+        let (mut c_t, mut c_o) = (f64::INFINITY, f64::INFINITY);
+        for (k, s) in model.spheres().iter().enumerate() {
+            let gap = |o: &rgf_controller::fabrics::Obstacle| {
+                let d = o.shape.distance(&centers[i][k]);
+                d.core - d.core_radius - s.radius
+            };
+            c_t = world.tables.iter().map(gap).fold(c_t, f64::min);
+            c_o = world
+                .spheres
+                .iter()
+                .chain(world.people.iter().flatten())
+                .map(gap)
+                .fold(c_o, f64::min);
+        }
+        b.min_c[0] = b.min_c[0].min(c_t);
+        b.min_c[2] = b.min_c[2].min(c_o);
+        clear[i] = clear[i].min(c_t).min(c_o);
+        let ee = *b.kin.frame_position(ee_frame);
+        let rot = *b.kin.frame_rotation(ee_frame);
+        let obj = &scene.objects[b.object];
+        if let Some(l) = b.last_ee {
+            b.ee_len += (ee - l).norm();
+        }
+        let bxy = [b.state.q[0], b.state.q[1]];
+        if let Some(l) = b.last_base {
+            b.base_len += (bxy[0] - l[0]).hypot(bxy[1] - l[1]);
+        }
+        b.last_ee = Some(ee);
+        b.last_base = Some(bxy);
+        let pos_ok = (ee - obj.position).norm() <= succ.position_tolerance_m;
+        let tol = succ.angle_tolerance_rad;
+        let align = angle_between(&rot, &obj.rotation, 0);
+        let theta = angle_between(&rot, &obj.rotation, 2);
+        let ori_ok = align <= tol && theta >= obj.angle[0] - tol && theta <= obj.angle[1] + tol;
+        // Grasped as commanded: the tool's approach axis also within tolerance of the
+        // subgoal it was sent (vanilla: the fixed candidate; RGF: the planner's grasp), so a
+        // controller that drifts to some other pose is not credited with it.
+        let as_sent = b
+            .current
+            .is_some_and(|(_, r)| angle_between(&rot, &r, 2) <= tol);
+        b.any_pose.update(pos_ok && ori_ok, t, succ.hold_s);
+        if b.grasp.at.is_none() {
+            b.grasp.update(pos_ok && ori_ok && as_sent, t, succ.hold_s);
+            let v_ee = b.kin.frame(ee_frame).velocity.norm();
+            let v_base = b.state.qd[0].hypot(b.state.qd[1]);
+            if v_ee > succ.stall_speed_mps || v_base > succ.stall_speed_mps {
+                b.moving_at = t;
+            }
+            if t - b.moving_at < succ.stall_s && b.fault.is_none() {
+                any_moving = true;
+            }
+        }
+        if trace {
+            b.trace.push(Sample {
+                t,
+                q: b.state.q,
+                qd: b.state.qd,
+                ee: ee.into(),
+                ee_quat: quat_xyzw(&rot),
+                subgoal: b.current.map(|c| c.0),
+                subgoal_quat: b.current.map(|c| quat_xyzw(&c.1)),
+                clearance: clear[i],
+            });
+        }
+    }
+    TickScore {
+        all_grasped: bots.iter().all(|b| b.grasp.at.is_some()),
+        any_moving,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    model: &Model<9>,
+    scene: &Scene,
+    mode: Mode,
+    bots: Vec<Bot>,
+    end_t: f64,
+    wall0: Instant,
+    people_stop: Option<f64>,
+    people_trace: Vec<Vec<[f64; 2]>>,
+) -> RunResult {
+    let ee_frame = model.ee_frame();
     let robots: Vec<RobotResult> = bots
         .iter()
         .map(|b| {
@@ -825,15 +579,21 @@ pub fn run(
             let min_all = b.min_c.iter().cloned().fold(f64::INFINITY, f64::min);
             let success = if min_all < 0.0 {
                 -1
+            } else if b.fault.is_some() {
+                -3
             } else if b.grasp.at.is_some() {
                 1
             } else {
                 -2
             };
             let variation = b.angles.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum();
+            let st = &b.ctrl.stats;
+            let vanilla_angle = (mode == Mode::Vanilla).then_some(0.0);
             RobotResult {
                 namespace: b.ns.clone(),
                 success,
+                hal_fault: b.fault.as_ref().map(|f| f.0.clone()),
+                hal_fault_s: b.fault.as_ref().map(|f| f.1),
                 time_to_grasp_s: b.grasp.at,
                 any_pose_grasp_s: b.any_pose.at,
                 min_clearance_m: min_all,
@@ -843,32 +603,28 @@ pub fn run(
                 ee_path_length_m: b.ee_len,
                 base_path_length_m: b.base_len,
                 final_position_error_m: (b.kin.frame_position(ee_frame) - obj.position).norm(),
-                final_tool_angle_rad: b
-                    .kin
-                    .frame_rotation(ee_frame)
-                    .column(2)
-                    .dot(&obj.rotation.column(2))
-                    .clamp(-1.0, 1.0)
-                    .acos(),
+                final_tool_angle_rad: angle_between(
+                    b.kin.frame_rotation(ee_frame),
+                    &obj.rotation,
+                    2,
+                ),
                 planner_cycles: b.cycles,
                 planner_failures: b.failures,
+                planner_over_budget: b.over_budget,
+                planner_rejected_inputs: b.planner_rejected,
+                planner_last_error: b.last_plan_error.clone(),
                 planner_solve_ms_p50: percentile(&b.solve_ms, 0.5),
                 planner_solve_ms_p95: percentile(&b.solve_ms, 0.95),
                 planner_solve_ms_max: percentile(&b.solve_ms, 1.0),
-                controller_rejected_inputs: b.ctrl.stats.rejected_inputs,
-                controller_step_errors: b.ctrl.stats.step_errors,
+                controller_rejected_inputs: st.rejected_inputs,
+                controller_step_errors: st.step_errors,
+                controller_limited_ticks: st.limited_ticks,
+                controller_obstacles_dropped: st.obstacles_dropped,
+                controller_perception_stale_ticks: st.perception_stale_ticks,
                 controller_step_us_p50: percentile(&b.step_us, 0.5).unwrap_or(0.0),
                 controller_step_us_max: percentile(&b.step_us, 1.0).unwrap_or(0.0),
-                grasp_angle_first_rad: b
-                    .angles
-                    .first()
-                    .map(|a| a.1)
-                    .or((mode == Mode::Vanilla).then_some(0.0)),
-                grasp_angle_final_rad: b
-                    .angles
-                    .last()
-                    .map(|a| a.1)
-                    .or((mode == Mode::Vanilla).then_some(0.0)),
+                grasp_angle_first_rad: b.angles.first().map(|a| a.1).or(vanilla_angle),
+                grasp_angle_final_rad: b.angles.last().map(|a| a.1).or(vanilla_angle),
                 grasp_angle_variation_rad: variation,
                 grasp_angle_series: b.angles.clone(),
             }
@@ -876,6 +632,8 @@ pub fn run(
         .collect();
     let success = if robots.iter().any(|r| r.success == -1) {
         -1
+    } else if robots.iter().any(|r| r.success == -3) {
+        -3
     } else if robots.iter().all(|r| r.success == 1) {
         1
     } else {
@@ -904,25 +662,4 @@ fn sphere_centers(model: &Model<9>, kin: &Data<9>) -> Vec<Vector3<f64>> {
             f.position + f.rotation * s.center
         })
         .collect()
-}
-
-/// Recomputes a robot's kinematics at its measured state and its published spheres
-/// (velocity by finite difference over `dt`; 0 on the first call).
-fn update_proxies(model: &Model<9>, proxies: &[Proxy], b: &mut Bot, dt: f64) {
-    kinematics::forward(
-        model,
-        &mut b.kin,
-        &nalgebra::SVector::from(b.state.q),
-        &nalgebra::SVector::from(b.state.qd),
-    );
-    for (k, p) in proxies.iter().enumerate() {
-        let f = b.kin.frame(p.frame);
-        let c = f.position + f.rotation * p.center;
-        b.proxy_vel[k] = if dt > 0.0 {
-            (c - b.proxies[k].0) / dt
-        } else {
-            Vector3::zeros()
-        };
-        b.proxies[k] = (c, p.radius);
-    }
 }

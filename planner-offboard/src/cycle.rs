@@ -1,0 +1,356 @@
+//! One planner cycle, the same for the ROS 2 node and the simulator: the inputs a robot's
+//! planner receives (perception's obstacles, the peers' proxy spheres, the grasp candidate)
+//! are taken in here, aged here, selected here, and solved by the [`RecedingPlanner`].
+//!
+//! ```text
+//! rgf_msgs/ObstacleArray ──convert::obstacle──▶ intake::spheres_of ─┐  (protective radius
+//! /<peer>/collision_spheres (proxies) ──────────────────────────────┤   for moving ones)
+//!                                          age ≤ cycle.obstacle_timeout_s
+//!                                          nearest nlp.max_obstacles to any collision link
+//!                                                                   ▼
+//! state q, GraspCandidate (its own interval) ─────────▶ RecedingPlanner::update ─▶ Ok(subgoal)
+//!                                                                     └─▶ Err: send nothing
+//! ```
+//!
+//! **Peer model.** A peer is the coarse proxy set it publishes ([`rgf_controller::proxies`]):
+//! the bounding spheres of its links, the same spheres its neighbours' fabrics avoid. One
+//! model for planner and controller, tight enough for robots side by side, and every model
+//! sphere of the peer inside it. Peers are not given the speed-and-separation radius: they
+//! are robots that see us and brake for us; people (perception's moving obstacles) are.
+//!
+//! **Selection.** The NLP takes at most `nlp.max_obstacles` spheres; the ones kept are the
+//! nearest (surface to surface) to any of the planner's collision links at the current state
+//! — the wrist near a table top counts as much as the chassis — ties in input order.
+//!
+//! **No plan, no subgoal.** An `Err` means nothing is sent this cycle; the controller's
+//! subgoal expires and it holds.
+
+use crate::config::NodeConfig;
+use crate::controller_kin::ControllerKin;
+use crate::intake::{self, Intake};
+use crate::kin::{Config, Jac3, Kinematics, JOINTS};
+use crate::problem::AxisName;
+use crate::problem::Obstacle as Sphere;
+use crate::receding::{Approach, GraspCandidate, PlanError, RecedingPlanner, RobotState, Subgoal};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use rgf_controller::ros::convert;
+use rgf_controller::ros::msgs::builtin;
+use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
+use rgf_controller::ros::msgs::rgf::{
+    CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal as SubgoalMsg,
+};
+use rgf_controller::ros::msgs::std_msgs::Header;
+
+/// Why an input message was refused (nothing of it is used).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum InputError {
+    /// Not in the world frame.
+    #[error("frame `{0}` is not the world frame")]
+    Frame(String),
+    /// An obstacle the controller's conversion refuses (non-finite, bad size, bad type).
+    #[error("obstacle {index}: {why}")]
+    Obstacle {
+        /// Index in the array.
+        index: usize,
+        /// Why.
+        why: String,
+    },
+    /// Mismatched array lengths or non-finite or negative values in a peer's spheres.
+    #[error("peer spheres: {0}")]
+    Peer(&'static str),
+    /// A peer index beyond the configured peers.
+    #[error("no peer {0}")]
+    NoPeer(usize),
+    /// A grasp candidate with a non-finite value, a non-unit quaternion, an unknown axis,
+    /// equal free and approach axes, or an empty or out-of-range interval.
+    #[error("grasp candidate: {0}")]
+    Candidate(&'static str),
+}
+
+fn pose_of(p: &Pose) -> Result<([f64; 3], [f64; 4]), InputError> {
+    let (a, o) = (p.position, p.orientation);
+    if ![a.x, a.y, a.z, o.x, o.y, o.z, o.w]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return Err(InputError::Candidate("non-finite pose"));
+    }
+    let n = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(InputError::Candidate(
+            "orientation is not a unit quaternion",
+        ));
+    }
+    Ok(([a.x, a.y, a.z], [o.x, o.y, o.z, o.w]))
+}
+
+/// A bare pose as a candidate: the configured `[nlp]` interval and axes apply.
+pub fn candidate_from_pose(p: &PoseStamped) -> Result<GraspCandidate, InputError> {
+    world_frame(&p.header.frame_id)?;
+    let (position, orientation) = pose_of(&p.pose)?;
+    Ok(GraspCandidate {
+        position,
+        orientation,
+        approach: None,
+    })
+}
+
+/// An `rgf_msgs/GraspCandidate`: the pose with the object's own interval and axes.
+pub fn candidate_from_msg(m: &CandidateMsg) -> Result<GraspCandidate, InputError> {
+    world_frame(&m.header.frame_id)?;
+    let (position, orientation) = pose_of(&m.pose)?;
+    let axis = |a: u8| match a {
+        CandidateMsg::AXIS_X => Ok(AxisName::X),
+        CandidateMsg::AXIS_Y => Ok(AxisName::Y),
+        CandidateMsg::AXIS_Z => Ok(AxisName::Z),
+        _ => Err(InputError::Candidate(
+            "axis must be AXIS_X, AXIS_Y or AXIS_Z",
+        )),
+    };
+    let (align_axis, approach_axis) = (axis(m.free_axis)?, axis(m.approach_axis)?);
+    if align_axis == approach_axis {
+        return Err(InputError::Candidate("free and approach axes are the same"));
+    }
+    let (lo, hi) = (m.angle_min, m.angle_max);
+    let pi = std::f64::consts::PI;
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= -pi && hi <= pi) {
+        return Err(InputError::Candidate(
+            "interval must satisfy -pi <= angle_min <= angle_max <= pi",
+        ));
+    }
+    Ok(GraspCandidate {
+        position,
+        orientation,
+        approach: Some(Approach {
+            angle: [lo, hi],
+            align_axis,
+            approach_axis,
+        }),
+    })
+}
+
+/// Counters of what the cycle took in and left out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CycleStats {
+    /// Planes left to the fabric (floors).
+    pub planes_left_to_fabric: u64,
+    /// Sources (perception, peers) dropped for age.
+    pub stale_sources: u64,
+    /// Spheres left out by the selection, summed over cycles.
+    pub spheres_dropped: u64,
+}
+
+type Source = Option<(f64, Vec<Sphere>)>;
+
+/// The planner cycle of one robot.
+#[derive(Debug)]
+pub struct PlannerCycle {
+    planner: RecedingPlanner,
+    kin: ControllerKin,
+    links: Vec<(usize, f64)>,
+    horizon_s: f64,
+    max_age_s: f64,
+    max_obstacles: usize,
+    perception: Source,
+    peers: Vec<Source>,
+    selected: Vec<Sphere>,
+    /// Counters.
+    pub stats: CycleStats,
+}
+
+fn world_frame(f: &str) -> Result<(), InputError> {
+    if f.is_empty() || f == "world" || f == "/world" {
+        Ok(())
+    } else {
+        Err(InputError::Frame(f.into()))
+    }
+}
+
+impl PlannerCycle {
+    /// A cycle configured by `planner.toml` for `peers` peer robots.
+    pub fn new(cfg: &NodeConfig, peers: usize) -> Result<Self, String> {
+        let planner = RecedingPlanner::dinova(cfg.planner()).map_err(|e| e.to_string())?;
+        let kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
+        let links = cfg
+            .nlp
+            .collision_links
+            .iter()
+            .map(|l| {
+                kin.frame_index(&l.link)
+                    .map(|f| (f, l.radius))
+                    .ok_or_else(|| {
+                        format!("nlp.collision_links: no link `{}` in the model", l.link)
+                    })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            planner,
+            kin,
+            links,
+            horizon_s: cfg.safety.moving_obstacle_horizon_s,
+            max_age_s: cfg.cycle.obstacle_timeout_s,
+            max_obstacles: cfg.nlp.max_obstacles,
+            perception: None,
+            peers: vec![None; peers],
+            selected: Vec::new(),
+            stats: CycleStats::default(),
+        })
+    }
+
+    /// Takes perception's obstacles received at `now_s` (any monotonic seconds), as planner
+    /// spheres (see [`intake`]); `base` is the robot's base position for planes. A refused
+    /// message leaves the previous one in place (it still ages).
+    pub fn take_obstacles(
+        &mut self,
+        now_s: f64,
+        m: &ObstacleArray,
+        base: Vector3<f64>,
+    ) -> Result<(), InputError> {
+        world_frame(&m.header.frame_id)?;
+        let mut out = Vec::new();
+        let mut planes = 0;
+        for (index, o) in m.obstacles.iter().enumerate() {
+            let why = |e: String| InputError::Obstacle { index, why: e };
+            let ob = convert::obstacle(o).map_err(|e| why(format!("{e:?}")))?;
+            match intake::spheres_of(&ob, self.horizon_s, base, &mut out) {
+                Ok(Intake::LeftToFabric) => planes += 1,
+                Ok(Intake::Spheres(_)) => {}
+                Err(e) => return Err(why(e.to_string())),
+            }
+        }
+        self.stats.planes_left_to_fabric += planes;
+        self.perception = Some((now_s, out));
+        Ok(())
+    }
+
+    /// Takes peer `i`'s published proxy spheres, received at `now_s`.
+    pub fn take_peer(
+        &mut self,
+        i: usize,
+        now_s: f64,
+        m: &CollisionSpheres,
+    ) -> Result<(), InputError> {
+        world_frame(&m.header.frame_id)?;
+        if i >= self.peers.len() {
+            return Err(InputError::NoPeer(i));
+        }
+        if m.radii.len() != m.centers.len() {
+            return Err(InputError::Peer("centers and radii differ in length"));
+        }
+        let ok = m
+            .centers
+            .iter()
+            .zip(&m.radii)
+            .all(|(c, r)| [c.x, c.y, c.z, *r].iter().all(|v| v.is_finite()) && *r >= 0.0);
+        if !ok {
+            return Err(InputError::Peer("non-finite value or negative radius"));
+        }
+        let v = m
+            .centers
+            .iter()
+            .zip(&m.radii)
+            .map(|(c, r)| Sphere {
+                center: [c.x, c.y, c.z],
+                radius: *r,
+            })
+            .collect();
+        self.peers[i] = Some((now_s, v));
+        Ok(())
+    }
+
+    /// The spheres the last [`Self::plan`] gave the NLP.
+    pub fn selected(&self) -> &[Sphere] {
+        &self.selected
+    }
+
+    /// The planner (its problem for diagnostics, its reset).
+    pub fn planner(&self) -> &RecedingPlanner {
+        &self.planner
+    }
+
+    /// Ages the sources at `now_s` and keeps the `nlp.max_obstacles` spheres nearest to any
+    /// collision link at `q`.
+    fn select(&mut self, now_s: f64, q: &Config) {
+        let max_age = self.max_age_s;
+        let mut expired = 0;
+        for s in std::iter::once(&mut self.perception).chain(self.peers.iter_mut()) {
+            if s.as_ref().is_some_and(|(t, _)| now_s - t > max_age) {
+                *s = None;
+                expired += 1;
+            }
+        }
+        self.stats.stale_sources += expired;
+        self.kin.update(q);
+        let (mut p, mut j) = (Vector3::zeros(), Jac3::zeros());
+        let mut links = Vec::with_capacity(self.links.len());
+        for &(f, r) in &self.links {
+            self.kin.point(f, &mut p, &mut j);
+            links.push((p, r));
+        }
+        let gap = |o: &Sphere| {
+            links
+                .iter()
+                .map(|(p, r)| (Vector3::from(o.center) - p).norm() - r - o.radius)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut all: Vec<(f64, Sphere)> = std::iter::once(&self.perception)
+            .chain(self.peers.iter())
+            .flatten()
+            .flat_map(|(_, v)| v.iter().map(|o| (gap(o), *o)))
+            .collect();
+        // Stable: ties keep input order.
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.stats.spheres_dropped += all.len().saturating_sub(self.max_obstacles) as u64;
+        self.selected.clear();
+        self.selected
+            .extend(all.into_iter().take(self.max_obstacles).map(|(_, o)| o));
+    }
+
+    /// One cycle at `now_s` from joint positions `q` (planner order) toward `candidate`.
+    /// `Err`: no plan, send nothing.
+    pub fn plan(
+        &mut self,
+        now_s: f64,
+        q: &Config,
+        candidate: &GraspCandidate,
+    ) -> Result<Subgoal, PlanError> {
+        self.select(now_s, q);
+        self.planner
+            .update(&RobotState { q: *q }, candidate, &self.selected)
+    }
+}
+
+/// The `rgf_msgs/Subgoal` the node publishes for a plan: the tool pose (`position`,
+/// `rotation`, normally FK(q_T)), valid for `validity_s` from `stamp`.
+pub fn subgoal_msg(
+    seq: u64,
+    stamp: builtin::Time,
+    validity_s: f64,
+    position: &Vector3<f64>,
+    rotation: &Matrix3<f64>,
+    orientation_constrained: bool,
+    q_final: &Config,
+) -> SubgoalMsg {
+    let o = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*rotation));
+    SubgoalMsg {
+        header: Header::new(stamp, "world"),
+        seq,
+        valid_until: builtin::Time::from_nanos(stamp.to_nanos() + (validity_s * 1e9) as i64),
+        pose: Pose {
+            position: Point {
+                x: position.x,
+                y: position.y,
+                z: position.z,
+            },
+            orientation: Quaternion {
+                x: o.i,
+                y: o.j,
+                z: o.k,
+                w: o.w,
+            },
+        },
+        orientation_constrained,
+        joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
+        q_final: q_final.to_vec(),
+    }
+}
