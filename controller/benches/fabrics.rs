@@ -45,7 +45,7 @@ fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let full: Model<9> = Model::load(&root.join("deploy/dinova/robot.toml")).unwrap();
     let reference = Golden::load(
-        &root.join("../shared/reference/golden/golden_obst2.json"),
+        &root.join("testdata/golden/golden_obst2.json"),
         &root.join("deploy/dinova"),
     )
     .unwrap()

@@ -64,7 +64,7 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let full: Model<9> = Model::load(&root.join("deploy/dinova/robot.toml")).unwrap();
     let g = Golden::load(
-        &root.join("../shared/reference/golden/golden_obst2.json"),
+        &root.join("testdata/golden/golden_obst2.json"),
         &root.join("deploy/dinova"),
     )
     .unwrap();

@@ -11,9 +11,10 @@ pub fn repo(path: &str) -> PathBuf {
         .join(path)
 }
 
-/// Path of a file under `../shared` (beside the repository).
-pub fn shared(path: &str) -> PathBuf {
-    repo("../shared").join(path)
+/// Path of a file under the repository's `testdata/` (copies of reference data; see
+/// `testdata/PROVENANCE.md`).
+pub fn testdata(path: &str) -> PathBuf {
+    repo("testdata").join(path)
 }
 
 /// The deployed Dingo + Gen3 Lite model.

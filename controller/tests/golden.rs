@@ -7,7 +7,7 @@ use rgf_controller::golden::{Golden, ROLLOUT_TOL, SAMPLE_TOL};
 
 fn golden(name: &str) -> Golden {
     Golden::load(
-        &common::shared(&format!("reference/golden/{name}")),
+        &common::testdata(&format!("golden/{name}")),
         &common::repo("deploy/dinova"),
     )
     .expect("golden file loads")
@@ -70,7 +70,7 @@ fn reference_cutoff_is_reproduced_and_is_a_reference_defect() {
 
 #[test]
 fn unknown_config_key_is_an_error() {
-    let path = common::shared("reference/golden/golden_free.json");
+    let path = common::testdata("golden/golden_free.json");
     let mut doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     doc["config"]["collision_margin"] = serde_json::json!(0.1);
@@ -88,7 +88,7 @@ fn unknown_config_key_is_an_error() {
 
 #[test]
 fn wrong_urdf_is_refused_by_hash() {
-    let path = common::shared("reference/golden/golden_free.json");
+    let path = common::testdata("golden/golden_free.json");
     let mut doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     doc["config"]["urdf_sha256"] = serde_json::json!("00");

@@ -19,7 +19,7 @@ fn v9(v: &serde_json::Value) -> V9 {
 fn fk_matches_reference_poses() {
     let model = common::dinova();
     let mut data = Data::new(&model);
-    let text = std::fs::read_to_string(common::shared("robot/fk_reference.json")).unwrap();
+    let text = std::fs::read_to_string(common::testdata("robot/fk_reference.json")).unwrap();
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
     let order: Vec<&str> = doc["joint_order"]
         .as_array()

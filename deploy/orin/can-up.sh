@@ -13,7 +13,7 @@
 #    not a vcan device), 1 Mbit/s SLCAN setting (-s8), txqueuelen 100. Clearpath's
 #    can-udp-bridge service (dingo_bringup) normally does this at boot, so `check` is usually
 #    all that is needed; `slcan` repeats it by hand. Never set a bitrate on this interface.
-#    (shared/reference/puma-can.md §0.1.)
+#    (docs/reference/puma-can.md §0.1.)
 # 2. A real CAN controller (the Orin's MTTCAN on its CAN header with a transceiver, or a
 #    USB adapter) wired to the Puma bus: set interface = "can0" in hal.toml. The physical
 #    Puma bus bitrate is not stated in Clearpath's sources; 1 Mbit/s is the assumption

@@ -95,7 +95,7 @@ if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
     step "rgf-controller tests for $TARGET under qemu"
     # Library unit tests (kinematics, fabrics, rt, config, ROS 2 message encoding: no DDS
     # context) and the integration tests on the robot model, the golden fabrics files
-    # (../shared, found by absolute path) and check-config (its aarch64 binary started
+    # (testdata/, found by absolute path) and check-config (its aarch64 binary started
     # through qemu). The binaries have no unit tests: not built, to save their LTO links.
     # RGF_ORIN_TEST_ARGS replaces the selection.
     # shellcheck disable=SC2086

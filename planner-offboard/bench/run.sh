@@ -6,7 +6,7 @@
 # Writes OUT_DIR/{ref_cold,ref_warm}.{jsonl,tsv}, OUT_DIR/planner.jsonl, OUT_DIR/summary.json.
 set -eu
 HERE=$(cd "$(dirname "$0")" && pwd)
-SET=${1:-$HERE/../../../shared/reference/planner-set}
+SET=${1:-$HERE/../../testdata/planner-set}
 OUT=${2:-/tmp/rgf-planner-bench}
 REPEAT=${3:-3}
 BIN=${RGF_PLANNER_BIN:-${CARGO_TARGET_DIR:-$HERE/../../target}/release/rgf-planner}

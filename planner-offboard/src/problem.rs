@@ -309,10 +309,7 @@ pub struct SolutionLine {
 mod tests {
     use super::*;
 
-    const DEV: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/reference/planner-set/dev"
-    );
+    const DEV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/planner-set/dev");
 
     fn base() -> serde_json::Value {
         serde_json::json!({
@@ -385,9 +382,6 @@ mod tests {
 
     #[test]
     fn parses_dev_files() {
-        if !std::path::Path::new(DEV).exists() {
-            return;
-        }
         let (p, seq) =
             parse_problems(&std::fs::read_to_string(format!("{DEV}/seq_00.json")).unwrap())
                 .unwrap();

@@ -234,7 +234,10 @@ mod tests {
     use super::*;
     use crate::kin::{ChainModel, Jac3, DINOVA_URDF};
 
-    const SEQ: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/seq_00.json");
+    const SEQ: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../testdata/planner-set/dev/seq_00.json"
+    );
 
     /// Drives a recorded sequence through the library API; every subgoal is FK(q_T) and
     /// later cycles are warm-started.

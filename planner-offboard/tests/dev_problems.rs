@@ -1,6 +1,6 @@
 //! Dev problems end to end: solved answers verified by an independent recomputation, infeasible
-//! ones refused, the CLI's output checked by the shared independent checker (if python3 and
-//! numpy are available), and allocations inside the SQP iterations counted.
+//! ones refused, the CLI's output checked by the planner set's independent checker (if python3
+//! and numpy are available; CI requires them), and allocations inside the SQP iterations counted.
 
 use rgf_planner::alloc_count::{count, CountingAlloc};
 use rgf_planner::bench::independent_violation;
@@ -14,7 +14,9 @@ use std::process::Command;
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+/// The planner set (a copy in the repository: `testdata/PROVENANCE.md`).
+const SET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/planner-set");
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/planner-set/dev");
 
 fn load(name: &str) -> Vec<Problem> {
     parse_problems(&std::fs::read_to_string(format!("{DATA}/{name}")).unwrap())
@@ -115,7 +117,7 @@ fn no_allocation_inside_sqp_iterations_after_first_solve() {
     );
 }
 
-/// The CLI on a sequence, its output verified by tools/check.py of the planner set.
+/// The CLI on a sequence, its output verified by the planner set's tools/check.py.
 #[test]
 fn cli_output_passes_the_independent_checker() {
     let exe = env!("CARGO_BIN_EXE_rgf-planner");
@@ -136,21 +138,20 @@ fn cli_output_passes_the_independent_checker() {
         assert_eq!(v["format"], "rgf-grasp-solution/1");
         assert_eq!(v["status"], "solved");
     }
-    let set = std::env::var("RGF_PLANNER_SET").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../shared/reference/planner-set"
-        )
-        .into()
-    });
-    let checker = Path::new(&set).join("tools/check.py");
+    let checker = Path::new(SET).join("tools/check.py");
     let py_ok = Command::new("python3")
         .args(["-c", "import numpy"])
         .output()
         .is_ok_and(|o| o.status.success());
-    if !checker.exists() || !py_ok {
+    if !py_ok {
+        // CI installs numpy (.ci/run): there the checker must run, not skip.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI needs `pip install numpy` for {}",
+            checker.display()
+        );
         eprintln!(
-            "SKIPPED the checker: need python3 + numpy and {}",
+            "SKIPPED the checker: python3 cannot import numpy ({})",
             checker.display()
         );
         return;

@@ -45,11 +45,6 @@ pub fn python_peer(modules: &str, pip: &str) -> bool {
     ok
 }
 
-/// Path of a file under `../shared`.
-pub fn shared(path: &str) -> PathBuf {
-    repo("../shared").join(path)
-}
-
 /// The deploy setup (controller.toml and everything it names).
 pub fn setup() -> Setup {
     Setup::load(&repo("deploy/dinova/controller.toml")).expect("deploy config is valid")

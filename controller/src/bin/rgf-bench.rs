@@ -170,7 +170,7 @@ fn bench_fabrics(
         ),
         Spheres::Reference => {
             let g = Golden::load(
-                &root.join("../shared/reference/golden/golden_obst2.json"),
+                &root.join("testdata/golden/golden_obst2.json"),
                 &root.join("deploy/dinova"),
             )?;
             (g.model, FabricParams::reference())

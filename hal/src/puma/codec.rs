@@ -1,4 +1,4 @@
-//! Pure Puma frame codec (`../shared/reference/puma-can.md` §1).
+//! Pure Puma frame codec (`docs/reference/puma-can.md` §1).
 //!
 //! ID = (device_type 2 << 24) | (manufacturer 2 << 16) | (class << 10) | (index << 6) | device.
 //! All multi-byte payloads are little-endian. A frame with DLC 0 is a *request* (read the
