@@ -139,7 +139,6 @@ fn main() -> ExitCode {
             hessian,
         } => {
             let mut settings = SqpSettings::default();
-            settings.apply_env();
             if let Some(k) = enough_solved {
                 settings.enough_solved = k;
             }

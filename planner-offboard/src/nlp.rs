@@ -385,12 +385,13 @@ impl GraspNlp {
     /// kinematics: ∂²p/∂q_i∂q_j = w_{min(i,j)} × J_{max(i,j)} and likewise for a frame axis
     /// (joint indices in chain order, as in the planner's joint order). With `project`, each
     /// block is projected onto the PSD cone (negative eigenvalues clipped) so the QP stays
-    /// convex; the exact cost Hessian is added by the QP.
+    /// convex (after convexifying it by `project`'s term); the exact cost Hessian is added
+    /// by the QP.
     pub fn constraint_hessian(
         &self,
         lin: &Linearization,
         z: &Multipliers,
-        project: bool,
+        project: Option<&Convexification>,
         blocks: &mut [[f64; 81]],
     ) {
         let nl = self.links.len();
@@ -428,16 +429,16 @@ impl GraspNlp {
                 let lx = -Vector3::new(z.align[0], z.align[1], z.align[2]);
                 add_second(&mut h, &lin.ee_w, &lin.align_j, &lx);
             }
-            if project {
+            if let Some(cvx) = project {
                 // convexify first by σ·Σ aaᵀ over the block's equality-like and active rows
                 // (augmented-Lagrangian term): constant on the linearized equalities, so
                 // it leaves the QP step there unchanged, and it lifts the negative curvature
                 // that lies in their range instead of clipping it (clipping it made the
                 // SQP converge only linearly)
-                let sigma = al_sigma();
+                let sigma = cvx.sigma;
                 if sigma > 0.0 {
                     let mut zmax = 1.0f64;
-                    if al_coll() {
+                    if cvx.collision_rows {
                         for v in z.coll {
                             zmax = zmax.max(v.abs());
                         }
@@ -446,7 +447,7 @@ impl GraspNlp {
                         zmax = zmax.max(z.pos[i].0.abs()).max(z.pos[i].1.abs());
                         zmax = zmax.max(z.align[i].abs());
                     }
-                    let sg = sigma * zmax.min(al_cap());
+                    let sg = sigma * zmax.min(cvx.cap);
                     let thr = 1e-6 * zmax;
                     let mut add_row = |g: &[f64], w: f64| {
                         for i in 0..NQ {
@@ -467,14 +468,14 @@ impl GraspNlp {
                             }
                             add_row(&g, sg);
                         }
-                        if al_coll() && z.approach.0.abs() + z.approach.1.abs() > thr {
+                        if cvx.collision_rows && z.approach.0.abs() + z.approach.1.abs() > thr {
                             add_row(&lin.approach.grad, sg);
                         }
                     }
                     for l in 0..nl {
                         for k in 0..self.obstacles.len() {
                             let r = (t1 * nl + l) * self.obstacles.len() + k;
-                            if al_coll() && z.coll[r].abs() > thr {
+                            if cvx.collision_rows && z.coll[r].abs() > thr {
                                 add_row(&lin.coll[r].grad, sg);
                             }
                         }
@@ -569,35 +570,29 @@ impl GraspNlp {
     }
 }
 
-/// Reads the tuning knobs of the constraint Hessian from the environment now (first use
-/// allocates), so that no allocation happens inside the SQP iterations.
-pub(crate) fn init_tuning() {
-    let _ = (al_coll(), al_cap(), al_sigma());
+/// How [`GraspNlp::constraint_hessian`] convexifies a block before projecting it onto the
+/// PSD cone: it adds the augmented-Lagrangian term σ'·Σ aaᵀ over the block's equality-like
+/// rows (grasp position and alignment; with `collision_rows` also the active collision and
+/// approach rows), σ' = `sigma` · min(max(1, max |z|), `cap`). A field of
+/// [`SqpSettings`](crate::sqp::SqpSettings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Convexification {
+    /// σ (0: off, blocks are only clipped).
+    pub sigma: f64,
+    /// Cap on the multiplier scale that multiplies σ.
+    pub cap: f64,
+    /// Also add the active collision and approach rows (made blocked singles slower).
+    pub collision_rows: bool,
 }
 
-fn al_coll() -> bool {
-    static S: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *S.get_or_init(|| std::env::var_os("RGF_AL_COLL").is_some())
-}
-
-fn al_cap() -> f64 {
-    static S: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-    *S.get_or_init(|| {
-        std::env::var("RGF_AL_CAP")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(10.0)
-    })
-}
-
-fn al_sigma() -> f64 {
-    static S: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-    *S.get_or_init(|| {
-        std::env::var("RGF_AL_SIGMA")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(3.0)
-    })
+impl Default for Convexification {
+    fn default() -> Self {
+        Self {
+            sigma: 3.0,
+            cap: 10.0,
+            collision_rows: false,
+        }
+    }
 }
 
 /// h += Σ_k λ_k ∇²y_k for a point or axis y with Jacobian `j` and joint axes `w`:
@@ -719,7 +714,7 @@ mod tests {
                 g
             };
             let mut blocks = vec![[0.0; 81]; nlp.n_wp - 1];
-            nlp.constraint_hessian(&lin, &z, false, &mut blocks);
+            nlp.constraint_hessian(&lin, &z, None, &mut blocks);
             for i in 0..nlp.nx {
                 let mut xp = x.clone();
                 xp[i] += h;
@@ -750,6 +745,62 @@ mod tests {
                 let (a, ja) = (i / NQ, i % NQ);
                 let hv = if ja == 3 { nlp.m[a * n1] * 0.5 } else { 0.0 };
                 assert!((lp.grad[i] - lin.grad[i] - hv).abs() < 1e-9);
+            }
+        }
+    }
+    /// The projected blocks follow the convexification they are given: with every
+    /// multiplier zero the constraint curvature is zero, so the last block is exactly
+    /// σ·min(1, cap)·(J_posᵀJ_pos + J_alignᵀJ_align) (PSD: the projection keeps it) and the
+    /// others are zero; without convexification (or σ = 0) every block is zero.
+    #[test]
+    fn projected_blocks_follow_the_convexification() {
+        let mut kin = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
+        let nlp = GraspNlp::new(&problem(), &kin).unwrap();
+        let x: Vec<f64> = (0..nlp.nx).map(|i| 0.1 * (i % 7) as f64 - 0.3).collect();
+        let mut lin = nlp.alloc_lin();
+        nlp.linearize(&mut kin, &x, &mut lin);
+        let zc = vec![0.0; lin.coll.len()];
+        let z = Multipliers {
+            coll: &zc,
+            pos: [(0.0, 0.0); 3],
+            approach: (0.0, 0.0),
+            align: [0.0; 3],
+        };
+        let s = lin.ee_j.transpose() * lin.ee_j + lin.align_j.transpose() * lin.align_j;
+        let nb = nlp.n_wp - 1;
+        let mut blocks = vec![[0.0; 81]; nb];
+        let cases = [
+            (None, 0.0),
+            (Some(Convexification::default()), 3.0),
+            (
+                Some(Convexification {
+                    sigma: 2.0,
+                    cap: 0.5,
+                    collision_rows: true,
+                }),
+                1.0,
+            ),
+            (
+                Some(Convexification {
+                    sigma: 0.0,
+                    ..Convexification::default()
+                }),
+                0.0,
+            ),
+        ];
+        for (cvx, scale) in cases {
+            nlp.constraint_hessian(&lin, &z, cvx.as_ref(), &mut blocks);
+            for (t, blk) in blocks.iter().enumerate() {
+                for i in 0..NQ {
+                    for k in 0..NQ {
+                        let want = if t == nb - 1 { scale * s[(i, k)] } else { 0.0 };
+                        let got = blk[i * NQ + k];
+                        assert!(
+                            (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                            "{cvx:?}: block {t} ({i},{k}) {got} vs {want}"
+                        );
+                    }
+                }
             }
         }
     }

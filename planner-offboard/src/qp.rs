@@ -77,29 +77,50 @@ impl std::fmt::Debug for Qp {
     }
 }
 
-/// Clarabel settings for the SQP subproblems: presolve off and zeros kept so that data
-/// updates are allowed.
-pub fn settings() -> DefaultSettings<f64> {
+/// The tuning of Clarabel on the SQP subproblems (a field of
+/// [`SqpSettings`](crate::sqp::SqpSettings)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpSettings {
+    /// Interior-point iterations per QP.
+    pub max_iter: u32,
+    /// Absolute and relative duality-gap tolerance and the feasibility tolerance.
+    pub tol: f64,
+    /// Ruiz equilibration of the QP data.
+    pub equilibrate: bool,
+    /// Equilibration passes.
+    pub equilibrate_max_iter: u32,
+    /// Iterative refinement of the KKT solves.
+    pub iterative_refinement: bool,
+}
+
+impl Default for QpSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 60,
+            tol: 1e-6,
+            equilibrate: true,
+            equilibrate_max_iter: 10,
+            iterative_refinement: false,
+        }
+    }
+}
+
+/// Clarabel settings for the SQP subproblems: `s`, with presolve off and zeros kept so that
+/// data updates are allowed.
+pub fn settings(s: &QpSettings) -> Result<DefaultSettings<f64>, String> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .max_iter(env_f("RGF_QP_MAXIT", 60.0) as u32)
-        .tol_gap_abs(env_f("RGF_QP_TOL", 1e-6))
-        .tol_gap_rel(env_f("RGF_QP_TOL", 1e-6))
-        .tol_feas(env_f("RGF_QP_TOL", 1e-6))
-        .equilibrate_enable(env_f("RGF_QP_EQUIL", 1.0) != 0.0)
-        .equilibrate_max_iter(env_f("RGF_QP_EQUIL_IT", 10.0) as u32)
-        .iterative_refinement_enable(std::env::var_os("RGF_QP_REFINE").is_some())
+        .max_iter(s.max_iter)
+        .tol_gap_abs(s.tol)
+        .tol_gap_rel(s.tol)
+        .tol_feas(s.tol)
+        .equilibrate_enable(s.equilibrate)
+        .equilibrate_max_iter(s.equilibrate_max_iter)
+        .iterative_refinement_enable(s.iterative_refinement)
         .build()
-        .expect("valid Clarabel settings")
-}
-
-fn env_f(name: &str, default: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+        .map_err(|e| format!("QP settings: {e}"))
 }
 
 struct Triplets {
@@ -140,8 +161,8 @@ impl Triplets {
 }
 
 impl Qp {
-    /// Builds the sparsity for `nlp`'s shape and a Clarabel solver on it.
-    pub fn new(nlp: &GraspNlp) -> Result<Self, String> {
+    /// Builds the sparsity for `nlp`'s shape and a Clarabel solver on it, tuned by `s`.
+    pub fn new(nlp: &GraspNlp, s: &QpSettings) -> Result<Self, String> {
         let n_wp = nlp.n_wp;
         let nb = n_wp - 1;
         let nx = nlp.nx;
@@ -275,7 +296,7 @@ impl Qp {
             *v = 1.0;
         }
         b[r_soc] = 1.0;
-        let solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings())
+        let solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings(s)?)
             .map_err(|e| e.to_string())?;
         Ok(Self {
             shape: Shape { n_wp, n_coll },
@@ -474,5 +495,34 @@ impl Qp {
         let soc = &z[self.r_soc..self.r_soc + 4];
         m = m.max(soc[0].abs());
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every field of [`QpSettings`] reaches Clarabel's settings.
+    #[test]
+    fn settings_reach_clarabel() {
+        let s = QpSettings {
+            max_iter: 7,
+            tol: 3e-5,
+            equilibrate: false,
+            equilibrate_max_iter: 4,
+            iterative_refinement: true,
+        };
+        let d = settings(&s).unwrap();
+        assert_eq!(d.max_iter, 7);
+        assert_eq!(
+            (d.tol_gap_abs, d.tol_gap_rel, d.tol_feas),
+            (3e-5, 3e-5, 3e-5)
+        );
+        assert!(!d.equilibrate_enable);
+        assert_eq!(d.equilibrate_max_iter, 4);
+        assert!(d.iterative_refinement_enable);
+        let d = settings(&QpSettings::default()).unwrap();
+        assert_eq!(d.max_iter, 60);
+        assert!(d.equilibrate_enable && !d.iterative_refinement_enable);
     }
 }

@@ -11,9 +11,9 @@
 
 use crate::guess;
 use crate::kin::{Config, Kinematics, NQ};
-use crate::nlp::{Constraint, GraspNlp, Linearization, NlpError, Row};
+use crate::nlp::{Constraint, Convexification, GraspNlp, Linearization, NlpError, Row};
 use crate::problem::{Problem, Status};
-use crate::qp::{Qp, QpStatus};
+use crate::qp::{Qp, QpSettings, QpStatus};
 use nalgebra::{Matrix3, Vector3};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
@@ -79,6 +79,10 @@ pub struct SqpSettings {
     /// above 1e-3), the ℓ1 violation fell by less than 1 % over this many iterations and the
     /// QP cannot remove 1 % of it either (0: off).
     pub stall_iters: u32,
+    /// Convexification of the exact constraint Hessian's blocks (`ExactProjected`).
+    pub convexification: Convexification,
+    /// Clarabel's tuning on the subproblems.
+    pub qp: QpSettings,
 }
 
 impl Default for SqpSettings {
@@ -108,65 +112,8 @@ impl Default for SqpSettings {
             stall_iters: 2,
             superlinear_stop: true,
             soc_max_violation: f64::INFINITY,
-        }
-    }
-}
-
-impl SqpSettings {
-    /// Overrides from the environment, for tuning runs of the benchmark: `RGF_FEAS_TOL`,
-    /// `RGF_OPT_TOL`, `RGF_OPT_TOL_STEP`, `RGF_BUDGET_MS`, `RGF_MAX_ITER`, `RGF_ENOUGH`,
-    /// `RGF_INFEASIBLE_STARTS`, `RGF_MU0`, `RGF_DELTA0`, `RGF_DELTA_WARM`, `RGF_STALL_ITERS`.
-    pub fn apply_env(&mut self) {
-        fn get<T: std::str::FromStr>(name: &str) -> Option<T> {
-            std::env::var(name).ok().and_then(|v| v.parse().ok())
-        }
-        if let Some(v) = get("RGF_FEAS_TOL") {
-            self.feas_tol = v;
-        }
-        if let Some(v) = get("RGF_OPT_TOL") {
-            self.opt_tol = v;
-        }
-        if let Some(v) = get("RGF_OPT_TOL_STEP") {
-            self.opt_tol_step = v;
-        }
-        if let Some(v) = get::<u64>("RGF_BUDGET_MS") {
-            self.time_budget = Duration::from_millis(v);
-        }
-        if let Some(v) = get("RGF_MAX_ITER") {
-            self.max_iter = v;
-        }
-        if let Some(v) = get("RGF_ENOUGH") {
-            self.enough_solved = v;
-        }
-        if let Ok(v) = std::env::var("RGF_THETAS") {
-            let th: Vec<f64> = v.split(',').filter_map(|t| t.trim().parse().ok()).collect();
-            if !th.is_empty() {
-                self.thetas = th;
-            }
-        }
-        if let Some(v) = get("RGF_AGREE") {
-            self.agree_tol = v;
-        }
-        if let Some(v) = get("RGF_INFEASIBLE_STARTS") {
-            self.infeasible_starts = v;
-        }
-        if let Some(v) = get("RGF_MU0") {
-            self.mu0 = v;
-        }
-        if let Some(v) = get("RGF_DELTA0") {
-            self.delta0 = v;
-        }
-        if let Some(v) = get("RGF_DELTA_WARM") {
-            self.delta_warm = v;
-        }
-        if let Some(v) = get("RGF_SOC_MAX_VIOL") {
-            self.soc_max_violation = v;
-        }
-        if let Some(v) = get::<u8>("RGF_SUPERLINEAR") {
-            self.superlinear_stop = v != 0;
-        }
-        if let Some(v) = get("RGF_STALL_ITERS") {
-            self.stall_iters = v;
+            convexification: Convexification::default(),
+            qp: QpSettings::default(),
         }
     }
 }
@@ -374,9 +321,9 @@ pub struct Solver<K: Kinematics> {
 impl<K: Kinematics + Clone + Send> Solver<K> {
     /// A solver on a kinematic model.
     pub fn new(kin: K, settings: SqpSettings) -> Self {
-        // environment look-ups allocate on first use: do them here, not in the iterations
+        // the trace switch's environment look-up allocates on first use: here, not in the
+        // iterations
         let _ = trace();
-        crate::nlp::init_tuning();
         let helpers = (1..settings.threads.max(1))
             .map(|_| Worker::new(kin.clone()))
             .collect();
@@ -404,7 +351,7 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
         let nlp = GraspNlp::new(problem, &self.main.kin)?;
         let deadline = t0 + st.time_budget;
         let main = &mut self.main;
-        let qi = main.begin(&nlp)?;
+        let qi = main.begin(&nlp, &st.qp)?;
         for h in &mut self.helpers {
             h.reset();
         }
@@ -424,7 +371,7 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
         if warm_best.is_none_or(|b| b.status != Status::Solved) {
             let mut qis = Vec::with_capacity(self.helpers.len());
             for h in &mut self.helpers {
-                qis.push(h.begin(&nlp)?);
+                qis.push(h.begin(&nlp, &st.qp)?);
             }
             if self.helpers.is_empty() {
                 main.multistart(st, &nlp, qi, deadline, &shared);
@@ -530,10 +477,10 @@ impl<K: Kinematics> Worker<K> {
     }
 
     /// Sizes the buffers and finds (or builds) the QP for this shape; resets the counters.
-    fn begin(&mut self, nlp: &GraspNlp) -> Result<usize, NlpError> {
+    fn begin(&mut self, nlp: &GraspNlp, qs: &QpSettings) -> Result<usize, NlpError> {
         self.reset();
         self.prepare(nlp);
-        self.qp_index(nlp)
+        self.qp_index(nlp, qs)
     }
 
     /// Clears the per-solve counters and the best start.
@@ -590,7 +537,7 @@ impl<K: Kinematics> Worker<K> {
         }
     }
 
-    fn qp_index(&mut self, nlp: &GraspNlp) -> Result<usize, NlpError> {
+    fn qp_index(&mut self, nlp: &GraspNlp, qs: &QpSettings) -> Result<usize, NlpError> {
         let shape = crate::qp::Shape {
             n_wp: nlp.n_wp,
             n_coll: nlp.n_coll(),
@@ -598,7 +545,7 @@ impl<K: Kinematics> Worker<K> {
         if let Some(i) = self.qps.iter().position(|q| q.shape == shape) {
             return Ok(i);
         }
-        let qp = Qp::new(nlp).map_err(NlpError::Qp)?;
+        let qp = Qp::new(nlp, qs).map_err(NlpError::Qp)?;
         self.qps.push(qp);
         Ok(self.qps.len() - 1)
     }
@@ -659,7 +606,12 @@ impl<K: Kinematics> Worker<K> {
         if warm && st.hessian == HessianMode::ExactProjected && qp.has_solution() {
             // warm: the constraint curvature at the new point with the previous cycle's
             // final multipliers (same QP workspace, so its duals are still there)
-            nlp.constraint_hessian(lin, &qp.multipliers(), true, &mut b.blocks);
+            nlp.constraint_hessian(
+                lin,
+                &qp.multipliers(),
+                Some(&st.convexification),
+                &mut b.blocks,
+            );
         } else {
             for blk in &mut b.blocks {
                 blk.fill(0.0);
@@ -834,7 +786,12 @@ impl<K: Kinematics> Worker<K> {
                     }
                 }
                 if st.hessian == HessianMode::ExactProjected {
-                    nlp.constraint_hessian(lt, &qp.multipliers(), true, &mut b.blocks);
+                    nlp.constraint_hessian(
+                        lt,
+                        &qp.multipliers(),
+                        Some(&st.convexification),
+                        &mut b.blocks,
+                    );
                 }
                 std::mem::swap(&mut b.x, &mut b.xt);
                 std::mem::swap(lin, lt);

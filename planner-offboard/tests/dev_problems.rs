@@ -117,6 +117,51 @@ fn no_allocation_inside_sqp_iterations_after_first_solve() {
     );
 }
 
+/// The solver tuning lives in `SqpSettings` (not the environment) and reaches the solver: a
+/// QP limited to 2 interior-point iterations does at most 2 per QP, and the Hessian's
+/// convexification changes the iterates.
+#[test]
+fn settings_fields_reach_the_solver() {
+    let p = &load("single_006.json")[0];
+    let run = |settings: SqpSettings| {
+        let settings = SqpSettings {
+            threads: 1,
+            time_budget: std::time::Duration::from_secs(2),
+            ..settings
+        };
+        Solver::new(ControllerKin::dinova().unwrap(), settings)
+            .solve(p, None)
+            .unwrap()
+    };
+    let base = run(SqpSettings::default());
+    eprintln!(
+        "default: {} SQP iterations, {} QPs, {} Clarabel iterations",
+        base.iterations, base.qp_solves, base.qp_iterations
+    );
+    assert!(base.qp_iterations > 2 * base.qp_solves, "{base:?}");
+    let mut capped = SqpSettings::default();
+    capped.qp.max_iter = 2;
+    let capped = run(capped);
+    assert!(
+        capped.qp_iterations <= 2 * capped.qp_solves,
+        "{} Clarabel iterations in {} QPs",
+        capped.qp_iterations,
+        capped.qp_solves
+    );
+    let mut clipped = SqpSettings::default();
+    clipped.convexification.sigma = 0.0;
+    let clipped = run(clipped);
+    eprintln!(
+        "sigma 0: {} SQP iterations, objective {} (default {})",
+        clipped.iterations, clipped.objective, base.objective
+    );
+    assert_ne!(
+        (clipped.iterations, clipped.objective.to_bits()),
+        (base.iterations, base.objective.to_bits()),
+        "sigma = 0 changed nothing"
+    );
+}
+
 /// The CLI on a sequence, its output verified by the planner set's tools/check.py.
 #[test]
 fn cli_output_passes_the_independent_checker() {
