@@ -2,6 +2,10 @@
 //! footprints at start (light) and end, their tool paths, the people's paths, the grasp
 //! candidates (grey arrows) and the adapted grasps the controller was given (coloured
 //! arrows) — and a clearance-over-time panel per robot.
+//!
+//! Text is drawn by plotters' pure-Rust `ab_glyph` path with the font shipped in the
+//! repository (`planner-offboard/assets/fonts/`, a DejaVu Sans subset), registered as
+//! "sans-serif" on the first draw: no fontconfig, no system font.
 
 use super::run::RunResult;
 use super::scenario::Scene;
@@ -45,8 +49,24 @@ fn footprint(x: f64, y: f64, yaw: f64) -> Vec<(f64, f64)> {
     .collect()
 }
 
+/// The picture's font (see `planner-offboard/assets/fonts/README.md`).
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-subset.ttf");
+
+/// Registers [`FONT`] as plotters' "sans-serif" (once per process).
+fn register_font() -> Result<(), String> {
+    static REGISTERED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).map_err(|_| {
+                "assets/fonts/DejaVuSans-subset.ttf: not a valid TrueType font".to_string()
+            })
+        })
+        .clone()
+}
+
 /// Draws `run` of `scene` into `path` (PNG).
 pub fn draw(path: &Path, scene: &Scene, run: &RunResult) -> Result<(), String> {
+    register_font()?;
     draw_inner(path, scene, run).map_err(|e| e.to_string())
 }
 
@@ -296,4 +316,36 @@ fn draw_inner(
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Text in a picture comes out of the shipped font: without it registered plotters has
+    /// no "sans-serif" (FontUnavailable) and nothing is drawn.
+    #[test]
+    fn text_is_drawn_with_the_shipped_font() {
+        register_font().unwrap();
+        register_font().unwrap();
+        let (w, h) = (240u32, 40u32);
+        let mut buf = vec![255u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            let style = ("sans-serif", 20).into_font().color(&BLACK);
+            root.draw(&Text::new("clearance (m)", (4, 10), style))
+                .unwrap();
+            root.present().unwrap();
+        }
+        let dark = buf.chunks(3).filter(|p| p[0] < 128).count();
+        assert!(
+            dark > 200,
+            "only {dark} dark pixels: the text was not drawn"
+        );
+        let (tw, th) = ("sans-serif", 20)
+            .into_font()
+            .box_size("clearance (m)")
+            .unwrap();
+        assert!(tw > 80 && th > 10, "layout {tw}×{th} px");
+    }
 }
