@@ -45,6 +45,8 @@ pub enum QpStatus {
 pub struct Qp {
     /// Its shape.
     pub shape: Shape,
+    /// The Clarabel tuning it was built with.
+    pub tuning: QpSettings,
     nx: usize,
     ns: usize,
     solver: DefaultSolver<f64>,
@@ -300,6 +302,7 @@ impl Qp {
             .map_err(|e| e.to_string())?;
         Ok(Self {
             shape: Shape { n_wp, n_coll },
+            tuning: *s,
             nx,
             ns,
             solver,

@@ -542,7 +542,11 @@ impl<K: Kinematics> Worker<K> {
             n_wp: nlp.n_wp,
             n_coll: nlp.n_coll(),
         };
-        if let Some(i) = self.qps.iter().position(|q| q.shape == shape) {
+        if let Some(i) = self
+            .qps
+            .iter()
+            .position(|q| q.shape == shape && q.tuning == *qs)
+        {
             return Ok(i);
         }
         let qp = Qp::new(nlp, qs).map_err(NlpError::Qp)?;
