@@ -20,12 +20,24 @@ pub struct Setup {
 }
 
 impl Setup {
-    /// Loads `controller.toml` and the robot and HAL configs it names; every error names
-    /// its file and field.
+    /// Loads `controller.toml` and the robot and HAL configs it names; every error in
+    /// every file, each naming its file and field. An error in `controller.toml` does not
+    /// hide those of the files it names (when their paths can still be read from it).
     pub fn load(path: &Path) -> Result<Self, Vec<String>> {
-        let loaded = ControllerConfig::load(path).map_err(|e| vec![e.to_string()])?;
         let mut errors = Vec::new();
-        let model = match Model::<9>::load(&loaded.robot_path) {
+        let (loaded, robot_path, hal_path) = match ControllerConfig::load_all(path) {
+            Ok((l, e)) => {
+                errors.extend(e);
+                let (r, h) = (l.robot_path.clone(), l.hal_path.clone());
+                (Some(l), r, h)
+            }
+            Err((e, Some((r, h)))) => {
+                errors.push(e);
+                (None, r, h)
+            }
+            Err((e, None)) => return Err(vec![e]),
+        };
+        let model = match Model::<9>::load(&robot_path) {
             Ok(m) => Some(m),
             Err(e) => {
                 errors.push(e.to_string());
@@ -38,18 +50,24 @@ impl Setup {
             .as_ref()
             .map(arm_acceleration)
             .unwrap_or([1.0; rgf_hal::ARM_DOF]);
-        let hal = match HalConfig::from_file(&loaded.hal_path, arm_acceleration) {
+        let hal_file = hal_path.display().to_string();
+        let hal = match HalConfig::load_all(&hal_path, arm_acceleration) {
             Ok(h) => Some(h),
-            Err(e) => {
-                errors.push(format!("{}: {e}", loaded.hal_path.display()));
+            Err(es) => {
+                errors.extend(es.iter().map(|e| format!("{hal_file}: {e}")));
                 None
             }
         };
         if let (Some(m), Some(h)) = (&model, &hal) {
-            errors.extend(cross_check(m, h, &loaded.hal_path.display().to_string()));
+            errors.extend(cross_check(m, h, &hal_file));
         }
-        match (model, hal) {
-            (Some(model), Some(hal)) if errors.is_empty() => Ok(Self { loaded, model, hal }),
+        if let (Some(l), Some(h)) = (&loaded, &hal) {
+            errors.extend(rate_fits_driver_timeouts(l, h, &path.display().to_string()));
+        }
+        match (loaded, model, hal) {
+            (Some(loaded), Some(model), Some(hal)) if errors.is_empty() => {
+                Ok(Self { loaded, model, hal })
+            }
             _ => Err(errors),
         }
     }
@@ -127,6 +145,25 @@ pub fn arm_joint_names(m: &Model<9>) -> [String; rgf_hal::ARM_DOF] {
     core::array::from_fn(|i| m.joint_names()[3 + i].clone())
 }
 
+/// One control period must be shorter than the drivers' command timeouts, or they stop
+/// the robot between two ticks.
+fn rate_fits_driver_timeouts(l: &LoadedConfig, h: &HalConfig, file: &str) -> Vec<String> {
+    let period = 1.0 / l.config.rt.rate_hz;
+    let mut e = Vec::new();
+    for (t, name) in [
+        (h.dingo.command_timeout_s, "dingo.command_timeout_s"),
+        (h.kinova.command_timeout_s, "kinova.command_timeout_s"),
+    ] {
+        if period.is_finite() && period >= t {
+            e.push(format!(
+                "{file}: loop.rate_hz = {} gives a period of {period} s, not shorter than hal.toml's {name} = {t} s (the driver would stop between ticks)",
+                l.config.rt.rate_hz
+            ));
+        }
+    }
+    e
+}
+
 /// The HAL's own limits must not be looser than the robot model's (the model is the
 /// source of truth; the HAL may only be stricter).
 fn cross_check(m: &Model<9>, h: &HalConfig, file: &str) -> Vec<String> {
@@ -134,6 +171,12 @@ fn cross_check(m: &Model<9>, h: &HalConfig, file: &str) -> Vec<String> {
     for i in 0..6 {
         let dof = 3 + i;
         let name = &m.joint_names()[dof];
+        if !(m.lower()[dof].is_finite() && m.upper()[dof].is_finite()) {
+            e.push(format!(
+                "{file}: kinova.position_min/max[{i}] are finite but the URDF joint {name} is continuous: \
+                 the fabric would plan past the driver's limits (give the URDF joint <limit>s, type revolute)"
+            ));
+        }
         if h.kinova.max_velocity[i] > m.velocity_limit()[dof] + 1e-9 {
             e.push(format!(
                 "{file}: kinova.max_velocity[{i}] = {} exceeds the URDF velocity limit {} of {name}",

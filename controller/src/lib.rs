@@ -8,6 +8,7 @@
 pub mod app;
 pub mod config;
 pub mod fabrics;
+pub mod fault_marker;
 pub mod golden;
 pub mod kinematics;
 pub mod model;
@@ -15,6 +16,8 @@ pub mod model;
 pub mod ros;
 pub mod rt;
 pub mod scenario;
+pub mod sd_notify;
+pub mod supervisor;
 
 /// The Dingo-O + Kinova Gen3 Lite has 9 DoF: base_x, base_y, base_yaw, joint_1..joint_6.
 pub const DINOVA_DOF: usize = 9;

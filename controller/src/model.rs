@@ -356,6 +356,39 @@ impl Builder<'_> {
             ));
         }
 
+        // Names must be unique in the URDF: a second joint or link of the same name would
+        // silently replace the first in every lookup below.
+        let mut seen = std::collections::HashSet::new();
+        for j in &self.robot.joints {
+            if !seen.insert(j.name.as_str()) {
+                return Err(invalid(
+                    self.urdf_file,
+                    &format!("joint \"{}\"", j.name),
+                    "defined twice",
+                ));
+            }
+        }
+        let mut seen = std::collections::HashSet::new();
+        for l in &self.robot.links {
+            if !seen.insert(l.name.as_str()) {
+                return Err(invalid(
+                    self.urdf_file,
+                    &format!("link \"{}\"", l.name),
+                    "defined twice",
+                ));
+            }
+        }
+        let mut children = std::collections::HashSet::new();
+        for j in &self.robot.joints {
+            if !children.insert(j.child.link.as_str()) {
+                return Err(invalid(
+                    self.urdf_file,
+                    &format!("joint \"{}\" <child>", j.name),
+                    &format!("link \"{}\" is the child of two joints", j.child.link),
+                ));
+            }
+        }
+
         // Child link name -> joint, and link existence.
         let joint_by_child: HashMap<&str, &urdf_rs::Joint> = self
             .robot
@@ -548,20 +581,23 @@ impl Builder<'_> {
                 lower[dof] = lim.lower;
                 upper[dof] = lim.upper;
             }
-            if !(lim.velocity.is_finite() && lim.velocity > 0.0) {
+            if !(lim.velocity.is_finite() && lim.velocity > 0.0 && lim.velocity <= 20.0) {
                 return Err(invalid(
                     self.urdf_file,
                     &field,
-                    &format!("velocity limit {} must be finite and > 0", lim.velocity),
+                    &format!(
+                        "velocity limit {} must be in (0, 20] (m/s or rad/s)",
+                        lim.velocity
+                    ),
                 ));
             }
             velocity[dof] = lim.velocity;
             let a = cfg.limits.acceleration[dof];
-            if !(a.is_finite() && a > 0.0) {
+            if !(a.is_finite() && a > 0.0 && a <= 100.0) {
                 return Err(invalid(
                     file,
                     &format!("limits.acceleration[{dof}]"),
-                    &format!("{a} must be finite and > 0"),
+                    &format!("{a} must be in (0, 100] (m/s² or rad/s²)"),
                 ));
             }
             acceleration[dof] = a;
@@ -579,18 +615,18 @@ impl Builder<'_> {
         let mut spheres = heapless::Vec::new();
         for (i, s) in cfg.spheres.iter().enumerate() {
             let center = Vector3::from(s.center);
-            if !finite3(&center) {
+            if !finite3(&center) || center.norm() > 5.0 {
                 return Err(invalid(
                     file,
                     &format!("sphere[{i}].center"),
-                    "non-finite number",
+                    "must be finite and within 5 m of its link's origin",
                 ));
             }
-            if !(s.radius.is_finite() && s.radius > 0.0) {
+            if !(s.radius.is_finite() && s.radius > 0.0 && s.radius <= 2.0) {
                 return Err(invalid(
                     file,
                     &format!("sphere[{i}].radius"),
-                    &format!("{} must be finite and > 0", s.radius),
+                    &format!("{} must be in (0, 2] m", s.radius),
                 ));
             }
             // Capacity checked above.

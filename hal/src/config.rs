@@ -217,6 +217,37 @@ pub struct MockConfig {
     pub base: MockBaseConfig,
     /// Arm simulation.
     pub arm: MockArmConfig,
+    /// Faults the mock injects by itself, for fault drills of the whole process (e.g.
+    /// `faults = [{ at_s = 1.0, kind = "panic" }]`); none by default.
+    #[serde(default)]
+    pub faults: Vec<MockFaultConfig>,
+}
+
+/// Most entries in `[mock] faults`.
+pub const MAX_MOCK_FAULTS: usize = 8;
+
+/// One scheduled mock fault.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MockFaultConfig {
+    /// When, in s after the mock robot's first `read`.
+    pub at_s: f64,
+    /// What.
+    pub kind: MockFaultKind,
+}
+
+/// What a scheduled mock fault does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MockFaultKind {
+    /// The driver call panics (a stand-in for a bug anywhere on the RT thread).
+    Panic,
+    /// The driver call never returns (a wedged driver).
+    Hang,
+    /// The arm stops answering.
+    ArmSilent,
+    /// The CAN bus goes off.
+    BusOff,
 }
 
 /// The whole `hal.toml`.
@@ -233,14 +264,20 @@ pub struct HalConfig {
     pub mock: MockConfig,
 }
 
-fn check(ok: bool, field: &'static str, reason: impl Into<String>) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::Invalid {
+fn check(e: &mut Vec<ConfigError>, ok: bool, field: &'static str, reason: impl Into<String>) {
+    if !ok {
+        e.push(ConfigError::Invalid {
             field,
             reason: reason.into(),
-        })
+        });
+    }
+}
+
+/// An upper bound, checked only for values that passed their lower-bound check (so one
+/// bad value gets one message).
+fn at_most(e: &mut Vec<ConfigError>, v: &[f64], hi: f64, field: &'static str, unit: &str) {
+    if v.iter().any(|x| pos(*x) && *x > hi) {
+        check(e, false, field, format!("must be at most {hi} {unit}"));
     }
 }
 
@@ -273,28 +310,58 @@ pub fn valid_topic(name: &str) -> bool {
         })
 }
 
+/// A key of `MOVED` in the text, as the error that says where it went.
+fn moved_key(s: &str) -> Option<ConfigError> {
+    let t = s.parse::<toml::Table>().ok()?;
+    MOVED.iter().find_map(|(section, key, field, reason)| {
+        t.get(*section)
+            .and_then(|v| v.as_table())
+            .is_some_and(|v| v.contains_key(*key))
+            .then(|| ConfigError::Invalid {
+                field,
+                reason: (*reason).into(),
+            })
+    })
+}
+
 impl HalConfig {
     /// Parse and validate TOML text. `arm_acceleration`: the arm's acceleration limits
     /// (rad/s², joint_1..joint_6), from the robot model (robot.toml `[limits] acceleration`).
     pub fn from_toml_str(s: &str, arm_acceleration: [f64; 6]) -> Result<Self, ConfigError> {
         // A key that moved gets a message saying where, not just "unknown field".
-        if let Ok(t) = s.parse::<toml::Table>() {
-            for (section, key, field, reason) in MOVED {
-                if t.get(*section)
-                    .and_then(|v| v.as_table())
-                    .is_some_and(|v| v.contains_key(*key))
-                {
-                    return Err(ConfigError::Invalid {
-                        field,
-                        reason: (*reason).into(),
-                    });
-                }
-            }
+        if let Some(m) = moved_key(s) {
+            return Err(m);
         }
         let mut c: HalConfig = toml::from_str(s)?;
         c.kinova.max_acceleration = arm_acceleration;
         c.validate()?;
         Ok(c)
+    }
+
+    /// Read, parse and validate a file, reporting every out-of-range field at once (a file
+    /// that does not parse gives its one parse error).
+    pub fn load_all(
+        path: impl AsRef<std::path::Path>,
+        arm_acceleration: [f64; 6],
+    ) -> Result<Self, Vec<ConfigError>> {
+        let p = path.as_ref();
+        let s = std::fs::read_to_string(p).map_err(|source| {
+            vec![ConfigError::Io {
+                path: p.display().to_string(),
+                source,
+            }]
+        })?;
+        if let Some(m) = moved_key(&s) {
+            return Err(vec![m]);
+        }
+        let mut c: HalConfig = toml::from_str(&s).map_err(|e| vec![ConfigError::Parse(e)])?;
+        c.kinova.max_acceleration = arm_acceleration;
+        let errors = c.errors();
+        if errors.is_empty() {
+            Ok(c)
+        } else {
+            Err(errors)
+        }
     }
 
     /// Read, parse and validate a file (see [`HalConfig::from_toml_str`]).
@@ -310,30 +377,44 @@ impl HalConfig {
         Self::from_toml_str(&s, arm_acceleration)
     }
 
-    /// Check every range; the error names the field.
+    /// Check every range; the error names the field. The first problem, if any.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        match self.errors().into_iter().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every out-of-range field (ranges documented beside each key in hal.toml).
+    pub fn errors(&self) -> Vec<ConfigError> {
+        let mut errs = Vec::new();
+        let e = &mut errs;
         let b = &self.base;
         check(
+            e,
             b.driver == "can" || b.driver == "cmd_vel",
             "base.driver",
             "\"can\" or \"cmd_vel\"",
-        )?;
+        );
         check(
+            e,
             valid_topic(&b.cmd_vel_topic),
             "base.cmd_vel_topic",
             "a ROS 2 topic name",
-        )?;
+        );
         check(
+            e,
             valid_topic(&b.odom_topic),
             "base.odom_topic",
             "a ROS 2 topic name",
-        )?;
+        );
         let d = &self.dingo;
         check(
+            e,
             !d.interface.is_empty() && d.interface.len() < 16,
             "dingo.interface",
             "1..15 characters",
-        )?;
+        );
         let wheels = [
             ("dingo.front_left", d.front_left),
             ("dingo.rear_left", d.rear_left),
@@ -341,207 +422,429 @@ impl HalConfig {
             ("dingo.front_right", d.front_right),
         ];
         for (i, (name, w)) in wheels.iter().enumerate() {
-            check((1..=63).contains(&w.device), name, "device must be 1..=63")?;
             check(
+                e,
+                (1..=63).contains(&w.device),
+                name,
+                "device must be 1..=63",
+            );
+            check(
+                e,
                 w.direction == 1 || w.direction == -1,
                 name,
                 "direction must be +1 or -1",
-            )?;
+            );
             for (_, o) in &wheels[..i] {
-                check(o.device != w.device, name, "device number used twice")?;
+                check(e, o.device != w.device, name, "device number used twice");
             }
         }
-        check(pos(d.gear_ratio), "dingo.gear_ratio", "must be > 0")?;
-        check(d.encoder_lines > 0, "dingo.encoder_lines", "must be > 0")?;
+        check(e, pos(d.gear_ratio), "dingo.gear_ratio", "must be > 0");
+        check(e, d.encoder_lines > 0, "dingo.encoder_lines", "must be > 0");
         check(
+            e,
             d.speed_gains
                 .iter()
                 .all(|g| g.is_finite() && *g >= 0.0 && *g < 32768.0),
             "dingo.speed_gains",
             "0 <= gain < 32768",
-        )?;
-        check(pos(d.wheel_radius_m), "dingo.wheel_radius_m", "must be > 0")?;
-        check(pos(d.k_m), "dingo.k_m", "must be > 0")?;
+        );
         check(
+            e,
+            pos(d.wheel_radius_m),
+            "dingo.wheel_radius_m",
+            "must be > 0",
+        );
+        check(e, pos(d.k_m), "dingo.k_m", "must be > 0");
+        check(
+            e,
             d.max_velocity.iter().all(|v| pos(*v)),
             "dingo.max_velocity",
             "all > 0",
-        )?;
+        );
         check(
+            e,
             d.max_acceleration.iter().all(|v| pos(*v)),
             "dingo.max_acceleration",
             "all > 0",
-        )?;
+        );
         check(
+            e,
             d.deadband_rad_s.is_finite() && d.deadband_rad_s >= 0.0,
             "dingo.deadband_rad_s",
             ">= 0",
-        )?;
+        );
         check(
+            e,
             pos(d.command_timeout_s),
             "dingo.command_timeout_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             pos(d.status_timeout_s),
             "dingo.status_timeout_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             pos(d.configure_timeout_s),
             "dingo.configure_timeout_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             pos(d.transition_period_s),
             "dingo.transition_period_s",
             "must be > 0",
-        )?;
-        // The largest wheel speed must fit the 16.16 RPM set-point.
-        let m = crate::mecanum::Mecanum {
-            r: d.wheel_radius_m,
-            k: d.k_m,
-        };
-        let w = (d.max_velocity[0] + d.max_velocity[1] + d.k_m * d.max_velocity[2]) / m.r;
-        let rpm = crate::puma::codec::wheel_rad_s_to_rpm(w, d.gear_ratio);
-        check(
-            rpm < 32767.0,
-            "dingo.max_velocity",
-            format!("needs {rpm:.0} motor RPM, beyond the 16.16 range"),
-        )?;
+        );
+        // The largest wheel speed must fit the 16.16 RPM set-point (checked only when its
+        // inputs are valid: one bad value, one message).
+        if pos(d.wheel_radius_m)
+            && pos(d.k_m)
+            && pos(d.gear_ratio)
+            && d.max_velocity.iter().all(|v| pos(*v))
+        {
+            let m = crate::mecanum::Mecanum {
+                r: d.wheel_radius_m,
+                k: d.k_m,
+            };
+            let w = (d.max_velocity[0] + d.max_velocity[1] + d.k_m * d.max_velocity[2]) / m.r;
+            let rpm = crate::puma::codec::wheel_rad_s_to_rpm(w, d.gear_ratio);
+            check(
+                e,
+                rpm < 32767.0,
+                "dingo.max_velocity",
+                format!("needs {rpm:.0} motor RPM, beyond the 16.16 range"),
+            );
+        }
 
         let k = &self.kinova;
         check(
+            e,
             k.command_mode == "trajectory" || k.command_mode == "velocity",
             "kinova.command_mode",
             "\"trajectory\" or \"velocity\"",
-        )?;
+        );
         check(
+            e,
             k.joint_prefix
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '_'),
             "kinova.joint_prefix",
             "letters, digits and _ only",
-        )?;
+        );
         check(
+            e,
             valid_topic(&k.joint_state_topic),
             "kinova.joint_state_topic",
             "a ROS 2 topic name",
-        )?;
+        );
         check(
+            e,
             valid_topic(&k.trajectory_topic),
             "kinova.trajectory_topic",
             "a ROS 2 topic name",
-        )?;
+        );
         check(
+            e,
             valid_topic(&k.velocity_topic),
             "kinova.velocity_topic",
             "a ROS 2 topic name",
-        )?;
+        );
         check(
+            e,
             k.max_velocity.iter().all(|v| pos(*v)),
             "kinova.max_velocity",
             "all > 0",
-        )?;
+        );
         check(
+            e,
             k.max_acceleration.iter().all(|v| pos(*v)),
             "kinova.max_acceleration",
             "all > 0 (robot.toml [limits] acceleration, joint_1..joint_6)",
-        )?;
+        );
         for i in 0..6 {
             check(
+                e,
                 k.position_min[i].is_finite()
                     && k.position_max[i].is_finite()
                     && k.position_min[i] < k.position_max[i],
                 "kinova.position_min/position_max",
                 format!("joint_{}: need min < max", i + 1),
-            )?;
+            );
         }
         check(
+            e,
             pos(k.trajectory_horizon_s),
             "kinova.trajectory_horizon_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             (1..=crate::kinova::MAX_POINTS).contains(&k.trajectory_points),
             "kinova.trajectory_points",
             format!("1..={}", crate::kinova::MAX_POINTS),
-        )?;
+        );
         check(
+            e,
             pos(k.max_tracking_error_rad),
             "kinova.max_tracking_error_rad",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             pos(k.command_timeout_s),
             "kinova.command_timeout_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             pos(k.state_timeout_s),
             "kinova.state_timeout_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             pos(k.activate_timeout_s),
             "kinova.activate_timeout_s",
             "must be > 0",
-        )?;
+        );
 
         let b = &self.mock.base;
-        check(pos(b.tau_s), "mock.base.tau_s", "must be > 0")?;
+        check(e, pos(b.tau_s), "mock.base.tau_s", "must be > 0");
         check(
+            e,
             pos(b.max_accel_rpm_s),
             "mock.base.max_accel_rpm_s",
             "must be > 0",
-        )?;
+        );
         check(
+            e,
             b.speed_noise_rpm >= 0.0,
             "mock.base.speed_noise_rpm",
             ">= 0",
-        )?;
+        );
         check(
+            e,
             b.latency_s >= 0.0 && b.latency_s < 1.0,
             "mock.base.latency_s",
             "0 <= latency < 1",
-        )?;
-        check(prob(b.drop_tx), "mock.base.drop_tx", "a probability")?;
-        check(prob(b.drop_rx), "mock.base.drop_rx", "a probability")?;
+        );
+        check(e, prob(b.drop_tx), "mock.base.drop_tx", "a probability");
+        check(e, prob(b.drop_rx), "mock.base.drop_rx", "a probability");
         check(
+            e,
             pos(b.puma_command_timeout_s),
             "mock.base.puma_command_timeout_s",
             "must be > 0",
-        )?;
-        check(b.push_period_s >= 0.0, "mock.base.push_period_s", ">= 0")?;
+        );
+        check(e, b.push_period_s >= 0.0, "mock.base.push_period_s", ">= 0");
         let a = &self.mock.arm;
-        check(pos(a.tau_s), "mock.arm.tau_s", "must be > 0")?;
+        check(e, pos(a.tau_s), "mock.arm.tau_s", "must be > 0");
         check(
+            e,
             pos(a.max_acceleration),
             "mock.arm.max_acceleration",
             "must be > 0",
-        )?;
-        check(a.position_gain >= 0.0, "mock.arm.position_gain", ">= 0")?;
+        );
+        check(e, a.position_gain >= 0.0, "mock.arm.position_gain", ">= 0");
         check(
+            e,
             a.position_noise_rad >= 0.0,
             "mock.arm.position_noise_rad",
             ">= 0",
-        )?;
+        );
         check(
+            e,
             a.velocity_noise_rad_s >= 0.0,
             "mock.arm.velocity_noise_rad_s",
             ">= 0",
-        )?;
+        );
         check(
+            e,
             a.latency_s >= 0.0 && a.latency_s < 1.0,
             "mock.arm.latency_s",
             "0 <= latency < 1",
-        )?;
+        );
         check(
+            e,
             pos(a.state_period_s),
             "mock.arm.state_period_s",
             "must be > 0",
-        )?;
-        Ok(())
+        );
+        self.physical_ranges(e);
+        errs
+    }
+
+    /// Upper bounds that make physical sense for this robot (documented in hal.toml), and
+    /// the mock's initial positions inside the arm's limits.
+    fn physical_ranges(&self, e: &mut Vec<ConfigError>) {
+        let d = &self.dingo;
+        at_most(e, &[d.gear_ratio], 1000.0, "dingo.gear_ratio", "");
+        at_most(e, &[d.wheel_radius_m], 1.0, "dingo.wheel_radius_m", "m");
+        at_most(e, &[d.k_m], 5.0, "dingo.k_m", "m");
+        at_most(
+            e,
+            &d.max_velocity[..2],
+            5.0,
+            "dingo.max_velocity",
+            "m/s (vx, vy)",
+        );
+        at_most(
+            e,
+            &d.max_velocity[2..],
+            10.0,
+            "dingo.max_velocity",
+            "rad/s (wz)",
+        );
+        at_most(
+            e,
+            &d.max_acceleration,
+            20.0,
+            "dingo.max_acceleration",
+            "m/s², rad/s²",
+        );
+        at_most(
+            e,
+            &[d.command_timeout_s],
+            2.0,
+            "dingo.command_timeout_s",
+            "s",
+        );
+        at_most(e, &[d.status_timeout_s], 2.0, "dingo.status_timeout_s", "s");
+        at_most(
+            e,
+            &[d.configure_timeout_s],
+            30.0,
+            "dingo.configure_timeout_s",
+            "s",
+        );
+        at_most(
+            e,
+            &[d.transition_period_s],
+            0.1,
+            "dingo.transition_period_s",
+            "s",
+        );
+        let k = &self.kinova;
+        at_most(e, &k.max_velocity, 10.0, "kinova.max_velocity", "rad/s");
+        at_most(
+            e,
+            &[k.trajectory_horizon_s],
+            2.0,
+            "kinova.trajectory_horizon_s",
+            "s",
+        );
+        at_most(
+            e,
+            &[k.max_tracking_error_rad],
+            1.0,
+            "kinova.max_tracking_error_rad",
+            "rad",
+        );
+        at_most(
+            e,
+            &[k.command_timeout_s],
+            2.0,
+            "kinova.command_timeout_s",
+            "s",
+        );
+        at_most(e, &[k.state_timeout_s], 2.0, "kinova.state_timeout_s", "s");
+        at_most(
+            e,
+            &[k.activate_timeout_s],
+            60.0,
+            "kinova.activate_timeout_s",
+            "s",
+        );
+        for i in 0..6 {
+            check(
+                e,
+                k.position_min[i].abs() <= 10.0 && k.position_max[i].abs() <= 10.0,
+                "kinova.position_min/position_max",
+                format!("joint_{}: limits beyond ±10 rad", i + 1),
+            );
+        }
+        let b = &self.mock.base;
+        at_most(e, &[b.tau_s], 10.0, "mock.base.tau_s", "s");
+        at_most(
+            e,
+            &[b.max_accel_rpm_s],
+            1e6,
+            "mock.base.max_accel_rpm_s",
+            "RPM/s",
+        );
+        check(
+            e,
+            b.speed_noise_rpm.is_finite() && b.speed_noise_rpm <= 1000.0,
+            "mock.base.speed_noise_rpm",
+            "must be in [0, 1000] RPM",
+        );
+        at_most(
+            e,
+            &[b.puma_command_timeout_s],
+            5.0,
+            "mock.base.puma_command_timeout_s",
+            "s",
+        );
+        check(
+            e,
+            b.push_period_s.is_finite() && b.push_period_s <= 1.0,
+            "mock.base.push_period_s",
+            "must be in [0, 1] s",
+        );
+        let a = &self.mock.arm;
+        at_most(e, &[a.tau_s], 10.0, "mock.arm.tau_s", "s");
+        at_most(
+            e,
+            &[a.max_acceleration],
+            1000.0,
+            "mock.arm.max_acceleration",
+            "rad/s²",
+        );
+        check(
+            e,
+            a.position_gain.is_finite() && a.position_gain <= 1000.0,
+            "mock.arm.position_gain",
+            "must be in [0, 1000] 1/s",
+        );
+        check(
+            e,
+            a.position_noise_rad.is_finite()
+                && a.position_noise_rad <= 0.1
+                && a.velocity_noise_rad_s.is_finite()
+                && a.velocity_noise_rad_s <= 1.0,
+            "mock.arm.position_noise_rad/velocity_noise_rad_s",
+            "must be at most 0.1 rad / 1 rad/s",
+        );
+        at_most(e, &[a.state_period_s], 1.0, "mock.arm.state_period_s", "s");
+        for (i, q) in a.initial_positions.iter().enumerate() {
+            check(
+                e,
+                q.is_finite() && *q >= k.position_min[i] && *q <= k.position_max[i],
+                "mock.arm.initial_positions",
+                format!(
+                    "joint_{} = {q} must be finite and within kinova.position_min/max [{}, {}] rad",
+                    i + 1,
+                    k.position_min[i],
+                    k.position_max[i]
+                ),
+            );
+        }
+        check(
+            e,
+            self.mock.faults.len() <= MAX_MOCK_FAULTS,
+            "mock.faults",
+            format!("at most {MAX_MOCK_FAULTS} entries"),
+        );
+        for f in &self.mock.faults {
+            check(
+                e,
+                f.at_s.is_finite() && f.at_s >= 0.0 && f.at_s <= 1e6,
+                "mock.faults.at_s",
+                format!("{} must be in [0, 1e6] s", f.at_s),
+            );
+        }
     }
 }
 

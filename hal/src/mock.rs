@@ -35,7 +35,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::can::CanFrame;
-use crate::config::{HalConfig, MockArmConfig};
+use crate::config::{HalConfig, MockArmConfig, MockFaultConfig, MockFaultKind, MAX_MOCK_FAULTS};
 use crate::dingo::{DingoBase, DingoParams};
 use crate::kinova::{
     ArmCommandMsg, JointStateMsg, KinovaArm, KinovaLink, KinovaParams, Trajectory,
@@ -271,6 +271,12 @@ pub struct MockRobot {
     pub robot: BaseArm<MockBase, KinovaArm>,
     /// The simulated arm.
     pub arm_sim: SimArm,
+    /// `[mock] faults`: injected by [`Robot::read`] when due (times from the first read).
+    schedule: heapless::Vec<MockFaultConfig, MAX_MOCK_FAULTS>,
+    /// Bit i: schedule entry i has fired.
+    fired: u8,
+    /// The first read's time.
+    t0: Option<Time>,
 }
 
 impl MockRobot {
@@ -300,6 +306,31 @@ impl MockRobot {
         MockRobot {
             robot: BaseArm::new(base, arm),
             arm_sim: SimArm::new(link, m.arm.clone(), m.seed),
+            // Validated: at most MAX_MOCK_FAULTS entries (the rest would be dropped).
+            schedule: m.faults.iter().take(MAX_MOCK_FAULTS).copied().collect(),
+            fired: 0,
+            t0: None,
+        }
+    }
+
+    /// Injects the scheduled faults that are due at `now`.
+    fn scheduled_faults(&mut self, now: Time) {
+        let t0 = *self.t0.get_or_insert(now);
+        let t = now.secs_since(t0);
+        for i in 0..self.schedule.len() {
+            let f = self.schedule[i];
+            if self.fired & (1 << i) != 0 || t < f.at_s {
+                continue;
+            }
+            self.fired |= 1 << i;
+            match f.kind {
+                MockFaultKind::Panic => injected_panic(f.at_s),
+                MockFaultKind::Hang => loop {
+                    std::thread::sleep(Duration::from_secs(3600));
+                },
+                MockFaultKind::ArmSilent => self.inject(Fault::ArmSilent),
+                MockFaultKind::BusOff => self.inject(Fault::BusOff),
+            }
         }
     }
 
@@ -356,6 +387,11 @@ impl MockRobot {
 }
 
 #[cold]
+fn injected_panic(at_s: f64) -> ! {
+    panic!("mock HAL: injected panic at {at_s} s ([mock] faults)")
+}
+
+#[cold]
 fn unreachable_bus() -> ! {
     // MockRobot is only built by from_config, which always gives the driver a bus.
     panic!("mock base has no bus")
@@ -393,6 +429,9 @@ impl Lifecycle for MockRobot {
 
 impl Robot for MockRobot {
     fn read(&mut self, now: Time) -> Result<RobotState, Self::Error> {
+        if !self.schedule.is_empty() {
+            self.scheduled_faults(now);
+        }
         self.arm_sim.step(now);
         self.robot.read(now)
     }

@@ -118,3 +118,82 @@ impl Robot for Faulty {
         self.inner.write(now, qd)
     }
 }
+
+/// A binary of this workspace, built (once per test process, `cargo build -p package
+/// --bin name`, a no-op when fresh) in the profile this test was built in, so a test never
+/// runs a stale binary.
+pub fn workspace_bin(name: &str, package: &str) -> PathBuf {
+    use std::collections::HashSet;
+    use std::sync::Mutex;
+    static BUILT: Mutex<Option<HashSet<String>>> = Mutex::new(None);
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target/<profile>/deps")
+        .to_path_buf();
+    let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
+    let set = built.get_or_insert_with(HashSet::new);
+    if set.insert(name.to_owned()) {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut c = std::process::Command::new(cargo);
+        c.args(["build", "-q", "-p", package, "--bin", name]);
+        if dir.file_name().is_some_and(|n| n == "release") {
+            c.arg("--release");
+        }
+        let st = c.current_dir(repo("")).status().expect("run cargo build");
+        assert!(st.success(), "cargo build -p {package} --bin {name} failed");
+    }
+    dir.join(name)
+}
+
+/// A private copy of `deploy/dinova/` (controller, robot, HAL configs and the URDF) to
+/// break one thing in; removed on drop.
+#[derive(Debug)]
+pub struct ScratchDeploy {
+    /// The directory.
+    pub dir: PathBuf,
+}
+
+impl ScratchDeploy {
+    /// A fresh copy named after `name` (unique per test process).
+    pub fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("rgf-scratch-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create scratch dir");
+        for f in [
+            "controller.toml",
+            "robot.toml",
+            "hal.toml",
+            "dingo_kinova.urdf",
+            "planner.toml",
+        ] {
+            std::fs::copy(repo("deploy/dinova").join(f), dir.join(f)).expect("copy deploy file");
+        }
+        Self { dir }
+    }
+
+    /// A file in the copy.
+    pub fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// Replaces the first `from` in `file` by `to`; `from` must be there, so a change of
+    /// the deploy files cannot turn a test into a no-op.
+    pub fn edit(&self, file: &str, from: &str, to: &str) -> &Self {
+        let p = self.path(file);
+        let text = std::fs::read_to_string(&p).expect("read scratch file");
+        assert!(
+            text.contains(from),
+            "{file} no longer contains {from:?}: update this test"
+        );
+        std::fs::write(&p, text.replacen(from, to, 1)).expect("write scratch file");
+        self
+    }
+}
+
+impl Drop for ScratchDeploy {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}

@@ -25,14 +25,15 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use heapless::spsc::Queue;
 use rgf_controller::app::Setup;
+use rgf_controller::fault_marker::FaultMarker;
 use rgf_controller::rt::clock::{setup_realtime, MonotonicClock};
 use rgf_controller::rt::{run_loop, Controller, Input, LoopReport, RunOptions, Subgoal, Telemetry};
+use rgf_controller::supervisor;
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Robot, SimClock, Time};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 
 #[derive(Parser, Debug)]
@@ -54,6 +55,14 @@ enum Cmd {
     /// every error with its file and field. Exit 0 only when valid.
     CheckConfig {
         /// The controller config (controller.toml).
+        file: PathBuf,
+    },
+    /// For systemd's `ExecStopPost=`: when the service ended on a fault that the process
+    /// could not record itself (a watchdog kill, SIGKILL, a crash), record it in the fault
+    /// marker, so the restarted controller starts paused. Reads `$SERVICE_RESULT`,
+    /// `$EXIT_CODE` and `$EXIT_STATUS`; exit status 2 (invalid config) is not a fault.
+    RecordFault {
+        /// The controller config (controller.toml) naming `[supervision] fault_marker`.
         file: PathBuf,
     },
 }
@@ -78,9 +87,13 @@ struct RunArgs {
     /// A fixed end-effector subgoal X,Y,Z (world frame, m), re-sent at 10 Hz like a planner.
     #[arg(long, value_parser = parse_xyz, allow_hyphen_values = true)]
     subgoal: Option<[f64; 3]>,
-    /// Run for this long (s), then stop in a controlled way.
+    /// Run for this long (s, at most 1e9), then stop in a controlled way.
     #[arg(long)]
     duration: Option<f64>,
+    /// Resume after a fault: remove the fault marker (`[supervision] fault_marker`) and
+    /// start unpaused. A running paused controller resumes on SIGUSR1.
+    #[arg(long)]
+    resume: bool,
     /// Run on simulated time as fast as possible (mock HAL only).
     #[arg(long)]
     sim_time: bool,
@@ -113,6 +126,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
         Some(Cmd::CheckConfig { file }) => check_config(&file),
+        Some(Cmd::RecordFault { file }) => record_fault_after_exit(&file),
         None => run(&cli.run),
     }
 }
@@ -138,6 +152,51 @@ fn check_config(file: &std::path::Path) -> ExitCode {
     }
 }
 
+fn record_fault_after_exit(file: &std::path::Path) -> ExitCode {
+    let loaded = match rgf_controller::rt::config::ControllerConfig::load(file) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let Some(marker) = loaded.fault_marker_path.map(FaultMarker::new) else {
+        println!(
+            "{}: no [supervision] fault_marker: nothing recorded",
+            file.display()
+        );
+        return ExitCode::SUCCESS;
+    };
+    let Ok(result) = std::env::var("SERVICE_RESULT") else {
+        eprintln!("error: $SERVICE_RESULT is not set (run this from systemd's ExecStopPost=)");
+        return ExitCode::from(2);
+    };
+    let code = std::env::var("EXIT_CODE").unwrap_or_default();
+    let status = std::env::var("EXIT_STATUS").unwrap_or_default();
+    if result == "success" || (code == "exited" && status == "2") {
+        return ExitCode::SUCCESS;
+    }
+    match marker.read() {
+        Ok(Some(_)) => ExitCode::SUCCESS, // the process recorded the fault itself
+        Ok(None) => match marker.record(&format!(
+            "systemd: SERVICE_RESULT={result} EXIT_CODE={code} EXIT_STATUS={status}"
+        )) {
+            Ok(()) => {
+                println!("fault recorded in {}", marker.path().display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 /// Subgoal validity when re-sent from the command line (s).
 const CLI_SUBGOAL_VALIDITY_S: f64 = 0.5;
 
@@ -157,11 +216,18 @@ fn run(args: &RunArgs) -> ExitCode {
         return ExitCode::from(2);
     }
     if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            eprintln!("error: --duration must be a positive number of seconds");
+        if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
+            eprintln!("error: --duration = {d} must be in (0, {MAX_DURATION_S:e}] s");
             return ExitCode::from(2);
         }
     }
+    let paused = match supervise(args, &setup) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     for n in args.ns.iter().chain(args.peers.iter()) {
         if n.is_empty()
             || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
@@ -188,7 +254,8 @@ fn run(args: &RunArgs) -> ExitCode {
         );
         return ExitCode::from(2);
     }
-    let ctrl = setup.controller();
+    let mut ctrl = setup.controller();
+    ctrl.set_paused(paused);
     let report = match args.hal {
         HalKind::Mock => {
             let robot = MockRobot::from_config(&setup.hal);
@@ -211,33 +278,131 @@ fn run(args: &RunArgs) -> ExitCode {
         }
         HalKind::DingoKinova => drive_real(ctrl, args, &setup),
     };
-    match report {
+    let code = match report {
         Ok((r, bridge)) => {
             if args.json {
                 let out = Output {
-                    report: &r,
+                    report: &r.report,
                     ros: bridge.as_ref(),
+                    started_paused: paused,
+                    paused_subgoals: r.paused_subgoals,
                 };
                 println!(
                     "{}",
                     serde_json::to_string(&out).expect("report serializes")
                 );
             } else {
-                print_report(&r);
+                print_report(&r.report);
+                if paused || r.paused_subgoals > 0 {
+                    println!(
+                        "started paused: {paused} · subgoals ignored while paused {}",
+                        r.paused_subgoals
+                    );
+                }
                 if let Some(b) = &bridge {
                     print_bridge(b);
                 }
             }
-            if r.stop_reason == "duration" || r.stop_reason == "requested" {
+            if r.report.stop_reason == "duration" || r.report.stop_reason == "requested" {
                 ExitCode::SUCCESS
             } else {
+                supervisor::record_fault(&format!("the loop stopped: {}", r.report.stop_reason));
                 ExitCode::FAILURE
             }
         }
         Err(e) => {
             eprintln!("error: {e}");
+            if !supervisor::panicked() {
+                supervisor::record_fault(&e);
+            }
             ExitCode::FAILURE
         }
+    };
+    if supervisor::panicked() {
+        ExitCode::from(supervisor::PANIC_EXIT as u8)
+    } else {
+        code
+    }
+}
+
+/// Longest `--duration` (s): 31 years; beyond, time arithmetic would overflow.
+const MAX_DURATION_S: f64 = 1e9;
+
+/// Installs the supervisor (panic hook, signals, systemd watchdog) and decides whether to
+/// start paused: `[supervision] start_paused_after_fault` and the fault marker exists.
+fn supervise(args: &RunArgs, setup: &Setup) -> Result<bool, String> {
+    let sup = &setup.loaded.config.supervision;
+    let marker = setup.loaded.fault_marker_path.clone().map(FaultMarker::new);
+    let mut paused = false;
+    if let Some(m) = &marker {
+        if args.resume {
+            if m.clear()? {
+                eprintln!(
+                    "resumed by the operator (--resume): {} removed",
+                    m.path().display()
+                );
+            }
+        } else if let Some(fault) = m.read()? {
+            if sup.start_paused_after_fault {
+                paused = true;
+                eprintln!(
+                    "PAUSED: the last run ended on a fault ({}: {}); holding, subgoals are \
+                     ignored until an operator resumes (--resume, or SIGUSR1)",
+                    m.path().display(),
+                    fault.trim().replace('\n', "; ")
+                );
+            }
+        }
+    }
+    supervisor::install(supervisor::Settings {
+        fault_marker: marker,
+        panic_exit: Duration::from_secs_f64(sup.panic_exit_s),
+        stop_grace: Duration::from_secs_f64(sup.stop_grace_s),
+    })?;
+    let notifier = match rgf_controller::sd_notify::Notifier::from_env() {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("warning: {e}; running without systemd notifications");
+            None
+        }
+    };
+    supervisor::spawn(notifier)?;
+    Ok(paused)
+}
+
+/// A loop report with what the binary adds.
+#[derive(Debug)]
+struct Ran {
+    report: LoopReport,
+    paused_subgoals: u64,
+}
+
+/// Runs the loop (`f`); a panic inside it (fabric, driver) is caught here and the HAL's
+/// stop path run: `deactivate` ramps to zero within the acceleration limits and disables.
+fn guarded<R: Robot, C: Clock>(
+    robot: &mut R,
+    clock: &mut C,
+    f: impl FnOnce(&mut R, &mut C) -> Ran,
+) -> Result<Ran, String> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(robot, clock))) {
+        Ok(r) => Ok(r),
+        Err(_) => {
+            let stop = match robot.deactivate(clock) {
+                Ok(()) => "deactivated (ramped to zero)".to_string(),
+                Err(e) => format!("deactivate failed: {e}"),
+            };
+            eprintln!("fault: the loop panicked; drivers {stop}");
+            Err(format!("the loop panicked; drivers {stop}"))
+        }
+    }
+}
+
+/// The per-tick hook's supervision part (RT-safe: atomics only): count the tick for the
+/// watchdog, apply an operator's resume.
+fn supervise_tick(c: &mut Controller) {
+    supervisor::tick();
+    if supervisor::take_resume() {
+        c.set_paused(false);
     }
 }
 
@@ -258,7 +423,7 @@ fn drive_real(
     ctrl: Controller,
     args: &RunArgs,
     setup: &Setup,
-) -> Result<(LoopReport, Option<BridgeReport>), String> {
+) -> Result<(Ran, Option<BridgeReport>), String> {
     use rgf_controller::app::arm_joint_names;
     use rgf_controller::ros::hw::{ArmSide, BaseSide, Hardware};
     use rgf_hal::cmd_vel::CmdVelBase;
@@ -335,7 +500,7 @@ fn drive_real(
     _: Controller,
     _: &RunArgs,
     _: &Setup,
-) -> Result<(LoopReport, Option<BridgeReport>), String> {
+) -> Result<(Ran, Option<BridgeReport>), String> {
     Err("--hal dingo-kinova needs the `ros2` feature".into())
 }
 
@@ -345,6 +510,10 @@ struct Output<'a> {
     report: &'a LoopReport,
     #[serde(skip_serializing_if = "Option::is_none")]
     ros: Option<&'a BridgeReport>,
+    /// Started paused after a fault.
+    started_paused: bool,
+    /// Subgoals ignored while paused.
+    paused_subgoals: u64,
 }
 
 #[cfg(feature = "ros2")]
@@ -428,7 +597,7 @@ fn drive<R: Robot, C: Clock>(
     args: &RunArgs,
     setup: &Setup,
     hw: Hw,
-) -> Result<(LoopReport, Option<BridgeReport>), String> {
+) -> Result<(Ran, Option<BridgeReport>), String> {
     #[cfg(feature = "ros2")]
     if let Some(loop_now) = ros_clock {
         return drive_ros(ctrl, robot, clock, loop_now, args, setup, hw).map(|(r, b)| (r, Some(b)));
@@ -472,7 +641,7 @@ fn drive_ros<R: Robot, C: Clock>(
     args: &RunArgs,
     setup: &Setup,
     hw: Hw,
-) -> Result<(LoopReport, BridgeReport), String> {
+) -> Result<(Ran, BridgeReport), String> {
     use rgf_controller::ros::{bridge, node};
     let rc = &setup.loaded.config;
     let bcfg = bridge::BridgeConfig {
@@ -492,11 +661,7 @@ fn drive_ros<R: Robot, C: Clock>(
     let (mut tx, mut rx) = inputs.split();
     let mut telemetry: Queue<Telemetry, 64> = Queue::new();
     let (mut tel_tx, mut tel_rx) = telemetry.split();
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc_like(move || stop.store(true, Ordering::Relaxed));
-    }
+    let stop = supervisor::stop_flag();
     let done = AtomicBool::new(false);
     std::thread::scope(|s| {
         let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
@@ -533,24 +698,30 @@ fn drive_ros<R: Robot, C: Clock>(
         realtime(args, setup);
         // Activation (the arm waits for its first joint state) and deactivation (the stop
         // commands) need the bridge running.
-        let result = start(&mut robot, &mut clock).map(|()| {
+        let result = start(&mut robot, &mut clock).and_then(|()| {
             let until = args
                 .duration
                 .map(|d| clock.now() + Duration::from_secs_f64(d));
             let opts = RunOptions {
                 until,
-                stop: &stop,
+                stop,
                 sim_time: false,
             };
-            run_loop(
-                &mut ctrl,
-                &mut robot,
-                &mut clock,
-                &mut rx,
-                Some(&mut tel_tx),
-                &mut |_, _| {},
-                &opts,
-            )
+            guarded(&mut robot, &mut clock, |robot, clock| {
+                let report = run_loop(
+                    &mut ctrl,
+                    robot,
+                    clock,
+                    &mut rx,
+                    Some(&mut tel_tx),
+                    &mut |_, c| supervise_tick(c),
+                    &opts,
+                );
+                Ran {
+                    report,
+                    paused_subgoals: ctrl.stats.paused_subgoals,
+                }
+            })
         });
         let finished = match &result {
             Ok(_) => finish(&mut robot, &mut clock),
@@ -583,18 +754,14 @@ fn drive_local<R: Robot, C: Clock>(
     mut clock: C,
     args: &RunArgs,
     setup: &Setup,
-) -> Result<LoopReport, String> {
+) -> Result<Ran, String> {
     let mut inputs: Queue<Input, { rgf_controller::rt::input::INPUT_QUEUE }> = Queue::new();
     let (mut tx, mut rx) = inputs.split();
     let mut telemetry: Queue<Telemetry, 64> = Queue::new();
     let (mut tel_tx, mut tel_rx) = telemetry.split();
     let mut progress: Queue<Progress, 16> = Queue::new();
     let (mut prog_tx, mut prog_rx) = progress.split();
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc_like(move || stop.store(true, Ordering::Relaxed));
-    }
+    let stop = supervisor::stop_flag();
     let subgoal = args.subgoal;
     let verbose = !args.json;
     let done = AtomicBool::new(false);
@@ -615,7 +782,7 @@ fn drive_local<R: Robot, C: Clock>(
                 std::thread::sleep(Duration::from_millis(20));
             });
         realtime(args, setup);
-        let report = start(&mut robot, &mut clock).map(|()| {
+        let report = start(&mut robot, &mut clock).and_then(|()| {
             let start = clock.now();
             let until = args.duration.map(|d| start + Duration::from_secs_f64(d));
             let mut seq = 0u64;
@@ -624,7 +791,8 @@ fn drive_local<R: Robot, C: Clock>(
             // The command-line subgoal is re-sent at 10 Hz through the same queue a
             // planner uses. Once a second (loop time) the newest telemetry sample is copied
             // into the progress queue: the RT thread neither formats nor prints.
-            let mut hook = |now: Time, _c: &mut Controller| {
+            let mut hook = |now: Time, c: &mut Controller| {
+                supervise_tick(c);
                 if let Some(p) = subgoal {
                     if last_sent.is_none_or(|t| now.secs_since(t) >= 0.1) {
                         seq += 1;
@@ -652,18 +820,24 @@ fn drive_local<R: Robot, C: Clock>(
             };
             let opts = RunOptions {
                 until,
-                stop: &stop,
+                stop,
                 sim_time: args.sim_time,
             };
-            run_loop(
-                &mut ctrl,
-                &mut robot,
-                &mut clock,
-                &mut rx,
-                Some(&mut tel_tx),
-                &mut hook,
-                &opts,
-            )
+            guarded(&mut robot, &mut clock, |robot, clock| {
+                let report = run_loop(
+                    &mut ctrl,
+                    robot,
+                    clock,
+                    &mut rx,
+                    Some(&mut tel_tx),
+                    &mut hook,
+                    &opts,
+                );
+                Ran {
+                    report,
+                    paused_subgoals: ctrl.stats.paused_subgoals,
+                }
+            })
         });
         done.store(true, Ordering::Release);
         if let Ok(h) = printer {
@@ -687,25 +861,4 @@ fn print_progress(p: &Progress, subgoal: Option<[f64; 3]>) {
         "t = {:5.1} s · {:?} · tool at ({:+.3}, {:+.3}, {:+.3}){err} · clearance {:.3} m",
         p.t, p.mode, p.ee[0], p.ee[1], p.ee[2], p.clearance
     );
-}
-
-/// Requests a controlled stop on SIGINT/SIGTERM. The handler only stores a flag.
-fn ctrlc_like(f: impl Fn() + Send + Sync + 'static) -> Result<(), String> {
-    use std::sync::OnceLock;
-    static HANDLER: OnceLock<Box<dyn Fn() + Send + Sync>> = OnceLock::new();
-    extern "C" fn on_signal(_: libc::c_int) {
-        if let Some(h) = HANDLER.get() {
-            h();
-        }
-    }
-    HANDLER
-        .set(Box::new(f))
-        .map_err(|_| "signal handler already set".to_string())?;
-    // SAFETY: installing a handler that only performs an atomic store through a
-    // pre-initialised OnceLock (async-signal-safe).
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
-    Ok(())
 }

@@ -197,60 +197,82 @@ impl FabricParams {
 
     /// Checks every number; returns the first bad field's name.
     pub fn validate(&self) -> Result<(), String> {
-        let pos = |v: f64, name: &str| -> Result<(), String> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("fabrics.{name} = {v} must be finite and > 0"))
+        match self.errors().into_iter().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every out-of-range parameter, each message naming its `fabrics.` key. The ranges
+    /// are physical: gains beyond them would make one 5 ms substep meaningless.
+    pub fn errors(&self) -> Vec<String> {
+        let mut e = Vec::new();
+        let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str| {
+            let above = if lo_open { v > lo } else { v >= lo };
+            if !(v.is_finite() && above && v <= hi) {
+                let l = if lo_open { "(" } else { "[" };
+                e.push(format!("fabrics.{name} = {v} must be in {l}{lo}, {hi}]"));
             }
         };
-        let nonneg = |v: f64, name: &str| -> Result<(), String> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("fabrics.{name} = {v} must be finite and >= 0"))
-            }
-        };
-        pos(self.base_inertia, "base_inertia")?;
+        range(self.base_inertia, 0.0, true, 1e3, "base_inertia");
         for (b, n) in [
             (&self.collision, "collision"),
             (&self.plane, "plane"),
             (&self.self_collision, "self_collision"),
             (&self.limit, "limit"),
         ] {
-            nonneg(b.geometry_gain, &format!("{n}.geometry_gain"))?;
-            nonneg(b.energy_gain, &format!("{n}.energy_gain"))?;
+            range(
+                b.geometry_gain,
+                0.0,
+                false,
+                1e3,
+                &format!("{n}.geometry_gain"),
+            );
+            range(b.energy_gain, 0.0, false, 1e3, &format!("{n}.energy_gain"));
+        }
+        let a = &self.attractor;
+        range(a.gain, 0.0, true, 1e3, "attractor.gain");
+        range(a.sharpness, 0.0, true, 1e3, "attractor.sharpness");
+        range(a.metric_high, 0.0, true, 1e2, "attractor.metric_high");
+        range(a.metric_low, 0.0, true, 1e2, "attractor.metric_low");
+        range(a.metric_width, 0.0, false, 1e3, "attractor.metric_width");
+        range(self.position_weight, 0.0, false, 1e2, "position_weight");
+        range(
+            self.orientation_weight,
+            0.0,
+            false,
+            1e2,
+            "orientation_weight",
+        );
+        let d = &self.damper;
+        range(d.alpha_b, 0.0, false, 1e3, "damper.alpha_b");
+        range(d.beta_close, 0.0, false, 1e3, "damper.beta_close");
+        range(d.beta_distant, 0.0, false, 1e3, "damper.beta_distant");
+        range(d.eta_gain, 0.0, false, 1e3, "damper.eta_gain");
+        range(d.radius_shift, -10.0, false, 10.0, "damper.radius_shift");
+        range(d.eta_offset, -1e3, false, 1e3, "damper.eta_offset");
+        range(self.x_floor, 0.0, false, 0.1, "x_floor");
+        range(self.eps, 0.0, true, 1.0, "eps");
+        for (b, n) in [
+            (&self.collision, "collision"),
+            (&self.plane, "plane"),
+            (&self.self_collision, "self_collision"),
+            (&self.limit, "limit"),
+        ] {
             if b.support.is_nan() || b.support <= 0.0 {
-                return Err(format!(
-                    "fabrics.{n}.support must be > 0 (inf for unbounded)"
+                e.push(format!(
+                    "fabrics.{n}.support = {} must be > 0 (inf for unbounded)",
+                    b.support
                 ));
             }
             if !(0..=8).contains(&b.geometry_power) || !(0..=8).contains(&b.energy_power) {
-                return Err(format!("fabrics.{n}: powers must be in 0..=8"));
+                e.push(format!("fabrics.{n}: powers must be in 0..=8"));
             }
         }
-        let a = &self.attractor;
-        pos(a.gain, "attractor.gain")?;
-        pos(a.sharpness, "attractor.sharpness")?;
-        pos(a.metric_high, "attractor.metric_high")?;
-        pos(a.metric_low, "attractor.metric_low")?;
-        nonneg(a.metric_width, "attractor.metric_width")?;
-        nonneg(self.position_weight, "position_weight")?;
-        nonneg(self.orientation_weight, "orientation_weight")?;
-        let d = &self.damper;
-        nonneg(d.alpha_b, "damper.alpha_b")?;
-        nonneg(d.beta_close, "damper.beta_close")?;
-        nonneg(d.beta_distant, "damper.beta_distant")?;
-        nonneg(d.eta_gain, "damper.eta_gain")?;
-        if !d.radius_shift.is_finite() || !d.eta_offset.is_finite() {
-            return Err("fabrics.damper: non-finite radius_shift or eta_offset".into());
-        }
         if self.curvature_sign != 1.0 && self.curvature_sign != -1.0 {
-            return Err("fabrics.curvature_sign must be +1 or -1".into());
+            e.push("fabrics.curvature_sign must be +1 or -1".into());
         }
-        nonneg(self.x_floor, "x_floor")?;
-        pos(self.eps, "eps")?;
-        Ok(())
+        e
     }
 }
 

@@ -26,6 +26,37 @@ pub struct ControllerConfig {
     /// Fabric parameters; missing keys take our tuned defaults.
     #[serde(default)]
     pub fabrics: FabricParams,
+    /// What happens around faults: the fault marker, starting paused, exit deadlines.
+    #[serde(default)]
+    pub supervision: SupervisionConfig,
+}
+
+/// `[supervision]`: never a zombie, and never a silent resume after a fault
+/// ([`crate::supervisor`], [`crate::fault_marker`]).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisionConfig {
+    /// Start paused (hold, subgoals ignored until an operator resumes) when the fault
+    /// marker exists, i.e. the last run ended on a fault. Needs `fault_marker`.
+    pub start_paused_after_fault: bool,
+    /// The fault marker file, relative to this file (none: faults are not recorded).
+    pub fault_marker: Option<PathBuf>,
+    /// A panic anywhere → the process ends at the latest this long after it (s, (0, 1]).
+    pub panic_exit_s: f64,
+    /// SIGTERM → if the controlled stop has not ended after this long, the process exits
+    /// with a fault (s, [0.1, 30]; keep it below the unit's `TimeoutStopSec`).
+    pub stop_grace_s: f64,
+}
+
+impl Default for SupervisionConfig {
+    fn default() -> Self {
+        Self {
+            start_paused_after_fault: false,
+            fault_marker: None,
+            panic_exit_s: 0.9,
+            stop_grace_s: 3.0,
+        }
+    }
 }
 
 /// `[loop]`.
@@ -93,6 +124,10 @@ impl Default for RosConfig {
     }
 }
 
+/// A `controller.toml` that did not parse: its error, and the robot and HAL config paths
+/// when they could still be read from it.
+pub type Unparsed = (String, Option<(PathBuf, PathBuf)>);
+
 /// A loaded controller config with its paths resolved.
 #[derive(Debug, Clone)]
 pub struct LoadedConfig {
@@ -102,72 +137,164 @@ pub struct LoadedConfig {
     pub robot_path: PathBuf,
     /// Path of the HAL config.
     pub hal_path: PathBuf,
+    /// Path of the fault marker (`[supervision] fault_marker`), if any.
+    pub fault_marker_path: Option<PathBuf>,
 }
 
 impl ControllerConfig {
     /// Parses TOML text; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let c = Self::parse(text, file)?;
+        match c.errors().into_iter().next() {
+            Some(message) => Err(ConfigError::Parse {
+                file: file.into(),
+                message,
+            }),
+            None => Ok(c),
+        }
+    }
+
+    /// Parses TOML text without the range checks ([`ControllerConfig::errors`]).
+    pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse {
             file: file.into(),
             message: e.to_string().trim_end().to_owned(),
-        })?;
-        c.validate().map_err(|message| ConfigError::Parse {
-            file: file.into(),
-            message,
-        })?;
-        Ok(c)
+        })
     }
 
     /// Reads and validates a file, resolving the paths it names.
     pub fn load(path: &Path) -> Result<LoadedConfig, ConfigError> {
         let text = read_text(path)?;
         let config = Self::from_toml_str(&text, &path.display().to_string())?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        Ok(LoadedConfig {
-            robot_path: dir.join(&config.robot),
-            hal_path: dir.join(&config.hal),
-            config,
-        })
+        Ok(LoadedConfig::resolve(config, path))
     }
 
-    /// Checks every number; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        let l = &self.rt;
-        if !(l.rate_hz.is_finite() && l.rate_hz > 0.0 && l.rate_hz <= 10_000.0) {
-            return Err(format!(
-                "loop.rate_hz = {} must be in (0, 10000]",
-                l.rate_hz
-            ));
-        }
-        if !(l.braking_decel_mps2.is_finite() && l.braking_decel_mps2 >= 0.0) {
-            return Err(format!(
-                "loop.braking_decel_mps2 = {} must be finite and >= 0",
-                l.braking_decel_mps2
-            ));
-        }
-        if !(1..=64).contains(&l.substeps) {
-            return Err(format!("loop.substeps = {} must be in 1..=64", l.substeps));
-        }
-        for (v, n) in [
-            (l.subgoal_timeout_s, "loop.subgoal_timeout_s"),
-            (l.state_timeout_s, "loop.state_timeout_s"),
-            (self.input.max_age_s, "input.max_age_s"),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{n} = {v} must be finite and > 0"));
+    /// Reads a file and reports every problem at once: `Ok` with the parsed config and its
+    /// range errors (each `file: field ...`), or `Err` when it does not parse, with the
+    /// `robot` and `hal` paths when they could still be read from the TOML (so the files
+    /// they name can be checked too).
+    pub fn load_all(path: &Path) -> Result<(LoadedConfig, Vec<String>), Unparsed> {
+        let file = path.display().to_string();
+        let text = read_text(path).map_err(|e| (e.to_string(), None))?;
+        match Self::parse(&text, &file) {
+            Ok(c) => {
+                let errors = c
+                    .errors()
+                    .into_iter()
+                    .map(|e| format!("{file}: {e}"))
+                    .collect();
+                Ok((LoadedConfig::resolve(c, path), errors))
+            }
+            Err(e) => {
+                let dir = path.parent().unwrap_or(Path::new("."));
+                let named = text.parse::<toml::Table>().ok().and_then(|t| {
+                    let robot = t.get("robot")?.as_str()?;
+                    let hal = t.get("hal")?.as_str()?;
+                    Some((dir.join(robot), dir.join(hal)))
+                });
+                Err((e.to_string(), named))
             }
         }
+    }
+
+    /// Checks every number; the message names the field. The first problem, if any.
+    pub fn validate(&self) -> Result<(), String> {
+        match self.errors().into_iter().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every problem, each naming its field. The ranges are documented beside each key in
+    /// `deploy/dinova/controller.toml`.
+    pub fn errors(&self) -> Vec<String> {
+        let mut e = Vec::new();
+        let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
+            let above = if lo_open { v > lo } else { v >= lo };
+            if !(v.is_finite() && above && v <= hi) {
+                let l = if lo_open { "(" } else { "[" };
+                e.push(format!("{name} = {v} must be in {l}{lo}, {hi}] {unit}"));
+            }
+        };
+        let l = &self.rt;
+        range(l.rate_hz, 1.0, false, 1000.0, "loop.rate_hz", "Hz");
+        range(
+            l.braking_decel_mps2,
+            0.0,
+            false,
+            20.0,
+            "loop.braking_decel_mps2",
+            "m/s²",
+        );
+        range(
+            l.subgoal_timeout_s,
+            0.0,
+            true,
+            10.0,
+            "loop.subgoal_timeout_s",
+            "s",
+        );
+        range(
+            l.state_timeout_s,
+            0.0,
+            true,
+            1.0,
+            "loop.state_timeout_s",
+            "s",
+        );
+        range(
+            self.input.max_age_s,
+            0.0,
+            true,
+            10.0,
+            "input.max_age_s",
+            "s",
+        );
+        let s = &self.supervision;
+        range(
+            s.panic_exit_s,
+            0.0,
+            true,
+            1.0,
+            "supervision.panic_exit_s",
+            "s",
+        );
+        range(
+            s.stop_grace_s,
+            0.1,
+            false,
+            30.0,
+            "supervision.stop_grace_s",
+            "s",
+        );
+        if !(1..=64).contains(&l.substeps) {
+            e.push(format!("loop.substeps = {} must be in 1..=64", l.substeps));
+        }
         if !(1..=99).contains(&l.priority) {
-            return Err(format!("loop.priority = {} must be in 1..=99", l.priority));
+            e.push(format!("loop.priority = {} must be in 1..=99", l.priority));
+        }
+        if s.start_paused_after_fault && s.fault_marker.is_none() {
+            e.push(
+                "supervision.start_paused_after_fault = true needs supervision.fault_marker".into(),
+            );
+        }
+        if s.fault_marker
+            .as_ref()
+            .is_some_and(|p| p.as_os_str().is_empty())
+        {
+            e.push("supervision.fault_marker must not be empty".into());
         }
         let i = &self.input;
         for k in 0..3 {
             if !(i.workspace_min[k].is_finite()
                 && i.workspace_max[k].is_finite()
+                && i.workspace_min[k].abs() <= 1000.0
+                && i.workspace_max[k].abs() <= 1000.0
                 && i.workspace_min[k] < i.workspace_max[k])
             {
-                return Err(format!(
-                    "input.workspace_min[{k}] must be finite and below input.workspace_max[{k}]"
+                e.push(format!(
+                    "input.workspace_min[{k}] = {} must be below input.workspace_max[{k}] = {}, both within ±1000 m",
+                    i.workspace_min[k], i.workspace_max[k]
                 ));
             }
         }
@@ -179,17 +306,35 @@ impl ControllerConfig {
                 .all(|c| c.is_ascii_alphanumeric() || c == '_')
             || self.ros.namespace.starts_with(|c: char| c.is_ascii_digit())
         {
-            return Err(format!(
+            e.push(format!(
                 "ros.namespace = {:?} must be a ROS 2 name token (letters, digits, _; not starting with a digit)",
                 self.ros.namespace
             ));
         }
         if self.ros.domain_id > 232 {
-            return Err(format!(
+            e.push(format!(
                 "ros.domain_id = {} must be in 0..=232",
                 self.ros.domain_id
             ));
         }
-        self.fabrics.validate()
+        e.extend(self.fabrics.errors());
+        e
+    }
+}
+
+impl LoadedConfig {
+    /// Resolves the paths `config` names, relative to its file `path`.
+    pub fn resolve(config: ControllerConfig, path: &Path) -> Self {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self {
+            robot_path: dir.join(&config.robot),
+            hal_path: dir.join(&config.hal),
+            fault_marker_path: config
+                .supervision
+                .fault_marker
+                .as_ref()
+                .map(|m| dir.join(m)),
+            config,
+        }
     }
 }

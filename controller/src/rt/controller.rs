@@ -85,6 +85,8 @@ pub struct Controller {
     gov_kin: Data<ROBOT_DOF>,
     /// Tool-frame origin at the last measured state (world, m).
     ee_measured: nalgebra::Vector3<f64>,
+    /// Paused by the operator (after a fault): subgoals are ignored, the robot holds.
+    paused: bool,
 }
 
 impl Controller {
@@ -119,7 +121,22 @@ impl Controller {
             last_speed_scale: 1.0,
             gov_kin,
             ee_measured: nalgebra::Vector3::zeros(),
+            paused: false,
         }
+    }
+
+    /// Pauses (drops the subgoal and ignores new ones, counted in
+    /// `stats.paused_subgoals`: the robot holds) or resumes.
+    pub fn set_paused(&mut self, paused: bool) {
+        self.paused = paused;
+        if paused {
+            self.subgoal = None;
+        }
+    }
+
+    /// Whether paused ([`Controller::set_paused`]).
+    pub fn is_paused(&self) -> bool {
+        self.paused
     }
 
     /// The control period (s).
@@ -160,6 +177,7 @@ impl Controller {
     /// Validates and applies one input; rejected inputs are counted and dropped.
     pub fn handle(&mut self, now: Time, input: Input) {
         match input {
+            Input::Subgoal(_) if self.paused => self.stats.paused_subgoals += 1,
             Input::Subgoal(s) => match check_subgoal(&s, now, self.last_seq, &self.limits) {
                 Ok(()) => {
                     self.last_seq = Some(s.seq);

@@ -90,6 +90,8 @@ pub struct LoopStats {
     /// Ticks held because the subgoal's position lay inside a box obstacle (a table,
     /// a shelf): reaching it would push the robot through the box.
     pub goal_inside_obstacle_ticks: u64,
+    /// Subgoals ignored because the controller was paused (after a fault).
+    pub paused_subgoals: u64,
 }
 
 impl LoopStats {
@@ -104,6 +106,7 @@ impl LoopStats {
             step_errors: 0,
             telemetry_dropped: 0,
             goal_inside_obstacle_ticks: 0,
+            paused_subgoals: 0,
         }
     }
 }
