@@ -107,6 +107,17 @@ impl RobotConfig {
     }
 }
 
+/// A number for an error message: plain when ordinary, in exponent form when huge or tiny
+/// (`1e300`, not three hundred digits).
+pub fn show_number(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Reads a whole text file with an error that names it.
 pub fn read_text(path: &Path) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|source| ConfigError::Io {

@@ -436,6 +436,11 @@ impl Golden {
                 })
             })
             .collect::<Result<Vec<_>, String>>()?;
+        if samples.is_empty() {
+            return Err(
+                "samples: empty (a golden file with nothing to compare proves nothing)".into(),
+            );
+        }
         let rollouts = doc["rollouts"]
             .as_array()
             .map(|a| a.as_slice())
@@ -444,7 +449,18 @@ impl Golden {
             .enumerate()
             .map(|(i, r)| {
                 let w = |k: &str| format!("rollouts[{i}].{k}");
-                let steps = f64_of(&r["steps"], &w("steps"))? as usize;
+                let steps_f = f64_of(&r["steps"], &w("steps"))?;
+                if !(steps_f >= 1.0 && steps_f <= 1e6 && steps_f.fract() == 0.0) {
+                    return Err(format!(
+                        "{}: {steps_f} must be a whole number in 1..=1e6",
+                        w("steps")
+                    ));
+                }
+                let steps = steps_f as usize;
+                let dt = f64_of(&r["dt"], &w("dt"))?;
+                if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
+                    return Err(format!("{}: {dt} must be in (0, 1] s", w("dt")));
+                }
                 let until = [
                     &r["first_step_negative_leaf_x"],
                     &r["first_step_action_zeroed"],
@@ -477,7 +493,7 @@ impl Golden {
                     qd0: v9_of(&r["qdot0"], &w("qdot0"))?,
                     goal: v3_of(&r["goal"], &w("goal"))?,
                     obstacles: obstacles_of(&r["obstacles"], &w("obstacles"))?,
-                    dt: f64_of(&r["dt"], &w("dt"))?,
+                    dt,
                     steps,
                     compare_until,
                     records,

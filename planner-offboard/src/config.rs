@@ -134,45 +134,197 @@ impl Default for Topics {
 }
 
 impl NodeConfig {
-    /// Reads and checks a file.
+    /// Reads and checks a file (every problem, one per line, each `file: field ...`).
     pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let c: Self = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-        c.validate()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(c)
+        Self::load_all(path).map_err(|e| e.join("\n"))
     }
 
+    /// Reads and checks a file; every problem, each `file: field ...`.
+    pub fn load_all(path: &Path) -> Result<Self, Vec<String>> {
+        let file = path.display();
+        let text = std::fs::read_to_string(path).map_err(|e| vec![format!("{file}: {e}")])?;
+        let c: Self = toml::from_str(&text).map_err(|e| vec![format!("{file}: {e}")])?;
+        let errors: Vec<String> = c
+            .errors()
+            .into_iter()
+            .map(|e| format!("{file}: {e}"))
+            .collect();
+        if errors.is_empty() {
+            Ok(c)
+        } else {
+            Err(errors)
+        }
+    }
+
+    /// The first problem, if any.
+    #[cfg(test)]
     pub(crate) fn validate(&self) -> Result<(), String> {
+        match self.errors().into_iter().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every problem, each naming its field; the ranges are documented beside each key in
+    /// `deploy/dinova/planner.toml`.
+    pub fn errors(&self) -> Vec<String> {
+        let mut e = Vec::new();
+        let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
+            let above = if lo_open { v > lo } else { v >= lo };
+            if !(v.is_finite() && above && v <= hi) {
+                let l = if lo_open { "(" } else { "[" };
+                e.push(format!(
+                    "{name} = {} must be in {l}{lo}, {hi}] {unit}",
+                    rgf_controller::config::show_number(v)
+                ));
+            }
+        };
         let c = &self.cycle;
-        if !(c.rate_hz.is_finite() && c.rate_hz > 0.0 && c.rate_hz <= 1000.0) {
-            return Err(format!(
-                "cycle.rate_hz = {} must be in (0, 1000]",
-                c.rate_hz
+        range(c.rate_hz, 0.1, false, 100.0, "cycle.rate_hz", "Hz");
+        range(
+            c.subgoal_validity_s,
+            0.0,
+            true,
+            10.0,
+            "cycle.subgoal_validity_s",
+            "s",
+        );
+        range(
+            c.state_timeout_s,
+            0.0,
+            true,
+            10.0,
+            "cycle.state_timeout_s",
+            "s",
+        );
+        range(
+            c.candidate_timeout_s,
+            0.0,
+            false,
+            3600.0,
+            "cycle.candidate_timeout_s",
+            "s",
+        );
+        let n = &self.nlp;
+        let pi = std::f64::consts::PI;
+        range(n.angle[0], -pi, false, pi, "nlp.angle[0]", "rad");
+        range(n.angle[1], -pi, false, pi, "nlp.angle[1]", "rad");
+        range(
+            n.align_tolerance,
+            0.0,
+            false,
+            pi,
+            "nlp.align_tolerance",
+            "rad",
+        );
+        range(
+            n.position_tolerance,
+            0.0,
+            false,
+            1.0,
+            "nlp.position_tolerance",
+            "m",
+        );
+        range(
+            n.clearance_tolerance,
+            0.0,
+            false,
+            1.0,
+            "nlp.clearance_tolerance",
+            "m",
+        );
+        for (i, l) in n.collision_links.iter().enumerate() {
+            range(
+                l.radius,
+                0.0,
+                true,
+                2.0,
+                &format!("nlp.collision_links[{i}].radius"),
+                "m",
+            );
+        }
+        if n.angle[0] > n.angle[1] {
+            e.push(format!(
+                "nlp.angle = [{}, {}]: the minimum must not exceed the maximum",
+                n.angle[0], n.angle[1]
             ));
         }
-        for (v, n) in [
-            (c.subgoal_validity_s, "cycle.subgoal_validity_s"),
-            (c.state_timeout_s, "cycle.state_timeout_s"),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{n} = {v} must be finite and > 0"));
+        if !(3..=50).contains(&n.waypoints) {
+            e.push(format!("nlp.waypoints = {} must be in 3..=50", n.waypoints));
+        }
+        if !(1..=16).contains(&n.max_obstacles) {
+            e.push(format!(
+                "nlp.max_obstacles = {} must be in 1..=16 (the NLP's limit)",
+                n.max_obstacles
+            ));
+        }
+        if n.collision_links.is_empty() {
+            e.push("nlp.collision_links: at least one link must be kept clear".into());
+        }
+        let s = &self.solver;
+        if !(1..=10_000).contains(&s.time_budget_ms) {
+            e.push(format!(
+                "solver.time_budget_ms = {} must be in 1..=10000 ms",
+                s.time_budget_ms
+            ));
+        }
+        if !(1..=10_000).contains(&s.max_iter) {
+            e.push(format!(
+                "solver.max_iter = {} must be in 1..=10000",
+                s.max_iter
+            ));
+        }
+        if let Err(m) = self.safety.validate() {
+            e.push(m);
+        }
+        let token = |t: &str| {
+            !t.is_empty()
+                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                && !t.starts_with(|c: char| c.is_ascii_digit())
+        };
+        if !token(&self.ros.namespace) {
+            e.push(format!(
+                "ros.namespace = {:?} must be a ROS 2 name token (letters, digits, _)",
+                self.ros.namespace
+            ));
+        }
+        for (i, p) in self.ros.peers.iter().enumerate() {
+            if !token(p) {
+                e.push(format!("ros.peers[{i}] = {p:?} must be a ROS 2 name token"));
             }
         }
-        if !(c.candidate_timeout_s.is_finite() && c.candidate_timeout_s >= 0.0) {
-            return Err("cycle.candidate_timeout_s must be finite and >= 0".into());
-        }
-        if self.nlp.waypoints < 3 {
-            return Err("nlp.waypoints must be >= 3".into());
-        }
-        self.safety.validate()?;
-        if self.nlp.max_obstacles > 16 {
-            return Err("nlp.max_obstacles must be <= 16 (the NLP's limit)".into());
-        }
         if self.ros.domain_id > 232 {
-            return Err("ros.domain_id must be in 0..=232".into());
+            e.push(format!(
+                "ros.domain_id = {} must be in 0..=232",
+                self.ros.domain_id
+            ));
         }
-        Ok(())
+        e
+    }
+
+    /// What the robot model must have for this config: the end-effector frame and every
+    /// collision link (field names as in `planner.toml`).
+    pub fn model_errors(
+        &self,
+        model: &rgf_controller::model::Model<9>,
+        model_file: &str,
+    ) -> Vec<String> {
+        let mut e = Vec::new();
+        if model.frame_index(&self.nlp.ee_frame).is_none() {
+            e.push(format!(
+                "nlp.ee_frame = {:?} is not a frame of the robot model {model_file}",
+                self.nlp.ee_frame
+            ));
+        }
+        for (i, l) in self.nlp.collision_links.iter().enumerate() {
+            if model.frame_index(&l.link).is_none() {
+                e.push(format!(
+                    "nlp.collision_links[{i}].link = {:?} is not a frame of the robot model {model_file}",
+                    l.link
+                ));
+            }
+        }
+        e
     }
 
     /// The receding-horizon planner's config.

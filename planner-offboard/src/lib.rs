@@ -22,6 +22,7 @@ pub mod receding;
 pub mod separation;
 pub mod sim;
 pub mod sqp;
+pub mod start_check;
 
 pub use problem::{Problem, SolutionLine, Status};
 pub use receding::{RecedingPlanner, Subgoal};
@@ -37,5 +38,6 @@ pub fn solution_line(sol: &Solution) -> SolutionLine {
         max_violation: sol.max_violation,
         solve_time_us: sol.solve_time.as_micros() as u64,
         iterations: sol.iterations,
+        start_collision: None,
     }
 }

@@ -2,7 +2,8 @@
 use clap::{Parser, Subcommand};
 use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::{problem, solution_line, Solver, SqpSettings};
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod node;
@@ -33,6 +34,16 @@ enum Cmd {
         #[arg(long)]
         cold: bool,
         /// Robot config (robot.toml naming its URDF); default: the embedded deploy/dinova model.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+    },
+    /// Load and validate a planner config and the robot model it is used with; print a
+    /// summary or every error with its file and field. Exit 0 only when valid.
+    CheckConfig {
+        /// The planner config (planner.toml).
+        file: PathBuf,
+        /// Robot config (robot.toml naming its URDF); default: the embedded deploy/dinova
+        /// model, the one `rgf-planner node` uses.
         #[arg(long)]
         robot: Option<PathBuf>,
     },
@@ -72,6 +83,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Node(args) => node::main(&args),
+        Cmd::CheckConfig { file, robot } => check_config(&file, robot.as_deref()),
         Cmd::Solve {
             problem,
             cold,
@@ -102,15 +114,34 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let mut start_kin = kin.clone();
             let mut solver = Solver::new(kin, SqpSettings::default());
             let mut warm = None;
-            for p in &probs {
+            for (i, p) in probs.iter().enumerate() {
+                match rgf_planner::start_check::start_collision(p, &mut start_kin) {
+                    Ok(None) => {}
+                    Ok(Some(c)) => {
+                        eprintln!(
+                            "problem {i}: start in collision: {} overlaps obstacles[{}] by {:.3} m; not solved",
+                            c.link, c.obstacle, -c.clearance_m
+                        );
+                        let line = problem::SolutionLine::start_in_collision(c);
+                        if let Some(code) = print_line(&line) {
+                            return code;
+                        }
+                        warm = None;
+                        continue;
+                    }
+                    Err(e) => {
+                        eprintln!("error: {}: {e}", problem.display());
+                        return ExitCode::from(2);
+                    }
+                }
                 match solver.solve(p, if cold { None } else { warm.as_ref() }) {
                     Ok(sol) => {
-                        println!(
-                            "{}",
-                            serde_json::to_string(&solution_line(&sol)).expect("serializable")
-                        );
+                        if let Some(code) = print_line(&solution_line(&sol)) {
+                            return code;
+                        }
                         if sol.status != rgf_planner::Status::Solved {
                             eprintln!(
                                 "status {:?}: most violated {} ({:.3e})",
@@ -170,7 +201,10 @@ fn main() -> ExitCode {
                     let mut summary = summary;
                     summary["allocations_total"] =
                         serde_json::json!(rgf_planner::alloc_count::count() - a0);
-                    println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+                    let text = serde_json::to_string_pretty(&summary).expect("json");
+                    if let Some(code) = print_text(&text) {
+                        return code;
+                    }
                     let wrong = summary["wrong_answers"].as_u64().unwrap_or(u64::MAX);
                     if wrong > 0 {
                         eprintln!(
@@ -186,5 +220,84 @@ fn main() -> ExitCode {
                 }
             }
         }
+    }
+}
+
+/// Prints one JSON line on stdout; `Some(exit code)` when stdout is gone (a closed pipe,
+/// e.g. `| head -1`: exit 0 quietly) or failed.
+fn print_line<T: serde::Serialize>(v: &T) -> Option<ExitCode> {
+    print_text(&serde_json::to_string(v).expect("serializable"))
+}
+
+/// Prints `text` and a newline on stdout (see [`print_line`]).
+fn print_text(text: &str) -> Option<ExitCode> {
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Ok(()) => None,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Some(ExitCode::SUCCESS),
+        Err(e) => {
+            eprintln!("error: stdout: {e}");
+            Some(ExitCode::FAILURE)
+        }
+    }
+}
+
+/// `rgf-planner check-config`: every error of planner.toml and of the robot model, and
+/// what planner.toml needs from the model.
+fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
+    let mut errors = Vec::new();
+    let cfg = match rgf_planner::config::NodeConfig::load_all(file) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            errors.extend(e);
+            // Range errors do not hide the model checks: parse again without them.
+            std::fs::read_to_string(file)
+                .ok()
+                .and_then(|t| toml::from_str::<rgf_planner::config::NodeConfig>(&t).ok())
+        }
+    };
+    let (kin, model_file) = match robot {
+        Some(p) => (ControllerKin::load(p), p.display().to_string()),
+        None => (
+            ControllerKin::dinova(),
+            "deploy/dinova/robot.toml (embedded)".into(),
+        ),
+    };
+    match &kin {
+        Ok(k) => {
+            if let Some(c) = &cfg {
+                errors.extend(
+                    c.model_errors(k.model(), &model_file)
+                        .into_iter()
+                        .map(|e| format!("{}: {e}", file.display())),
+                );
+            }
+        }
+        Err(e) => errors.push(format!("robot model: {e}")),
+    }
+    if errors.is_empty() {
+        let c = cfg.expect("valid");
+        println!("{}: valid (robot model {model_file})", file.display());
+        println!(
+            "cycle {} Hz · {} waypoints · ee {} · {} collision links · budget {} ms · max_iter {} · namespace /{}",
+            c.cycle.rate_hz,
+            c.nlp.waypoints,
+            c.nlp.ee_frame,
+            c.nlp.collision_links.len(),
+            c.solver.time_budget_ms,
+            c.solver.max_iter,
+            c.ros.namespace
+        );
+        ExitCode::SUCCESS
+    } else {
+        for e in &errors {
+            eprintln!("error: {e}");
+        }
+        eprintln!(
+            "{}: {} error(s); the planner will not start",
+            file.display(),
+            errors.len()
+        );
+        ExitCode::from(2)
     }
 }

@@ -176,6 +176,9 @@ pub enum NlpError {
     /// The QP could not be set up.
     #[error("QP setup: {0}")]
     Qp(String),
+    /// The solver settings cannot produce an answer (a zero time budget or iteration count).
+    #[error("solver settings: {0}")]
+    Settings(String),
 }
 
 fn unit(i: usize) -> Vector3<f64> {

@@ -284,6 +284,9 @@ pub enum Status {
     MaxIterations,
     /// Bad input (unknown frame, ...).
     Error,
+    /// The start q_0 overlaps an obstacle: not solved (the NLP would jump out of it between
+    /// waypoints 0 and 1); `start_collision` in the line names the link and the obstacle.
+    StartInCollision,
 }
 
 /// One `rgf-grasp-solution/1` line.
@@ -303,6 +306,26 @@ pub struct SolutionLine {
     pub solve_time_us: u64,
     /// SQP iterations (all starts).
     pub iterations: u32,
+    /// With `start_in_collision`: the link, the obstacle and the overlap.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_collision: Option<crate::start_check::StartCollision>,
+}
+
+impl SolutionLine {
+    /// The line for a problem whose start is in collision: no waypoints, the overlap as the
+    /// violation.
+    pub fn start_in_collision(c: crate::start_check::StartCollision) -> Self {
+        Self {
+            format: SOLUTION_FORMAT.into(),
+            status: Status::StartInCollision,
+            q: Vec::new(),
+            objective: 0.0,
+            max_violation: -c.clearance_m,
+            solve_time_us: 0,
+            iterations: 0,
+            start_collision: Some(c),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -401,6 +401,18 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
     ) -> Result<Solution, NlpError> {
         let t0 = Instant::now();
         let st = &self.settings;
+        if st.time_budget.is_zero() {
+            return Err(NlpError::Settings(
+                "time budget is 0 ms: no start could run (solver.time_budget_ms, --planner-budget-ms)"
+                    .into(),
+            ));
+        }
+        if st.max_iter == 0 {
+            return Err(NlpError::Settings(
+                "max_iter is 0: no iteration could run (solver.max_iter, --planner-max-iter)"
+                    .into(),
+            ));
+        }
         let nlp = GraspNlp::new(problem, &self.main.kin)?;
         let deadline = t0 + st.time_budget;
         let main = &mut self.main;
@@ -450,7 +462,12 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
                 }
             }
         }
-        let (mut o, theta) = best.expect("at least one start ran");
+        let Some((mut o, theta)) = best else {
+            return Err(NlpError::Settings(format!(
+                "no start ran within the time budget of {} ms",
+                st.time_budget.as_millis()
+            )));
+        };
         let infeasible = shared.infeasible.load(Ordering::Relaxed);
         if rank(&o).0 == 2 && infeasible >= st.infeasible_starts {
             // nothing feasible from any start, and the starts ended at (numerically) stationary

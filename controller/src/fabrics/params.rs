@@ -211,7 +211,10 @@ impl FabricParams {
             let above = if lo_open { v > lo } else { v >= lo };
             if !(v.is_finite() && above && v <= hi) {
                 let l = if lo_open { "(" } else { "[" };
-                e.push(format!("fabrics.{name} = {v} must be in {l}{lo}, {hi}]"));
+                e.push(format!(
+                    "fabrics.{name} = {} must be in {l}{lo}, {hi}]",
+                    crate::config::show_number(v)
+                ));
             }
         };
         range(self.base_inertia, 0.0, true, 1e3, "base_inertia");

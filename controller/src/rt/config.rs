@@ -213,7 +213,10 @@ impl ControllerConfig {
             let above = if lo_open { v > lo } else { v >= lo };
             if !(v.is_finite() && above && v <= hi) {
                 let l = if lo_open { "(" } else { "[" };
-                e.push(format!("{name} = {v} must be in {l}{lo}, {hi}] {unit}"));
+                e.push(format!(
+                    "{name} = {} must be in {l}{lo}, {hi}] {unit}",
+                    crate::config::show_number(v)
+                ));
             }
         };
         let l = &self.rt;

@@ -60,33 +60,89 @@ struct Args {
     /// With --batch: also print every run's result as one JSON line on stderr.
     #[arg(long)]
     runs_jsonl: bool,
+    /// Only check: the scenario, the controller config (and everything it names) and the
+    /// planner config; print every error with its file and field (exit 2) or "valid".
+    #[arg(long)]
+    check: bool,
+}
+
+/// Every error of the scenario, the controller setup, the planner config and the
+/// arguments, each naming its file and field (or flag); the loaded pieces when none.
+fn load(a: &Args) -> Result<(Scenario, Setup, rgf_planner::separation::SafetyConfig), Vec<String>> {
+    let mut errors = Vec::new();
+    let scenario = Scenario::load_all(&a.scenario)
+        .map_err(|e| errors.extend(e))
+        .ok();
+    let setup = Setup::load(&a.config).map_err(|e| errors.extend(e)).ok();
+    let planner = rgf_planner::config::NodeConfig::load_all(&a.planner_config)
+        .map_err(|e| errors.extend(e))
+        .ok();
+    if let (Some(s), Some(setup)) = (&scenario, &setup) {
+        let file = a.scenario.display();
+        errors.extend(
+            s.model_errors(&setup.model)
+                .into_iter()
+                .map(|m| format!("{file}: {m}")),
+        );
+    }
+    if !(1..=60_000).contains(&a.planner_budget_ms) {
+        errors.push(format!(
+            "--planner-budget-ms = {} must be in 1..=60000 (0: no start could run)",
+            a.planner_budget_ms
+        ));
+    }
+    if !(1..=10_000).contains(&a.planner_max_iter) {
+        errors.push(format!(
+            "--planner-max-iter = {} must be in 1..=10000",
+            a.planner_max_iter
+        ));
+    }
+    if !(1..=64).contains(&a.threads) {
+        errors.push(format!("--threads = {} must be in 1..=64", a.threads));
+    }
+    if a.batch == Some(0) {
+        errors.push("--batch = 0: at least one run".into());
+    }
+    match (scenario, setup, planner) {
+        (Some(s), Some(setup), Some(p)) if errors.is_empty() => {
+            let mut s = s;
+            if s.name.is_empty() {
+                s.name = a
+                    .scenario
+                    .file_stem()
+                    .map(|x| x.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+            }
+            Ok((s, setup, p.safety))
+        }
+        _ => Err(errors),
+    }
 }
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    let scenario = match Scenario::load(&a.scenario) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("rgf-sim: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let setup = match Setup::load(&a.config) {
-        Ok(s) => s,
-        Err(es) => {
-            for e in es {
-                eprintln!("rgf-sim: {e}");
+    let (scenario, setup, safety) = match load(&a) {
+        Ok(l) => l,
+        Err(errors) => {
+            for e in &errors {
+                eprintln!("rgf-sim: error: {e}");
             }
+            eprintln!("rgf-sim: {} error(s)", errors.len());
             return ExitCode::from(2);
         }
     };
-    let safety = match rgf_planner::config::NodeConfig::load(&a.planner_config) {
-        Ok(c) => c.safety,
-        Err(e) => {
-            eprintln!("rgf-sim: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    if a.check {
+        println!(
+            "{}: valid ({} robots, {} objects, {} people), with {} and {}",
+            a.scenario.display(),
+            scenario.robots.len(),
+            scenario.objects.len(),
+            scenario.people.len(),
+            a.config.display(),
+            a.planner_config.display()
+        );
+        return ExitCode::SUCCESS;
+    }
     let mut cfg = SimConfig {
         moving_obstacle_horizon_s: safety.moving_obstacle_horizon_s,
         ..SimConfig::default()

@@ -267,23 +267,53 @@ impl Scenario {
         Ok(s)
     }
 
+    /// Reads and parses a file and reports every problem at once (each `file: field ...`);
+    /// a file that does not parse gives its one parse error.
+    pub fn load_all(path: &Path) -> Result<Self, Vec<String>> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| vec![format!("{file}: {e}")])?;
+        let s: Self = toml::from_str(&text)
+            .map_err(|e| vec![format!("{file}: {}", e.to_string().trim_end())])?;
+        let errors: Vec<String> = s
+            .errors()
+            .into_iter()
+            .map(|m| format!("{file}: {m}"))
+            .collect();
+        if errors.is_empty() {
+            Ok(s)
+        } else {
+            Err(errors)
+        }
+    }
+
     /// Parses and validates TOML text; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
         let s: Self = toml::from_str(text).map_err(|e| ScenarioError {
             file: file.into(),
             msg: e.to_string().trim_end().to_owned(),
         })?;
-        s.validate().map_err(|msg| ScenarioError {
-            file: file.into(),
-            msg,
-        })?;
+        if let Some(msg) = s.errors().into_iter().next() {
+            return Err(ScenarioError {
+                file: file.into(),
+                msg,
+            });
+        }
         Ok(s)
     }
 
-    /// Checks every value; the message names the field.
+    /// Checks every value; the message names the field. The first problem, if any.
     pub fn validate(&self) -> Result<(), String> {
+        match self.errors().into_iter().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every problem, each naming its field.
+    pub fn errors(&self) -> Vec<String> {
+        let mut e = Vec::new();
         if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
-            return Err(format!(
+            e.push(format!(
                 "duration_s = {} must be in (0, 3600]",
                 self.duration_s
             ));
@@ -296,11 +326,12 @@ impl Scenario {
             (su.stall_speed_mps, "success.stall_speed_mps"),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{n} = {v} must be finite and > 0"));
+                e.push(format!("{n} = {v} must be finite and > 0"));
+                continue;
             }
         }
         if !(su.hold_s.is_finite() && su.hold_s >= 0.0) {
-            return Err(format!("success.hold_s = {} must be >= 0", su.hold_s));
+            e.push(format!("success.hold_s = {} must be >= 0", su.hold_s));
         }
         let r = &self.randomize;
         for (v, n) in [
@@ -312,17 +343,18 @@ impl Scenario {
             (r.person_delay_s, "randomize.person_delay_s"),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{n} = {v} must be finite and >= 0"));
+                e.push(format!("{n} = {v} must be finite and >= 0"));
+                continue;
             }
         }
         if r.person_speed_frac >= 1.0 {
-            return Err("randomize.person_speed_frac must be < 1".into());
+            e.push("randomize.person_speed_frac must be < 1".into());
         }
         if self.robots.is_empty() {
-            return Err("at least one [[robot]] is required".into());
+            e.push("at least one [[robot]] is required".into());
         }
         if self.robots.len() > 8 {
-            return Err(format!(
+            e.push(format!(
                 "at most 8 robots are supported, found {}",
                 self.robots.len()
             ));
@@ -330,27 +362,33 @@ impl Scenario {
         for (i, o) in self.objects.iter().enumerate() {
             let f = |m: &str| format!("object[{i}] ({}): {m}", o.name);
             if o.name.is_empty() {
-                return Err(format!("object[{i}].name must not be empty"));
+                e.push(format!("object[{i}].name must not be empty"));
+                continue;
             }
             if self.objects[..i].iter().any(|p| p.name == o.name) {
-                return Err(f("duplicate name"));
+                e.push(f("duplicate name"));
+                continue;
             }
             if !finite(&o.position) || !finite(&o.approach) || !finite(&o.free_axis) {
-                return Err(f("non-finite number"));
+                e.push(f("non-finite number"));
+                continue;
             }
             let a = Vector3::from(o.approach);
             let x = Vector3::from(o.free_axis);
             if a.norm() < 1e-9 || x.norm() < 1e-9 {
-                return Err(f("`approach` and `free_axis` must be non-zero"));
+                e.push(f("`approach` and `free_axis` must be non-zero"));
+                continue;
             }
             if (a.normalize().dot(&x.normalize())).abs() > 1e-3 {
-                return Err(f("`approach` and `free_axis` must be perpendicular"));
+                e.push(f("`approach` and `free_axis` must be perpendicular"));
+                continue;
             }
             let [a0, a1] = o.angle;
             if !(finite(&o.angle) && 0.0 <= a0 && a0 <= a1 && a1 <= std::f64::consts::PI) {
-                return Err(f(&format!(
+                e.push(f(&format!(
                     "`angle` = [{a0}, {a1}]: need 0 <= min <= max <= pi"
                 )));
+                continue;
             }
         }
         for (i, rb) in self.robots.iter().enumerate() {
@@ -361,42 +399,51 @@ impl Scenario {
                     .chars()
                     .all(|c| c.is_ascii_alphanumeric() || c == '_')
             {
-                return Err(format!(
+                e.push(format!(
                     "robot[{i}].namespace = {:?} must be a non-empty ROS name ([A-Za-z0-9_])",
                     rb.namespace
                 ));
+                continue;
             }
             if self.robots[..i].iter().any(|p| p.namespace == rb.namespace) {
-                return Err(f("duplicate namespace"));
+                e.push(f("duplicate namespace"));
+                continue;
             }
             if !finite(&rb.start) || rb.arm.is_some_and(|a| !finite(&a)) {
-                return Err(f("non-finite number"));
+                e.push(f("non-finite number"));
+                continue;
             }
             if rb.start[0].abs() > 9.0 || rb.start[1].abs() > 9.0 {
-                return Err(f("`start` must be within ±9 m (the base joints' range)"));
+                e.push(f("`start` must be within ±9 m (the base joints' range)"));
+                continue;
             }
             if !self.objects.iter().any(|o| o.name == rb.object) {
-                return Err(f(&format!(
+                e.push(f(&format!(
                     "`object` = {:?} names no [[object]]",
                     rb.object
                 )));
+                continue;
             }
         }
         for (i, t) in self.tables.iter().enumerate() {
             if !(finite(&t.center) && finite(&t.size) && t.height.is_finite() && t.yaw.is_finite())
             {
-                return Err(format!("table[{i}]: non-finite number"));
+                e.push(format!("table[{i}]: non-finite number"));
+                continue;
             }
             if !(t.size[0] > 0.0 && t.size[1] > 0.0 && t.height > 0.0) {
-                return Err(format!("table[{i}]: `size` and `height` must be > 0"));
+                e.push(format!("table[{i}]: `size` and `height` must be > 0"));
+                continue;
             }
         }
         for (i, p) in self.people.iter().enumerate() {
             if p.path.len() < 2 {
-                return Err(format!("person[{i}].path: at least two waypoints"));
+                e.push(format!("person[{i}].path: at least two waypoints"));
+                continue;
             }
             if p.path.iter().any(|w| !finite(w)) {
-                return Err(format!("person[{i}].path: non-finite number"));
+                e.push(format!("person[{i}].path: non-finite number"));
+                continue;
             }
             for (v, n) in [
                 (p.speed_mps, "speed_mps"),
@@ -404,24 +451,66 @@ impl Scenario {
                 (p.height, "height"),
             ] {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(format!("person[{i}].{n} = {v} must be finite and > 0"));
+                    e.push(format!("person[{i}].{n} = {v} must be finite and > 0"));
+                    continue;
                 }
             }
             if p.height < 2.0 * p.radius {
-                return Err(format!("person[{i}]: height must be >= 2 radius"));
+                e.push(format!("person[{i}]: height must be >= 2 radius"));
+                continue;
             }
             for (v, n) in [(p.laps, "laps"), (p.start_delay_s, "start_delay_s")] {
                 if !(v.is_finite() && v >= 0.0) {
-                    return Err(format!("person[{i}].{n} = {v} must be finite and >= 0"));
+                    e.push(format!("person[{i}].{n} = {v} must be finite and >= 0"));
+                    continue;
                 }
             }
         }
         for (i, s) in self.spheres.iter().enumerate() {
             if !(finite(&s.center) && s.radius.is_finite() && s.radius > 0.0) {
-                return Err(format!("sphere[{i}]: centre must be finite and radius > 0"));
+                e.push(format!("sphere[{i}]: centre must be finite and radius > 0"));
+                continue;
             }
         }
-        Ok(())
+        e
+    }
+
+    /// What the robot model says about this scenario: every robot's `arm` inside the arm
+    /// joints' limits, and every start (with `[randomize] robot_xy_m`) inside the base
+    /// joints' limits. Field names as in the scenario file.
+    pub fn model_errors(&self, model: &rgf_controller::model::Model<9>) -> Vec<String> {
+        let mut e = Vec::new();
+        let (lo, hi) = (model.lower(), model.upper());
+        let r = self.randomize.robot_xy_m;
+        for (i, rb) in self.robots.iter().enumerate() {
+            for k in 0..2 {
+                let x = rb.start[k];
+                if x.is_finite() && (x - r < lo[k] || x + r > hi[k]) {
+                    e.push(format!(
+                        "robot[{i}] ({}): start[{k}] = {x} ± randomize.robot_xy_m {r} leaves the base joint {}'s range [{}, {}] m",
+                        rb.namespace,
+                        model.joint_names()[k],
+                        lo[k],
+                        hi[k]
+                    ));
+                }
+            }
+            if let Some(arm) = rb.arm {
+                for (j, q) in arm.iter().enumerate() {
+                    let d = 3 + j;
+                    if q.is_finite() && (*q < lo[d] || *q > hi[d]) {
+                        e.push(format!(
+                            "robot[{i}] ({}): arm[{j}] = {q} is outside {}'s limits [{}, {}] rad",
+                            rb.namespace,
+                            model.joint_names()[d],
+                            lo[d],
+                            hi[d]
+                        ));
+                    }
+                }
+            }
+        }
+        e
     }
 
     /// One seeded variation (every `[randomize]` range drawn from `seed`).
