@@ -1189,3 +1189,34 @@ fn damped_bfgs(bm: &mut [f64; 81], s: &[f64], g_old: &[f64], g_new: &[f64]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller_kin::ControllerKin;
+    use crate::problem::parse_problems;
+
+    #[test]
+    fn zero_budget_or_iterations_are_errors_not_panics() {
+        let text = include_str!("../tests/data/single_000.json");
+        let p = parse_problems(text).unwrap().0.remove(0);
+        for (budget, iters, what) in [
+            (Duration::ZERO, 100, "time budget is 0"),
+            (Duration::from_millis(200), 0, "max_iter is 0"),
+        ] {
+            let settings = SqpSettings {
+                time_budget: budget,
+                max_iter: iters,
+                ..SqpSettings::default()
+            };
+            let mut s = Solver::new(ControllerKin::dinova().unwrap(), settings);
+            match s.solve(&p, None) {
+                Err(NlpError::Settings(m)) => assert!(m.contains(what), "{m}"),
+                other => panic!(
+                    "expected a settings error, got {:?}",
+                    other.map(|s| s.status)
+                ),
+            }
+        }
+    }
+}
