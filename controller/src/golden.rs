@@ -450,7 +450,7 @@ impl Golden {
             .map(|(i, r)| {
                 let w = |k: &str| format!("rollouts[{i}].{k}");
                 let steps_f = f64_of(&r["steps"], &w("steps"))?;
-                if !(steps_f >= 1.0 && steps_f <= 1e6 && steps_f.fract() == 0.0) {
+                if !((1.0..=1e6).contains(&steps_f) && steps_f.fract() == 0.0) {
                     return Err(format!(
                         "{}: {steps_f} must be a whole number in 1..=1e6",
                         w("steps")
