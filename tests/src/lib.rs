@@ -134,7 +134,7 @@ pub fn workspace_bin(name: &str, package: &str) -> PathBuf {
         .to_path_buf();
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
     let set = built.get_or_insert_with(HashSet::new);
-    if set.insert(name.to_owned()) {
+    if !set.contains(name) {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut c = std::process::Command::new(cargo);
         c.args(["build", "-q", "-p", package, "--bin", name]);
@@ -143,6 +143,7 @@ pub fn workspace_bin(name: &str, package: &str) -> PathBuf {
         }
         let st = c.current_dir(repo("")).status().expect("run cargo build");
         assert!(st.success(), "cargo build -p {package} --bin {name} failed");
+        set.insert(name.to_owned());
     }
     dir.join(name)
 }

@@ -3,7 +3,6 @@
 //! pipe (`| head -1`) ends the process cleanly instead of a panic.
 
 use rgf_system_tests::{repo, workspace_bin, ScratchDeploy};
-use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -79,12 +78,9 @@ fn a_closed_stdout_pipe_ends_cleanly() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("run rgf-planner");
-    let mut first = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut first)
-        .unwrap();
-    // The reader is dropped here: the pipe is closed with lines still to come.
-    assert!(first.contains("rgf-grasp-solution/1"), "{first}");
+    // Close the read end at once, before the first solve (about 0.4 s cold in a debug build)
+    // has printed: every line then meets a closed pipe, as after `head -1` has exited.
+    drop(child.stdout.take());
     let t0 = Instant::now();
     let status = loop {
         if let Some(st) = child.try_wait().unwrap() {
