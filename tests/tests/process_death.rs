@@ -62,6 +62,12 @@ fn when_the_process_dies_the_simulated_pumas_stop_by_themselves() {
          Puma command timeout; all wheels below 1 RPM {stopped_at:.3} s after the last command"
     );
     // Until the timeout the Pumas hold the last set-point; then they stop by themselves.
-    assert!(still_at_timeout > 0.9 * driving, "{still_at_timeout} vs {driving}");
-    assert!(stopped_at > timeout && stopped_at < timeout + 1.0, "{stopped_at}");
+    assert!(
+        still_at_timeout > 0.9 * driving,
+        "{still_at_timeout} vs {driving}"
+    );
+    assert!(
+        stopped_at > timeout && stopped_at < timeout + 1.0,
+        "{stopped_at}"
+    );
 }

@@ -221,13 +221,6 @@ fn run(args: &RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     }
-    let paused = match supervise(args, &setup) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
     for n in args.ns.iter().chain(args.peers.iter()) {
         if n.is_empty()
             || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
@@ -254,6 +247,13 @@ fn run(args: &RunArgs) -> ExitCode {
         );
         return ExitCode::from(2);
     }
+    let paused = match supervise(args, &setup) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let mut ctrl = setup.controller();
     ctrl.set_paused(paused);
     let report = match args.hal {
