@@ -348,6 +348,18 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
     ) -> Result<Solution, NlpError> {
         let t0 = Instant::now();
         let st = &self.settings;
+        if st.time_budget.is_zero() {
+            return Err(NlpError::Settings(
+                "time budget is 0 ms: no start could run (solver.time_budget_ms, --planner-budget-ms)"
+                    .into(),
+            ));
+        }
+        if st.max_iter == 0 {
+            return Err(NlpError::Settings(
+                "max_iter is 0: no iteration could run (solver.max_iter, --planner-max-iter)"
+                    .into(),
+            ));
+        }
         let nlp = GraspNlp::new(problem, &self.main.kin)?;
         let deadline = t0 + st.time_budget;
         let main = &mut self.main;
@@ -397,7 +409,12 @@ impl<K: Kinematics + Clone + Send> Solver<K> {
                 }
             }
         }
-        let (mut o, theta) = best.expect("at least one start ran");
+        let Some((mut o, theta)) = best else {
+            return Err(NlpError::Settings(format!(
+                "no start ran within the time budget of {} ms",
+                st.time_budget.as_millis()
+            )));
+        };
         let infeasible = shared.infeasible.load(Ordering::Relaxed);
         if rank(&o).0 == 2 && infeasible >= st.infeasible_starts {
             // nothing feasible from any start, and the starts ended at (numerically) stationary
@@ -1130,6 +1147,37 @@ fn damped_bfgs(bm: &mut [f64; 81], s: &[f64], g_old: &[f64], g_new: &[f64]) {
     for i in 0..NQ {
         for j in 0..NQ {
             bm[i * NQ + j] += r[i] * r[j] / sy - bs[i] * bs[j] / sbs;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller_kin::ControllerKin;
+    use crate::problem::parse_problems;
+
+    #[test]
+    fn zero_budget_or_iterations_are_errors_not_panics() {
+        let text = include_str!("../../testdata/planner-set/dev/single_000.json");
+        let p = parse_problems(text).unwrap().0.remove(0);
+        for (budget, iters, what) in [
+            (Duration::ZERO, 100, "time budget is 0"),
+            (Duration::from_millis(200), 0, "max_iter is 0"),
+        ] {
+            let settings = SqpSettings {
+                time_budget: budget,
+                max_iter: iters,
+                ..SqpSettings::default()
+            };
+            let mut s = Solver::new(ControllerKin::dinova().unwrap(), settings);
+            match s.solve(&p, None) {
+                Err(NlpError::Settings(m)) => assert!(m.contains(what), "{m}"),
+                other => panic!(
+                    "expected a settings error, got {:?}",
+                    other.map(|s| s.status)
+                ),
+            }
         }
     }
 }

@@ -79,7 +79,9 @@ fn out_of_reach_goal_runs_inside_the_drivers_limits_and_ends_at_the_nearest_poin
     assert!(r.ctrl.command().norm() < 0.05, "{:?}", r.ctrl.command());
 
     // Negative case: the URDF's limits alone produce commands the Kinova driver refuses.
-    let urdf_only = s.controller().with_command_limits(CommandLimits::of_model(&s.model));
+    let urdf_only = s
+        .controller()
+        .with_command_limits(CommandLimits::of_model(&s.model));
     let r = drive(urdf_only, [0.0, 0.0, 1.2], 12.0, &[], |_| true);
     let why = r.hal_fault.expect("the URDF-limited run was not stopped");
     assert!(why.contains("out of range"), "{why}");
@@ -97,12 +99,19 @@ fn stale_perception_is_dropped_every_tick_and_the_robot_holds() {
     assert_eq!(r.hal_fault, None);
     let st = &r.ctrl.stats;
     assert_eq!(st.stale_sources, 1, "perception expired once");
-    assert!(r.ctrl.obstacles().is_empty(), "the stale sphere is still avoided");
+    assert!(
+        r.ctrl.obstacles().is_empty(),
+        "the stale sphere is still avoided"
+    );
     // Running while perception is fresh; holding from max_age_s (0.5 s) after it stopped.
     assert_eq!(r.modes[40], Mode::Running);
     let held = r.modes.iter().skip(((2.0 + 0.5 + 0.08) * 25.0) as usize);
     assert!(held.clone().all(|m| *m == Mode::Holding), "did not hold");
-    assert!(st.perception_stale_ticks >= 30, "{}", st.perception_stale_ticks);
+    assert!(
+        st.perception_stale_ticks >= 30,
+        "{}",
+        st.perception_stale_ticks
+    );
 
     // With obstacles_required = false the same run keeps going.
     let mut loaded = s.loaded.config.clone();

@@ -94,6 +94,8 @@ pub struct Controller {
     gov_kin: Data<ROBOT_DOF>,
     /// Tool-frame origin at the last measured state (world, m).
     ee_measured: nalgebra::Vector3<f64>,
+    /// Paused by the operator (after a fault): subgoals are ignored, the robot holds.
+    paused: bool,
 }
 
 impl Controller {
@@ -133,6 +135,7 @@ impl Controller {
             last_limit_scale: 1.0,
             gov_kin,
             ee_measured: nalgebra::Vector3::zeros(),
+            paused: false,
         }
     }
 
@@ -146,6 +149,20 @@ impl Controller {
     /// The limits every command is kept inside.
     pub fn command_limits(&self) -> &CommandLimits {
         &self.limits
+    }
+
+    /// Pauses (drops the subgoal and ignores new ones, counted in
+    /// `stats.paused_subgoals`: the robot holds) or resumes.
+    pub fn set_paused(&mut self, paused: bool) {
+        self.paused = paused;
+        if paused {
+            self.subgoal = None;
+        }
+    }
+
+    /// Whether paused ([`Controller::set_paused`]).
+    pub fn is_paused(&self) -> bool {
+        self.paused
     }
 
     /// The control period (s).
@@ -186,6 +203,7 @@ impl Controller {
     /// Validates and applies one input; rejected inputs are counted and dropped.
     pub fn handle(&mut self, now: Time, input: Input) {
         match input {
+            Input::Subgoal(_) if self.paused => self.stats.paused_subgoals += 1,
             Input::Subgoal(s) => match check_subgoal(&s, now, self.last_seq, &self.input_limits) {
                 Ok(()) => {
                     self.last_seq = Some(s.seq);

@@ -100,6 +100,8 @@ pub struct LoopStats {
     pub obstacles_dropped_max: u32,
     /// Ticks whose command the drivers' limits scaled down.
     pub limited_ticks: u64,
+    /// Subgoals ignored because the controller was paused (after a fault).
+    pub paused_subgoals: u64,
 }
 
 impl LoopStats {
@@ -119,6 +121,7 @@ impl LoopStats {
             obstacles_dropped: 0,
             obstacles_dropped_max: 0,
             limited_ticks: 0,
+            paused_subgoals: 0,
         }
     }
 }
