@@ -226,16 +226,16 @@ fn every_bad_planner_value_is_refused() {
             "nlp.angle = [2, 1]",
         ),
         (
-            "radius = 0.6",
+            "radius = 0.5",
             "radius = -0.6",
             "nlp.collision_links[0].radius",
         ),
         (
-            "max_obstacles = 16",
+            "max_obstacles = 10 ",
             "max_obstacles = 0",
             "nlp.max_obstacles",
         ),
-        ("max_iter = 100", "max_iter = 0", "solver.max_iter"),
+        ("max_iter = 30 ", "max_iter = 0 ", "solver.max_iter"),
         (
             "align_tolerance = 0.01",
             "align_tolerance = -0.01",
@@ -394,7 +394,7 @@ fn every_error_in_every_file_is_printed() {
     // rgf-planner check-config: every planner.toml error, and what the model lacks.
     let s = ScratchDeploy::new("all-planner");
     s.edit("planner.toml", "time_budget_ms = 80", "time_budget_ms = 0")
-        .edit("planner.toml", "max_obstacles = 16", "max_obstacles = 0")
+        .edit("planner.toml", "max_obstacles = 10 ", "max_obstacles = 0")
         .edit(
             "planner.toml",
             "link = \"upper_wrist_link\"",
@@ -416,7 +416,7 @@ fn every_error_in_every_file_is_printed() {
     s.edit("controller.toml", "priority = 80", "priority = 100")
         .edit("robot.toml", "radius = 0.1725", "radius = 1e6")
         .edit("hal.toml", "wheel_radius_m = 0.05", "wheel_radius_m = 0.0")
-        .edit("planner.toml", "max_iter = 100", "max_iter = 0");
+        .edit("planner.toml", "max_iter = 30 ", "max_iter = 0 ");
     let text = std::fs::read_to_string(repo("deploy/scenarios/deadlock-2.toml")).unwrap();
     std::fs::write(s.path("sc.toml"), text).unwrap();
     s.edit(
