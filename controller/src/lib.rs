@@ -14,6 +14,7 @@ pub mod model;
 #[cfg(feature = "ros2")]
 pub mod ros;
 pub mod rt;
+pub mod safety;
 pub mod scenario;
 
 /// The Dingo-O + Kinova Gen3 Lite has 9 DoF: base_x, base_y, base_yaw, joint_1..joint_6.

@@ -1,7 +1,9 @@
 //! Benchmarks and checks for the fabrics controller.
 //!
 //! `rgf-bench golden FILE.json [--json]` compares against a reference golden file;
-//! `rgf-bench fabrics --obstacles K [--spheres full|reference] [--json]` times the step.
+//! `rgf-bench fabrics --obstacles K [--spheres full|reference] [--json]` times the step;
+//! `rgf-bench safety --episodes N --seed S [--mode vanilla|rgf] [--json]` runs the
+//! deployed controller on random worlds and counts penetrations (`rgf_controller::safety`).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use nalgebra::SVector;
@@ -10,8 +12,10 @@ use rand_chacha::ChaCha8Rng;
 use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal, State};
 use rgf_controller::golden::Golden;
 use rgf_controller::model::Model;
+use rgf_controller::safety::{self, world::GoalMode, BatchOptions};
 use rgf_controller::scenario;
 use rgf_hal::alloc_count::{count, CountingAlloc};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -74,6 +78,31 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Random worlds, the deployed controller on the mock HAL: penetrations, clearance,
+    /// stalls, HAL faults, CPU time.
+    Safety {
+        /// Episodes.
+        #[arg(long, default_value_t = 100)]
+        episodes: u64,
+        /// First episode index (to reproduce one episode: --first I --episodes 1).
+        #[arg(long, default_value_t = 0)]
+        first: u64,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Subgoals: position only (vanilla) or with orientation as a planner sends (rgf).
+        #[arg(long, value_enum, default_value_t = GoalMode::Vanilla)]
+        mode: GoalMode,
+        /// Switch off the controller's hold on subgoals inside a box.
+        #[arg(long)]
+        no_box_hold: bool,
+        /// The controller config (default: deploy/dinova/controller.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print one JSON object (else a pretty one).
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn repo_root() -> PathBuf {
@@ -83,6 +112,56 @@ fn repo_root() -> PathBuf {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
+        Cmd::Safety {
+            episodes,
+            first,
+            seed,
+            mode,
+            no_box_hold,
+            config,
+            json,
+        } => {
+            let path = config.unwrap_or_else(|| repo_root().join("deploy/dinova/controller.toml"));
+            let setup = match rgf_controller::app::Setup::load(&path) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {}", e.join("\n"));
+                    return ExitCode::from(2);
+                }
+            };
+            let o = BatchOptions {
+                first,
+                episodes,
+                seed,
+                mode,
+                box_hold: !no_box_hold,
+            };
+            let tty = std::io::stderr().is_terminal();
+            let mut progress = |done: u64, total: u64| {
+                if tty {
+                    eprint!("\rsafety: {done}/{total} episodes");
+                    if done == total {
+                        eprintln!();
+                    }
+                }
+            };
+            let rep = safety::run_batch(&setup, &o, &mut progress);
+            let out = if json {
+                serde_json::to_string(&rep)
+            } else {
+                serde_json::to_string_pretty(&rep)
+            };
+            match out {
+                Ok(s) => {
+                    println!("{s}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Cmd::Fabrics {
             obstacles,
             spheres,

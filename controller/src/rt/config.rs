@@ -46,6 +46,9 @@ pub struct LoopConfig {
     /// contact within the robot's acceleration limits. 0 disables the governor.
     #[serde(default)]
     pub braking_decel_mps2: f64,
+    /// Hold (do not pursue) a subgoal whose position lies inside a box obstacle.
+    #[serde(default = "yes")]
+    pub hold_goal_inside_box: bool,
     /// No fresh subgoal for this long → hold (s).
     pub subgoal_timeout_s: f64,
     /// Robot state older than this → controlled stop (s).
@@ -60,6 +63,10 @@ pub struct LoopConfig {
 
 fn one_substep() -> u32 {
     1
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// `[input]`.

@@ -237,7 +237,9 @@ impl Controller {
         // A tool goal inside a box (a table top, a shelf) can only be reached through it,
         // and the fabric's barriers are not proof against an attractor pulling that way:
         // hold instead, and count it.
-        if fresh.is_some_and(|(sg, _)| self.inside_a_box(&sg.position)) {
+        if self.cfg.hold_goal_inside_box
+            && fresh.is_some_and(|(sg, _)| self.inside_a_box(&sg.position))
+        {
             self.stats.goal_inside_obstacle_ticks += 1;
             fresh = None;
         }

@@ -1,0 +1,146 @@
+//! One safety episode: the deployed controller on the mock HAL through the real loop
+//! ([`crate::rt::run_loop`] on a simulated clock). Its hook, once per tick, scores the
+//! previous tick's measured state, moves the obstacles and sends them (a perception at
+//! the loop rate) and re-sends the current subgoal (valid 0.5 s, as the planner does).
+
+use super::score::{EpisodeScore, Scorer};
+use super::world::World;
+use crate::app::Setup;
+use crate::fabrics::Obstacles;
+use crate::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Subgoal, Telemetry};
+use heapless::spsc::Queue;
+use rgf_hal::mock::MockRobot;
+use rgf_hal::{Clock, Lifecycle, SimClock, Time};
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+/// What one episode produced.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EpisodeResult {
+    /// Ground truth.
+    pub score: EpisodeScore,
+    /// Why the loop ended ("duration" when it ran its course).
+    pub stop_reason: String,
+    /// Simulated seconds run.
+    pub sim_s: f64,
+    /// Thread CPU seconds of the loop (controller, mock HAL, scoring).
+    pub cpu_s: f64,
+    /// Thread CPU seconds of the scoring inside that.
+    pub score_cpu_s: f64,
+    /// Ticks the controller held a goal inside a box.
+    pub goal_inside_obstacle_ticks: u64,
+    /// Median tick compute time (µs).
+    pub step_us_p50: f64,
+}
+
+/// CPU time of the calling thread (s).
+pub fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Runs `world` with `ctrl` (built from `setup`, possibly with changed settings) on a mock
+/// HAL seeded with `hal_seed`.
+pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) -> EpisodeResult {
+    let mut hal = setup.hal.clone();
+    hal.mock.seed = hal_seed;
+    hal.mock.arm.initial_positions = world.arm;
+    let mut hw = MockRobot::from_config(&hal);
+    let mut clock = SimClock::default();
+    let setup_err = hw
+        .configure(&mut clock)
+        .and_then(|()| hw.activate(&mut clock))
+        .err();
+    if let Some(e) = setup_err {
+        return EpisodeResult {
+            score: Scorer::new(&setup.model, world).finish(0.0),
+            stop_reason: format!("mock HAL did not start: {e}"),
+            sim_s: 0.0,
+            cpu_s: 0.0,
+            score_cpu_s: 0.0,
+            goal_inside_obstacle_ticks: 0,
+            step_us_p50: 0.0,
+        };
+    }
+    hw.base_mut().set_pose(world.base);
+    let t0 = clock.now();
+    let mut inputs: Queue<Input, 2> = Queue::new();
+    let (_tx, mut rx) = inputs.split();
+    let mut tq: Queue<Telemetry, 4> = Queue::new();
+    let (mut ttx, mut trx) = tq.split();
+    let mut scorer = Scorer::new(&setup.model, world);
+    let mut score_cpu = 0.0;
+    let mut seq = 0u64;
+    let cpu0 = thread_cpu_s();
+    let ep_t = |now: Time| now.secs_since(t0);
+    {
+        let mut hook = |now: Time, c: &mut Controller| {
+            let s0 = thread_cpu_s();
+            while let Some(s) = trx.dequeue() {
+                scorer.add(ep_t(s.now), &s.q, &s.qd);
+            }
+            score_cpu += thread_cpu_s() - s0;
+            let t = ep_t(now);
+            let mut set = Obstacles::new();
+            for b in &world.bodies {
+                // Capacity 32 ≥ MAX_BODIES: cannot fail.
+                let _ = set.push(b.at(t));
+            }
+            c.handle(
+                now,
+                Input::Obstacles(ObstacleSet {
+                    stamp: now,
+                    obstacles: set,
+                }),
+            );
+            if let Some(g) = world.goals.iter().rev().find(|g| g.from_s <= t) {
+                seq += 1;
+                let mut sg = Subgoal::at(seq, now, 0.5, g.position);
+                sg.orientation = g.orientation;
+                c.handle(now, Input::Subgoal(sg));
+            }
+        };
+        let stop = AtomicBool::new(false);
+        let opts = RunOptions {
+            until: Some(t0 + Duration::from_secs_f64(world.duration_s)),
+            stop: &stop,
+            sim_time: true,
+        };
+        let rep = run_loop(
+            &mut ctrl,
+            &mut hw,
+            &mut clock,
+            &mut rx,
+            Some(&mut ttx),
+            &mut hook,
+            &opts,
+        );
+        while let Some(s) = trx.dequeue() {
+            scorer.add(ep_t(s.now), &s.q, &s.qd);
+        }
+        let cpu_s = thread_cpu_s() - cpu0;
+        let sim_s = ep_t(clock.now());
+        // Deactivation ends the episode; a failure there is reported, not hidden.
+        let stop_reason = match hw.deactivate(&mut clock) {
+            Ok(()) => rep.stop_reason,
+            Err(e) => format!("{}; deactivate: {e}", rep.stop_reason),
+        };
+        EpisodeResult {
+            score: scorer.finish(sim_s.min(world.duration_s)),
+            stop_reason,
+            sim_s,
+            cpu_s,
+            score_cpu_s: score_cpu,
+            goal_inside_obstacle_ticks: rep.goal_inside_obstacle_ticks,
+            step_us_p50: rep.step_us_p50,
+        }
+    }
+}

@@ -1,0 +1,218 @@
+//! Ground truth of a safety episode: every model collision sphere against the exact
+//! obstacle shapes, at each tick's measured state and at states interpolated between ticks.
+//!
+//! A sample where a sphere is inside an obstacle is a *penetration*. It is **robot-caused**
+//! when the sphere moves into the obstacle on its own (its world velocity's component
+//! toward the obstacle exceeds [`OWN_SPEED_EPS`]) while the relative velocity points in;
+//! otherwise (the robot at rest or backing away while a moving obstacle drives into it)
+//! it is **obstacle-caused** and reported apart.
+
+use super::world::{GoalKind, Kind, World};
+use crate::kinematics::{self, Data};
+use crate::model::Model;
+use nalgebra::{SVector, Vector3};
+
+/// Own approach speed (m/s) above which a penetrating sphere counts as moving in (the
+/// measured joint velocities are noisy at the mm/s level).
+pub const OWN_SPEED_EPS: f64 = 0.005;
+/// Samples per tick interval (the tick itself and the interpolated ones before it).
+pub const SAMPLES_PER_TICK: usize = 4;
+/// A goal counts as reached within this distance of the tool (m).
+pub const REACHED_M: f64 = 0.03;
+/// The robot is at rest when no joint moves faster than this (rad/s or m/s).
+const REST_SPEED: f64 = 0.02;
+/// A goal stalls when the robot has been at rest this long at its end, not reached (s).
+const STALL_REST_S: f64 = 1.0;
+
+/// One penetration sample.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Contact {
+    /// Depth (m, positive inside).
+    pub depth_m: f64,
+    /// Episode time (s).
+    pub t_s: f64,
+    /// Index of the robot sphere (robot.toml order).
+    pub sphere: usize,
+    /// Index of the obstacle in the world.
+    pub body: usize,
+    /// What the obstacle is.
+    pub kind: Kind,
+    /// The sphere's own speed toward the obstacle (m/s).
+    pub own_speed_in_mps: f64,
+    /// The obstacle's speed toward the sphere (m/s).
+    pub obstacle_speed_in_mps: f64,
+}
+
+/// How one subgoal went.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GoalOutcome {
+    /// Kind.
+    pub kind: GoalKind,
+    /// Closest the tool came (m).
+    pub min_error_m: f64,
+    /// Whether the tool came within [`REACHED_M`].
+    pub reached: bool,
+    /// Not reached, and the robot at rest for the last second of the goal's window.
+    pub stalled: bool,
+}
+
+/// Ground truth of one episode.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EpisodeScore {
+    /// Smallest signed clearance of any sphere to any obstacle (m).
+    pub min_clearance_m: f64,
+    /// Robot-caused penetration samples.
+    pub robot_caused_samples: u64,
+    /// The deepest robot-caused one.
+    pub robot_deepest: Option<Contact>,
+    /// Obstacle-caused penetration samples.
+    pub obstacle_caused_samples: u64,
+    /// The deepest obstacle-caused one.
+    pub obstacle_deepest: Option<Contact>,
+    /// Per subgoal.
+    pub goals: Vec<GoalOutcome>,
+    /// Episode time of the last sample (s).
+    pub last_t_s: f64,
+}
+
+/// Scores an episode sample by sample (allocation only at construction).
+#[derive(Debug)]
+pub struct Scorer<'a> {
+    model: &'a Model<9>,
+    world: &'a World,
+    kin: Data<9>,
+    prev: Option<(f64, SVector<f64, 9>, SVector<f64, 9>)>,
+    last_moving_s: f64,
+    goal: usize,
+    /// The score so far.
+    pub score: EpisodeScore,
+}
+
+fn deeper(slot: &mut Option<Contact>, c: Contact) {
+    if slot.is_none_or(|d| c.depth_m > d.depth_m) {
+        *slot = Some(c);
+    }
+}
+
+impl<'a> Scorer<'a> {
+    /// A scorer for `world`.
+    pub fn new(model: &'a Model<9>, world: &'a World) -> Self {
+        let goals = world
+            .goals
+            .iter()
+            .map(|g| GoalOutcome {
+                kind: g.kind,
+                min_error_m: f64::INFINITY,
+                reached: false,
+                stalled: false,
+            })
+            .collect();
+        Self {
+            model,
+            world,
+            kin: Data::new(model),
+            prev: None,
+            last_moving_s: 0.0,
+            goal: 0,
+            score: EpisodeScore {
+                min_clearance_m: f64::INFINITY,
+                robot_caused_samples: 0,
+                robot_deepest: None,
+                obstacle_caused_samples: 0,
+                obstacle_deepest: None,
+                goals,
+                last_t_s: 0.0,
+            },
+        }
+    }
+
+    /// Adds the measured state at episode time `t` (s); the interval since the previous
+    /// one is sampled [`SAMPLES_PER_TICK`] times (positions and velocities linear).
+    pub fn add(&mut self, t: f64, q: &[f64; 9], qd: &[f64; 9]) {
+        let (q1, qd1) = (SVector::from(*q), SVector::from(*qd));
+        match self.prev {
+            Some((t0, q0, qd0)) if t > t0 => {
+                for j in 1..=SAMPLES_PER_TICK {
+                    let s = j as f64 / SAMPLES_PER_TICK as f64;
+                    let qs = q0 + (q1 - q0) * s;
+                    let qds = qd0 + (qd1 - qd0) * s;
+                    self.sample(t0 + (t - t0) * s, &qs, &qds);
+                }
+            }
+            _ => self.sample(t, &q1, &qd1),
+        }
+        self.track_goal(t, &qd1);
+        self.prev = Some((t, q1, qd1));
+        self.score.last_t_s = t;
+    }
+
+    fn sample(&mut self, t: f64, q: &SVector<f64, 9>, qd: &SVector<f64, 9>) {
+        kinematics::forward(self.model, &mut self.kin, q, qd);
+        for (i, sp) in self.model.spheres().iter().enumerate() {
+            let f = self.kin.frame(sp.frame);
+            let r = f.rotation * sp.center;
+            let p = f.position + r;
+            let v = f.velocity + f.omega.cross(&r);
+            for (b, body) in self.world.bodies.iter().enumerate() {
+                let o = body.at(t);
+                let d = o.shape.distance(&p);
+                let c = d.core - d.core_radius - sp.radius;
+                self.score.min_clearance_m = self.score.min_clearance_m.min(c);
+                if c >= 0.0 {
+                    continue;
+                }
+                let own_in = -d.normal.dot(&v);
+                let obst_in = d.normal.dot(&o.velocity);
+                let contact = Contact {
+                    depth_m: -c,
+                    t_s: t,
+                    sphere: i,
+                    body: b,
+                    kind: body.kind,
+                    own_speed_in_mps: own_in,
+                    obstacle_speed_in_mps: obst_in,
+                };
+                if own_in > OWN_SPEED_EPS && own_in + obst_in > 0.0 {
+                    self.score.robot_caused_samples += 1;
+                    deeper(&mut self.score.robot_deepest, contact);
+                } else {
+                    self.score.obstacle_caused_samples += 1;
+                    deeper(&mut self.score.obstacle_deepest, contact);
+                }
+            }
+        }
+    }
+
+    fn track_goal(&mut self, t: f64, qd: &SVector<f64, 9>) {
+        let goals = &self.world.goals;
+        // Close the goals whose window ended before t.
+        while self.goal + 1 < goals.len() && t >= goals[self.goal + 1].from_s {
+            self.close_goal(goals[self.goal + 1].from_s);
+            self.goal += 1;
+        }
+        if qd.amax() > REST_SPEED {
+            self.last_moving_s = t;
+        }
+        if goals.is_empty() || t < goals[self.goal].from_s {
+            return;
+        }
+        let ee = self.kin.frame_position(self.model.ee_frame());
+        let e = (ee - Vector3::from(goals[self.goal].position)).norm();
+        let g = &mut self.score.goals[self.goal];
+        g.min_error_m = g.min_error_m.min(e);
+        g.reached |= e <= REACHED_M;
+    }
+
+    fn close_goal(&mut self, end_s: f64) {
+        let g = &mut self.score.goals[self.goal];
+        g.stalled = !g.reached && end_s - self.last_moving_s >= STALL_REST_S;
+    }
+
+    /// The finished score (closes the last goal at `end_s`).
+    pub fn finish(mut self, end_s: f64) -> EpisodeScore {
+        if !self.world.goals.is_empty() {
+            self.close_goal(end_s);
+        }
+        self.score
+    }
+}
