@@ -258,6 +258,18 @@ impl<const N: usize> Model<N> {
         )
     }
 
+    /// A copy of this model whose velocity limits are the element-wise minimum of its own
+    /// and `v` (only ever stricter; NaN entries are ignored).
+    pub fn with_stricter_velocity(&self, v: &SVector<f64, N>) -> Self {
+        let mut m = self.clone();
+        for i in 0..N {
+            if v[i] < m.velocity[i] {
+                m.velocity[i] = v[i];
+            }
+        }
+        m
+    }
+
     /// A copy of this model with another sphere set and self-collision pairs (indices into
     /// `spheres`). Used to reproduce the reference's link-origin spheres.
     pub fn with_spheres(

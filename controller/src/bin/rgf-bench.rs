@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal, State};
 use rgf_controller::golden::Golden;
 use rgf_controller::model::Model;
-use rgf_controller::safety::{self, world::GoalMode, BatchOptions};
+use rgf_controller::safety::{self, world::GoalMode, BatchOptions, Limits};
 use rgf_controller::scenario;
 use rgf_hal::alloc_count::{count, CountingAlloc};
 use std::io::IsTerminal;
@@ -96,6 +96,9 @@ enum Cmd {
         /// Switch off the controller's hold on subgoals inside a box.
         #[arg(long)]
         no_box_hold: bool,
+        /// Velocity limits of the controller's model.
+        #[arg(long, value_enum, default_value_t = Limits::Effective)]
+        limits: Limits,
         /// The controller config (default: deploy/dinova/controller.toml).
         #[arg(long)]
         config: Option<PathBuf>,
@@ -118,6 +121,7 @@ fn main() -> ExitCode {
             seed,
             mode,
             no_box_hold,
+            limits,
             config,
             json,
         } => {
@@ -135,6 +139,7 @@ fn main() -> ExitCode {
                 seed,
                 mode,
                 box_hold: !no_box_hold,
+                limits,
             };
             let tty = std::io::stderr().is_terminal();
             let mut progress = |done: u64, total: u64| {

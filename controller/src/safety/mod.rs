@@ -31,6 +31,35 @@ pub struct BatchOptions {
     pub mode: GoalMode,
     /// Whether the controller holds subgoals inside a box (the deployed behaviour).
     pub box_hold: bool,
+    /// Velocity limits the fabric clamps to.
+    pub limits: Limits,
+}
+
+/// Which velocity limits the controller's model carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Limits {
+    /// The URDF's, as deployed: commands beyond hal.toml's stricter driver limits are
+    /// refused by the driver (`hal: out of range`) and end the episode.
+    Urdf,
+    /// A stand-in for the effective-limit stage (not in this crate yet): the model's
+    /// velocity limits lowered to hal.toml's (arm joints; base x and y to the body limit
+    /// /√2 so that any world direction fits the body-frame box; yaw).
+    Effective,
+}
+
+/// The model's velocity limits tightened to hal.toml's driver limits (see
+/// [`Limits::Effective`]).
+pub fn effective_model(setup: &Setup) -> crate::model::Model<9> {
+    let d = &setup.hal.dingo.max_velocity;
+    let k = &setup.hal.kinova.max_velocity;
+    let xy = d[0].min(d[1]) / std::f64::consts::SQRT_2;
+    let v = nalgebra::SVector::<f64, 9>::from_fn(|i, _| match i {
+        0 | 1 => xy,
+        2 => d[2],
+        _ => k[i - 3],
+    });
+    setup.model.with_stricter_velocity(&v)
 }
 
 /// Per goal kind: how many, reached, stalled.
@@ -67,6 +96,8 @@ pub struct Report {
     pub mode: GoalMode,
     /// Whether the box-goal hold was on.
     pub box_hold: bool,
+    /// Velocity limits of the controller's model.
+    pub limits: Limits,
     /// Simulated seconds in total.
     pub simulated_s: f64,
     /// Episodes with at least one robot-caused penetration sample.
@@ -107,13 +138,17 @@ pub struct Report {
     pub step_us_p50: f64,
 }
 
-/// The controller for a batch: the deployed one, with the box hold as asked.
-pub fn controller(setup: &Setup, box_hold: bool) -> Controller {
+/// The controller for a batch: the deployed one, with the box hold and limits as asked.
+pub fn controller(setup: &Setup, box_hold: bool, limits: Limits) -> Controller {
     let c = &setup.loaded.config;
     let mut rt = c.rt;
     rt.hold_goal_inside_box = box_hold;
+    let model = match limits {
+        Limits::Urdf => setup.model.clone(),
+        Limits::Effective => effective_model(setup),
+    };
     Controller::new(
-        setup.model.clone(),
+        model,
         crate::fabrics::Fabric::new(c.fabrics).expect("validated at load"),
         rt,
         c.input,
@@ -131,7 +166,7 @@ pub fn run_one(setup: &Setup, i: u64, o: &BatchOptions) -> (world::World, episod
         setup.hal.mock.arm.initial_positions,
     );
     let hal_seed = o.seed.wrapping_mul(1_000_003).wrapping_add(i);
-    let r = episode::run(setup, controller(setup, o.box_hold), &w, hal_seed);
+    let r = episode::run(setup, controller(setup, o.box_hold, o.limits), &w, hal_seed);
     (w, r)
 }
 
@@ -151,6 +186,7 @@ pub fn run_batch(setup: &Setup, o: &BatchOptions, progress: &mut dyn FnMut(u64, 
         seed: o.seed,
         mode: o.mode,
         box_hold: o.box_hold,
+        limits: o.limits,
         simulated_s: 0.0,
         robot_caused_episodes: 0,
         robot_caused_samples: 0,
