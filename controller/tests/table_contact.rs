@@ -40,7 +40,7 @@ fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], wxyz: Option<[f64; 4]>
     if !deployed {
         cfg.rt.substeps = 1;
         cfg.fabrics.implicit_damping = false;
-        cfg.rt.braking_decel_mps2 = 0.0;
+        cfg.rt.braking_governor = false;
     }
     let model = setup.model.clone();
     let mut ctrl = Controller::new(

@@ -99,6 +99,9 @@ enum Cmd {
         /// Velocity limits of the controller's model.
         #[arg(long, value_enum, default_value_t = Limits::Effective)]
         limits: Limits,
+        /// Switch off the braking governor.
+        #[arg(long)]
+        no_governor: bool,
         /// The controller config (default: deploy/dinova/controller.toml).
         #[arg(long)]
         config: Option<PathBuf>,
@@ -122,6 +125,7 @@ fn main() -> ExitCode {
             mode,
             no_box_hold,
             limits,
+            no_governor,
             config,
             json,
         } => {
@@ -140,6 +144,7 @@ fn main() -> ExitCode {
                 mode,
                 box_hold: !no_box_hold,
                 limits,
+                governor: !no_governor,
             };
             let tty = std::io::stderr().is_terminal();
             let mut progress = |done: u64, total: u64| {

@@ -39,13 +39,16 @@ pub struct LoopConfig {
     /// velocity is commanded, so stiff barrier terms are integrated at period/substeps.
     #[serde(default = "one_substep")]
     pub substeps: u32,
-    /// Braking governor: the deceleration (m/s²) every collision sphere is assumed able to
-    /// make toward an obstacle. Each tick the command is scaled down (uniformly: the
-    /// fabric's path is kept, only its speed changes) so that no sphere approaches an
-    /// obstacle faster than √(2·a·(clearance − 1 cm)), i.e. it can always stop before
-    /// contact within the robot's acceleration limits. 0 disables the governor.
+    /// Braking governor ([`super::governor`]): the command is scaled down uniformly (the
+    /// fabric's path is kept) so that the robot can always stop 1 cm clear of every
+    /// obstacle with each DoF ramping at its robot.toml acceleration limit. Off: the
+    /// fabric's command goes out as it is.
     #[serde(default)]
-    pub braking_decel_mps2: f64,
+    pub braking_governor: bool,
+    /// How long the measured motion trails the drivers' ramped reference velocity (s):
+    /// the governor's braking paths start with this much more travel at the reference.
+    #[serde(default = "default_lag")]
+    pub braking_lag_s: f64,
     /// Hold (do not pursue) a subgoal whose position lies inside a box obstacle.
     #[serde(default = "yes")]
     pub hold_goal_inside_box: bool,
@@ -63,6 +66,10 @@ pub struct LoopConfig {
 
 fn one_substep() -> u32 {
     1
+}
+
+fn default_lag() -> f64 {
+    0.06
 }
 
 fn yes() -> bool {
@@ -146,10 +153,10 @@ impl ControllerConfig {
                 l.rate_hz
             ));
         }
-        if !(l.braking_decel_mps2.is_finite() && l.braking_decel_mps2 >= 0.0) {
+        if !(l.braking_lag_s.is_finite() && (0.0..=1.0).contains(&l.braking_lag_s)) {
             return Err(format!(
-                "loop.braking_decel_mps2 = {} must be finite and >= 0",
-                l.braking_decel_mps2
+                "loop.braking_lag_s = {} must be in [0, 1]",
+                l.braking_lag_s
             ));
         }
         if !(1..=64).contains(&l.substeps) {

@@ -3,10 +3,10 @@
 //! fabric computes the command, and every fault ends in a controlled stop.
 
 use super::config::{InputConfig, LoopConfig};
+use super::governor::{Governor, GovernorConfig};
 use super::input::{check_obstacles, check_subgoal, Input, InputLimits, Subgoal};
 use super::stats::LoopStats;
 use crate::fabrics::{self, Fabric, FabricData, Goal, Obstacles, State, StepError};
-use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::SVector;
 use rgf_hal::{ErrorKind, RobotState, Time, ROBOT_DOF};
@@ -81,8 +81,8 @@ pub struct Controller {
     pub last_step_error: Option<StepError>,
     /// Factor the braking governor applied to the last command (1 = not limited).
     pub last_speed_scale: f64,
-    /// Kinematics workspace of the braking governor (the fabric's stays untouched).
-    gov_kin: Data<ROBOT_DOF>,
+    /// The braking governor (its own kinematics workspace; the fabric's stays untouched).
+    pub governor: Governor,
     /// Tool-frame origin at the last measured state (world, m).
     ee_measured: nalgebra::Vector3<f64>,
 }
@@ -96,7 +96,14 @@ impl Controller {
         input: InputConfig,
     ) -> Self {
         let data = FabricData::new(&model);
-        let gov_kin = Data::new(&model);
+        let governor = Governor::new(
+            &model,
+            GovernorConfig {
+                period_s: 1.0 / cfg.rate_hz,
+                lag_s: cfg.braking_lag_s,
+                margin_m: 0.01,
+            },
+        );
         Self {
             model,
             fabric,
@@ -117,7 +124,7 @@ impl Controller {
             stats: LoopStats::new(),
             last_step_error: None,
             last_speed_scale: 1.0,
-            gov_kin,
+            governor,
             ee_measured: nalgebra::Vector3::zeros(),
         }
     }
@@ -291,7 +298,18 @@ impl Controller {
         }
         match result {
             Ok(c) => {
-                let scale = self.braking_scale(&V9::from(s.q), &c.velocity);
+                let scale = if self.cfg.braking_governor {
+                    self.governor.scale(
+                        &self.model,
+                        &self.obstacles,
+                        &V9::from(s.q),
+                        &V9::from(s.qd),
+                        &self.cmd,
+                        &c.velocity,
+                    )
+                } else {
+                    1.0
+                };
                 self.last_speed_scale = scale;
                 self.cmd = c.velocity * scale;
                 self.last_step_error = None;
@@ -301,50 +319,11 @@ impl Controller {
                 // A bad step never reaches the robot: ramp the last command down instead.
                 self.stats.step_errors += 1;
                 self.last_step_error = Some(e);
+                self.governor.reset();
                 self.cmd = fabrics::decelerate(&self.model, &self.cmd, dt);
                 self.cmd.into()
             }
         }
-    }
-
-    /// The braking governor's factor in [0, 1] for command `v` at positions `q`: the
-    /// largest uniform scaling under which every collision sphere's approach speed toward
-    /// every obstacle is at most √(2·a·(clearance − 1 cm − two periods' travel)) (see
-    /// [`LoopConfig::braking_decel_mps2`]). Bounded work, no allocation.
-    fn braking_scale(&mut self, q: &V9, v: &V9) -> f64 {
-        let a = self.cfg.braking_decel_mps2;
-        if a <= 0.0 || self.obstacles.is_empty() {
-            return 1.0;
-        }
-        const MARGIN: f64 = 0.01;
-        // Latency before braking shows: the command waits up to a period, then the
-        // drives' own ramp and lag take about another.
-        let lat = 2.0 * self.period_s();
-        kinematics::forward(&self.model, &mut self.gov_kin, q, v);
-        let mut scale: f64 = 1.0;
-        for sp in self.model.spheres() {
-            let f = self.gov_kin.frame(sp.frame);
-            let r = f.rotation * sp.center;
-            let p = f.position + r;
-            let pd = f.velocity + f.omega.cross(&r);
-            for o in self.obstacles.iter() {
-                let d = o.shape.distance(&p);
-                let x = d.core - d.core_radius - sp.radius;
-                // The robot's own approach speed: scaling the command cannot slow an
-                // obstacle, and must not freeze the robot while one comes at it.
-                let u = -d.normal.dot(&pd);
-                if u <= 0.0 {
-                    continue;
-                }
-                // Only pairs that could not stop in time at this speed matter.
-                if x > u * u / (2.0 * a) + u * lat + MARGIN {
-                    continue;
-                }
-                let u_max = (2.0 * a * (x - MARGIN - u * lat).max(0.0)).sqrt();
-                scale = scale.min(u_max / u);
-            }
-        }
-        scale.clamp(0.0, 1.0)
     }
 
     /// Tool-frame origin (world, m) at the state measured by the last tick that ran the

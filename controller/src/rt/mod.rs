@@ -1,11 +1,12 @@
 //! The real-time loop: [`controller::Controller`] (per-tick logic, watchdogs, safe stop),
-//! [`run::run_loop`] (absolute deadlines, read → step → write), [`clock`] (CLOCK_MONOTONIC,
+//! [`governor`] (the braking governor), [`run::run_loop`] (absolute deadlines, read → step → write), [`clock`] (CLOCK_MONOTONIC,
 //! SCHED_FIFO, mlockall), [`input`] (lock-free hand-over from the non-RT side),
 //! [`config`] (`controller.toml`) and [`stats`].
 
 pub mod clock;
 pub mod config;
 pub mod controller;
+pub mod governor;
 pub mod input;
 pub mod run;
 pub mod stats;

@@ -33,6 +33,8 @@ pub struct BatchOptions {
     pub box_hold: bool,
     /// Velocity limits the fabric clamps to.
     pub limits: Limits,
+    /// Whether the braking governor is on (the deployed behaviour).
+    pub governor: bool,
 }
 
 /// Which velocity limits the controller's model carries.
@@ -98,20 +100,25 @@ pub struct Report {
     pub box_hold: bool,
     /// Velocity limits of the controller's model.
     pub limits: Limits,
+    /// Whether the braking governor was on.
+    pub governor: bool,
     /// Simulated seconds in total.
     pub simulated_s: f64,
-    /// Episodes with at least one robot-caused penetration sample.
+    /// Episodes with at least one robot-caused contact (see [`score`]).
     pub robot_caused_episodes: u64,
-    /// Robot-caused penetration samples (4 per 40 ms tick).
-    pub robot_caused_samples: u64,
+    /// Robot-caused contacts.
+    pub robot_caused_contacts: u64,
     /// The deepest robot-caused penetration.
     pub robot_caused_deepest: Option<Worst>,
     /// Episode indices with robot-caused penetrations (first 50).
     pub robot_caused_list: Vec<u64>,
-    /// Episodes with a penetration by a moving obstacle (robot at rest or backing away).
+    /// Episodes with a contact caused by a moving obstacle (robot at rest, backing away
+    /// or slower toward it than the obstacle).
     pub obstacle_caused_episodes: u64,
-    /// Obstacle-caused penetration samples.
-    pub obstacle_caused_samples: u64,
+    /// Obstacle-caused contacts.
+    pub obstacle_caused_contacts: u64,
+    /// Penetration samples (4 per 40 ms tick) with the sphere moving in, either class.
+    pub moving_in_samples: u64,
     /// The deepest obstacle-caused penetration.
     pub obstacle_caused_deepest: Option<Worst>,
     /// Smallest signed clearance over all samples of all episodes (m).
@@ -139,11 +146,12 @@ pub struct Report {
 }
 
 /// The controller for a batch: the deployed one, with the box hold and limits as asked.
-pub fn controller(setup: &Setup, box_hold: bool, limits: Limits) -> Controller {
+pub fn controller(setup: &Setup, o: &BatchOptions) -> Controller {
     let c = &setup.loaded.config;
     let mut rt = c.rt;
-    rt.hold_goal_inside_box = box_hold;
-    let model = match limits {
+    rt.hold_goal_inside_box = o.box_hold;
+    rt.braking_governor &= o.governor;
+    let model = match o.limits {
         Limits::Urdf => setup.model.clone(),
         Limits::Effective => effective_model(setup),
     };
@@ -166,7 +174,7 @@ pub fn run_one(setup: &Setup, i: u64, o: &BatchOptions) -> (world::World, episod
         setup.hal.mock.arm.initial_positions,
     );
     let hal_seed = o.seed.wrapping_mul(1_000_003).wrapping_add(i);
-    let r = episode::run(setup, controller(setup, o.box_hold, o.limits), &w, hal_seed);
+    let r = episode::run(setup, controller(setup, o), &w, hal_seed);
     (w, r)
 }
 
@@ -187,13 +195,15 @@ pub fn run_batch(setup: &Setup, o: &BatchOptions, progress: &mut dyn FnMut(u64, 
         mode: o.mode,
         box_hold: o.box_hold,
         limits: o.limits,
+        governor: o.governor,
         simulated_s: 0.0,
         robot_caused_episodes: 0,
-        robot_caused_samples: 0,
+        robot_caused_contacts: 0,
         robot_caused_deepest: None,
         robot_caused_list: Vec::new(),
         obstacle_caused_episodes: 0,
-        obstacle_caused_samples: 0,
+        obstacle_caused_contacts: 0,
+        moving_in_samples: 0,
         obstacle_caused_deepest: None,
         min_clearance_m: f64::INFINITY,
         min_clearance_p50_m: f64::NAN,
@@ -220,16 +230,17 @@ pub fn run_batch(setup: &Setup, o: &BatchOptions, progress: &mut dyn FnMut(u64, 
         steps.push(e.step_us_p50);
         r.min_clearance_m = r.min_clearance_m.min(s.min_clearance_m);
         r.goal_inside_obstacle_ticks += e.goal_inside_obstacle_ticks;
-        if s.robot_caused_samples > 0 {
+        r.moving_in_samples += s.moving_in_samples;
+        if s.robot_caused_contacts > 0 {
             r.robot_caused_episodes += 1;
-            r.robot_caused_samples += s.robot_caused_samples;
+            r.robot_caused_contacts += s.robot_caused_contacts;
             if r.robot_caused_list.len() < 50 {
                 r.robot_caused_list.push(i);
             }
         }
-        if s.obstacle_caused_samples > 0 {
+        if s.obstacle_caused_contacts > 0 {
             r.obstacle_caused_episodes += 1;
-            r.obstacle_caused_samples += s.obstacle_caused_samples;
+            r.obstacle_caused_contacts += s.obstacle_caused_contacts;
         }
         for (slot, c) in [
             (&mut r.robot_caused_deepest, s.robot_deepest),

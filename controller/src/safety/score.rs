@@ -1,11 +1,14 @@
 //! Ground truth of a safety episode: every model collision sphere against the exact
 //! obstacle shapes, at each tick's measured state and at states interpolated between ticks.
 //!
-//! A sample where a sphere is inside an obstacle is a *penetration*. It is **robot-caused**
-//! when the sphere moves into the obstacle on its own (its world velocity's component
-//! toward the obstacle exceeds [`OWN_SPEED_EPS`]) while the relative velocity points in;
-//! otherwise (the robot at rest or backing away while a moving obstacle drives into it)
-//! it is **obstacle-caused** and reported apart.
+//! A sample where a sphere is inside an obstacle is a *penetration sample*; a run of such
+//! samples for one sphere–obstacle pair is a *contact*. A contact is **robot-caused** when
+//! the obstacle stands still, or when at its first sample the sphere moved into the
+//! obstacle on its own (its world velocity's component toward the obstacle above
+//! [`OWN_SPEED_EPS`]) at least as fast as the obstacle moved toward it; otherwise (a
+//! moving obstacle driving into a robot at rest, backing away or barely moving) it is
+//! **obstacle-caused** and reported apart. The literal per-sample test (sphere moving in,
+//! relative velocity pointing in) is counted as well, whatever the contact's class.
 
 use super::world::{GoalKind, Kind, World};
 use crate::kinematics::{self, Data};
@@ -61,14 +64,17 @@ pub struct GoalOutcome {
 pub struct EpisodeScore {
     /// Smallest signed clearance of any sphere to any obstacle (m).
     pub min_clearance_m: f64,
-    /// Robot-caused penetration samples.
-    pub robot_caused_samples: u64,
-    /// The deepest robot-caused one.
+    /// Robot-caused contacts.
+    pub robot_caused_contacts: u64,
+    /// The deepest sample of a robot-caused contact.
     pub robot_deepest: Option<Contact>,
-    /// Obstacle-caused penetration samples.
-    pub obstacle_caused_samples: u64,
-    /// The deepest obstacle-caused one.
+    /// Obstacle-caused contacts.
+    pub obstacle_caused_contacts: u64,
+    /// The deepest sample of an obstacle-caused contact.
     pub obstacle_deepest: Option<Contact>,
+    /// Penetration samples with the sphere moving in (own speed in > eps, relative
+    /// velocity in), in contacts of either class.
+    pub moving_in_samples: u64,
     /// Per subgoal.
     pub goals: Vec<GoalOutcome>,
     /// Episode time of the last sample (s).
@@ -84,6 +90,8 @@ pub struct Scorer<'a> {
     prev: Option<(f64, SVector<f64, 9>, SVector<f64, 9>)>,
     last_moving_s: f64,
     goal: usize,
+    /// Per sphere–obstacle pair: in contact, and whether that contact is robot-caused.
+    contact: Vec<Option<bool>>,
     /// The score so far.
     pub score: EpisodeScore,
 }
@@ -114,12 +122,14 @@ impl<'a> Scorer<'a> {
             prev: None,
             last_moving_s: 0.0,
             goal: 0,
+            contact: vec![None; model.spheres().len() * world.bodies.len()],
             score: EpisodeScore {
                 min_clearance_m: f64::INFINITY,
-                robot_caused_samples: 0,
+                robot_caused_contacts: 0,
                 robot_deepest: None,
-                obstacle_caused_samples: 0,
+                obstacle_caused_contacts: 0,
                 obstacle_deepest: None,
+                moving_in_samples: 0,
                 goals,
                 last_t_s: 0.0,
             },
@@ -158,11 +168,26 @@ impl<'a> Scorer<'a> {
                 let d = o.shape.distance(&p);
                 let c = d.core - d.core_radius - sp.radius;
                 self.score.min_clearance_m = self.score.min_clearance_m.min(c);
+                let pair = i * self.world.bodies.len() + b;
                 if c >= 0.0 {
+                    self.contact[pair] = None;
                     continue;
                 }
                 let own_in = -d.normal.dot(&v);
                 let obst_in = d.normal.dot(&o.velocity);
+                if own_in > OWN_SPEED_EPS && own_in + obst_in > 0.0 {
+                    self.score.moving_in_samples += 1;
+                }
+                let robot = *self.contact[pair].get_or_insert_with(|| {
+                    let still = o.velocity == Vector3::zeros();
+                    let robot = still || (own_in > OWN_SPEED_EPS && own_in >= obst_in);
+                    if robot {
+                        self.score.robot_caused_contacts += 1;
+                    } else {
+                        self.score.obstacle_caused_contacts += 1;
+                    }
+                    robot
+                });
                 let contact = Contact {
                     depth_m: -c,
                     t_s: t,
@@ -172,11 +197,9 @@ impl<'a> Scorer<'a> {
                     own_speed_in_mps: own_in,
                     obstacle_speed_in_mps: obst_in,
                 };
-                if own_in > OWN_SPEED_EPS && own_in + obst_in > 0.0 {
-                    self.score.robot_caused_samples += 1;
+                if robot {
                     deeper(&mut self.score.robot_deepest, contact);
                 } else {
-                    self.score.obstacle_caused_samples += 1;
                     deeper(&mut self.score.obstacle_deepest, contact);
                 }
             }

@@ -1,0 +1,347 @@
+//! The braking governor: the last stage between the fabric and the drives. It scales the
+//! fabric's command uniformly (the fabric's path is kept, only its speed changes) by the
+//! largest factor s ∈ [0, 1] for which the robot can still stop clear of every obstacle.
+//!
+//! "Can stop" is judged in joint space, with the drives as they are: every DoF's driver
+//! ramps its reference velocity toward the command at that DoF's acceleration limit
+//! (robot.toml: the Kinova driver ramps joint_1..joint_4 at 0.34–0.86 rad/s², the Dingo
+//! driver the base at 1 m/s² and 2 rad/s²), the command is clamped to the velocity limits,
+//! and the measured motion trails the reference by `lag_s`. For a candidate s the governor
+//! predicts the *braking path*: `lag_s` more at the current reference velocity, one period
+//! ramping toward s·v, then every DoF ramping to rest at its own limit (so joints stop at
+//! different times and the path bends; the chassis' yaw sweep is in it). Along that path
+//! it runs forward kinematics at [`SAMPLES`] points and requires every collision sphere to
+//! keep `margin` from every obstacle, the obstacles moved on at their measured velocity,
+//! with each sample's clearance reduced by half the sphere's possible travel to its
+//! neighbours (so the path between samples is covered too).
+//!
+//! Why this keeps the robot clear (by induction): if the path for s was clear at this
+//! tick, the next tick's path for s = 0 is that same path's remainder, so a clear choice
+//! always exists while the drives behave as modelled. When none exists (an obstacle
+//! drives at the robot, or the model was off) the candidate with the largest predicted
+//! clearance is taken.
+//!
+//! Bounded work, no allocation: a pre-pass at the measured state keeps only the sphere–
+//! obstacle pairs that any braking path could bring within the margin; in free space the
+//! governor costs one forward-kinematics pass.
+
+use crate::fabrics::{Obstacle, Obstacles, Shape, MAX_OBSTACLES};
+use crate::kinematics::{self, Data};
+use crate::model::{Model, MAX_SPHERES};
+use nalgebra::{SVector, Vector3};
+
+const N: usize = rgf_hal::ROBOT_DOF;
+type V = SVector<f64, N>;
+
+/// Points along each braking path at which forward kinematics is checked.
+pub const SAMPLES: usize = 8;
+/// Bisection steps between a failing and a passing scale (resolution 1/2^STEPS).
+const STEPS: usize = 5;
+
+/// Distance along a velocity ramp: from `v0` toward `target` at rate `a` for `t` seconds
+/// (holding `target` once reached). Returns (distance, final velocity).
+#[inline]
+pub fn ramp(v0: f64, target: f64, a: f64, t: f64) -> (f64, f64) {
+    if t <= 0.0 {
+        return (0.0, v0);
+    }
+    let gap = target - v0;
+    let t_reach = if a > 0.0 { gap.abs() / a } else { f64::INFINITY };
+    if t <= t_reach {
+        let v1 = v0 + gap.signum() * a * t;
+        ((v0 + v1) * 0.5 * t, v1)
+    } else {
+        ((v0 + target) * 0.5 * t_reach + target * (t - t_reach), target)
+    }
+}
+
+/// The obstacle's shape moved by `d`.
+fn moved(o: &Obstacle, d: &Vector3<f64>) -> Shape {
+    match o.shape {
+        Shape::Sphere { center, radius } => Shape::Sphere {
+            center: center + d,
+            radius,
+        },
+        Shape::Box {
+            center,
+            rotation,
+            half_extents,
+        } => Shape::Box {
+            center: center + d,
+            rotation,
+            half_extents,
+        },
+        Shape::Capsule { a, b, radius } => Shape::Capsule {
+            a: a + d,
+            b: b + d,
+            radius,
+        },
+        p @ Shape::Plane { .. } => p,
+    }
+}
+
+/// Settings of the governor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GovernorConfig {
+    /// Control period (s).
+    pub period_s: f64,
+    /// How long the measured motion trails the drivers' reference (s).
+    pub lag_s: f64,
+    /// Clearance every sphere keeps at the end of any braking path (m).
+    pub margin_m: f64,
+}
+
+/// One braking path: joint positions at the sample points.
+#[derive(Debug, Clone, Copy)]
+struct Path {
+    q: [V; SAMPLES + 1],
+    /// Duration of the path (s).
+    t_end: f64,
+}
+
+/// The governor's state: its own kinematics workspace and the drivers' reference
+/// velocity as modelled from the commands sent.
+#[derive(Debug, Clone)]
+pub struct Governor {
+    cfg: GovernorConfig,
+    kin: Data<N>,
+    accel: V,
+    vmax: V,
+    reference: Option<V>,
+    /// Active sphere–obstacle pairs of this tick.
+    pairs: heapless::Vec<(u8, u8), { MAX_SPHERES * MAX_OBSTACLES }>,
+    /// Lever of each DoF at each sphere: how far the sphere moves per unit of that DoF
+    /// (1 for the prismatic base axes, the distance to the joint for revolute ones).
+    lever: [[f64; N]; MAX_SPHERES],
+    /// Scales tried in the last call.
+    pub evaluations: u32,
+    /// Smallest predicted clearance of the chosen scale (m, before the margin).
+    pub predicted_clearance_m: f64,
+}
+
+impl Governor {
+    /// A governor for `model` (its acceleration and velocity limits).
+    pub fn new(model: &Model<N>, cfg: GovernorConfig) -> Self {
+        Self {
+            cfg,
+            kin: Data::new(model),
+            accel: *model.acceleration_limit(),
+            vmax: *model.velocity_limit(),
+            reference: None,
+            pairs: heapless::Vec::new(),
+            lever: [[0.0; N]; MAX_SPHERES],
+            evaluations: 0,
+            predicted_clearance_m: f64::INFINITY,
+        }
+    }
+
+    /// Forget the modelled reference (after a gap: it is re-seeded from the measurement).
+    pub fn reset(&mut self) {
+        self.reference = None;
+    }
+
+    /// The modelled reference velocity of the drivers.
+    pub fn reference(&self) -> Option<&V> {
+        self.reference.as_ref()
+    }
+
+    /// Advances the modelled reference by one period of the drivers ramping toward
+    /// `sent`, the command last written.
+    pub fn sent(&mut self, qd_measured: &V, sent: &V) {
+        let r0 = self.reference.unwrap_or(*qd_measured);
+        let dt = self.cfg.period_s;
+        let target = self.clamp(sent);
+        self.reference = Some(V::from_fn(|j, _| {
+            ramp(r0[j], target[j], self.accel[j], dt).1
+        }));
+    }
+
+    fn clamp(&self, v: &V) -> V {
+        V::from_fn(|j, _| v[j].clamp(-self.vmax[j], self.vmax[j]))
+    }
+
+    /// The braking path for command `c` from `q` with reference velocity `r`.
+    fn path(&self, q: &V, r: &V, c: &V) -> Path {
+        let dt = self.cfg.period_s;
+        let lag = self.cfg.lag_s;
+        let mut u1 = V::zeros();
+        let mut t_end = dt;
+        for j in 0..N {
+            u1[j] = ramp(r[j], c[j], self.accel[j], dt).1;
+            if self.accel[j] > 0.0 {
+                t_end = t_end.max(dt + u1[j].abs() / self.accel[j]);
+            }
+        }
+        let total = lag + t_end;
+        let mut p = Path {
+            q: [*q; SAMPLES + 1],
+            t_end: total,
+        };
+        for m in 1..=SAMPLES {
+            let t = total * m as f64 / SAMPLES as f64;
+            let tr = (t - lag).max(0.0);
+            for j in 0..N {
+                let a = self.accel[j];
+                let mut d = r[j] * t.min(lag);
+                d += if tr <= dt {
+                    ramp(r[j], c[j], a, tr).0
+                } else {
+                    ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
+                };
+                p.q[m][j] = q[j] + d;
+            }
+        }
+        p
+    }
+
+    /// Bound on how far sphere `i` moves for the joint step `dq`.
+    fn travel(&self, i: usize, dq: &V) -> f64 {
+        (0..N).map(|j| dq[j].abs() * self.lever[i][j]).sum()
+    }
+
+    /// Smallest predicted clearance minus margin and sampling allowance over the active
+    /// pairs along `path`.
+    fn judge(&mut self, model: &Model<N>, obstacles: &Obstacles, path: &Path) -> f64 {
+        let mut worst = f64::INFINITY;
+        let zero = V::zeros();
+        for m in 1..=SAMPLES {
+            let t = path.t_end * m as f64 / SAMPLES as f64;
+            kinematics::forward(model, &mut self.kin, &path.q[m], &zero);
+            let before = path.q[m] - path.q[m - 1];
+            let after = if m < SAMPLES {
+                path.q[m + 1] - path.q[m]
+            } else {
+                zero
+            };
+            for &(i, k) in self.pairs.iter() {
+                let (i, k) = (usize::from(i), usize::from(k));
+                let sp = &model.spheres()[i];
+                let f = self.kin.frame(sp.frame);
+                let p = f.position + f.rotation * sp.center;
+                let o = &obstacles[k];
+                let d = moved(o, &(o.velocity * t)).distance(&p);
+                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
+                let c = d.core - d.core_radius - sp.radius - self.cfg.margin_m - allowance;
+                worst = worst.min(c);
+            }
+        }
+        worst
+    }
+
+    /// The pre-pass: levers at the measured state, and the pairs some braking path (the
+    /// longer of s = 0 and s = 1, per DoF) could bring within the margin.
+    fn select_pairs(&mut self, model: &Model<N>, obstacles: &Obstacles, q: &V, reach: &V, t: f64) {
+        kinematics::forward(model, &mut self.kin, q, &V::zeros());
+        self.pairs.clear();
+        for (i, sp) in model.spheres().iter().enumerate() {
+            let f = self.kin.frame(sp.frame);
+            let p = f.position + f.rotation * sp.center;
+            let mask = model.frames()[sp.frame].dof_mask;
+            for j in 0..N {
+                self.lever[i][j] = if mask & (1 << j) == 0 {
+                    0.0
+                } else if model.is_revolute(j) {
+                    (p - self.kin.frame_position(model.joint_frame(j))).norm()
+                } else {
+                    1.0
+                };
+            }
+            let reach_i = self.travel(i, reach);
+            for (k, o) in obstacles.iter().enumerate() {
+                let d = o.shape.distance(&p);
+                let c = d.core - d.core_radius - sp.radius;
+                if c - reach_i - o.velocity.norm() * t <= self.cfg.margin_m {
+                    // Capacity is spheres × obstacles: cannot overflow.
+                    let _ = self.pairs.push((i as u8, k as u8));
+                }
+            }
+        }
+    }
+
+    /// The factor in [0, 1] for the fabric's command `v` at the measured state (`q`,
+    /// `qd`); `sent` is the command written last tick (it advances the modelled reference).
+    pub fn scale(
+        &mut self,
+        model: &Model<N>,
+        obstacles: &Obstacles,
+        q: &V,
+        qd: &V,
+        sent: &V,
+        v: &V,
+    ) -> f64 {
+        self.sent(qd, sent);
+        let r = self.reference.unwrap_or(*qd);
+        self.evaluations = 0;
+        self.predicted_clearance_m = f64::INFINITY;
+        if obstacles.is_empty() {
+            return 1.0;
+        }
+        let full = self.clamp(v);
+        let p1 = self.path(q, &r, &full);
+        let p0 = self.path(q, &r, &V::zeros());
+        // Per DoF the farthest any sample of either path gets (a scale in between moves
+        // each DoF between the two at every instant).
+        let reach = V::from_fn(|j, _| {
+            (1..=SAMPLES)
+                .map(|m| (p1.q[m][j] - q[j]).abs().max((p0.q[m][j] - q[j]).abs()))
+                .fold(0.0, f64::max)
+        });
+        self.select_pairs(model, obstacles, q, &reach, p1.t_end.max(p0.t_end));
+        if self.pairs.is_empty() {
+            return 1.0;
+        }
+        self.evaluations = 1;
+        let c1 = self.judge(model, obstacles, &p1);
+        if c1 >= 0.0 {
+            self.predicted_clearance_m = c1 + self.cfg.margin_m;
+            return 1.0;
+        }
+        self.evaluations += 1;
+        let c0 = self.judge(model, obstacles, &p0);
+        if c0 < 0.0 {
+            // No stop is clear: take the candidate that keeps the most clearance.
+            let ch = {
+                self.evaluations += 1;
+                let ph = self.path(q, &r, &(full * 0.5));
+                self.judge(model, obstacles, &ph)
+            };
+            let (s, c) = [(0.0, c0), (0.5, ch), (1.0, c1)]
+                .into_iter()
+                .fold((0.0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
+            self.predicted_clearance_m = c + self.cfg.margin_m;
+            return s;
+        }
+        let (mut lo, mut hi, mut c_lo) = (0.0, 1.0, c0);
+        for _ in 0..STEPS {
+            let mid = 0.5 * (lo + hi);
+            self.evaluations += 1;
+            let pm = self.path(q, &r, &(full * mid));
+            let c = self.judge(model, obstacles, &pm);
+            if c >= 0.0 {
+                (lo, c_lo) = (mid, c);
+            } else {
+                hi = mid;
+            }
+        }
+        self.predicted_clearance_m = c_lo + self.cfg.margin_m;
+        lo
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ramp_reaches_and_holds() {
+        // 0 → 1 at 2 /s² reaches after 0.5 s (0.25 covered), then 0.5 s at 1.
+        let (d, v) = ramp(0.0, 1.0, 2.0, 1.0);
+        assert!((d - 0.75).abs() < 1e-12 && v == 1.0);
+        // Braking from 1 at 0.5 /s²: 1 m after 2 s.
+        let (d, v) = ramp(1.0, 0.0, 0.5, 5.0);
+        assert!((d - 1.0).abs() < 1e-12 && v == 0.0);
+        // Not there yet.
+        let (d, v) = ramp(1.0, -1.0, 1.0, 0.5);
+        assert!((v - 0.5).abs() < 1e-12 && (d - 0.375).abs() < 1e-12);
+    }
+}
