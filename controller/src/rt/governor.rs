@@ -5,7 +5,7 @@
 //! "Can stop" is judged in joint space, with the drives as they are: every DoF's driver
 //! ramps its reference velocity toward the command at that DoF's acceleration limit
 //! (robot.toml: the Kinova driver ramps joint_1..joint_4 at 0.34–0.86 rad/s², the Dingo
-//! driver the base at 1 m/s² and 2 rad/s²), the command is clamped to the velocity limits,
+//! driver the base at 1 m/s² per body axis and 2 rad/s²), the command is clamped to the velocity limits,
 //! and the measured motion trails the reference by `lag_s`. For a candidate s the governor
 //! predicts the *braking path*: `lag_s` more at the current reference velocity, one period
 //! ramping toward s·v, then every DoF ramping to rest at its own limit (so joints stop at
@@ -46,13 +46,35 @@ pub fn ramp(v0: f64, target: f64, a: f64, t: f64) -> (f64, f64) {
         return (0.0, v0);
     }
     let gap = target - v0;
-    let t_reach = if a > 0.0 { gap.abs() / a } else { f64::INFINITY };
+    let t_reach = if a > 0.0 {
+        gap.abs() / a
+    } else {
+        f64::INFINITY
+    };
     if t <= t_reach {
         let v1 = v0 + gap.signum() * a * t;
         ((v0 + v1) * 0.5 * t, v1)
     } else {
-        ((v0 + target) * 0.5 * t_reach + target * (t - t_reach), target)
+        (
+            (v0 + target) * 0.5 * t_reach + target * (t - t_reach),
+            target,
+        )
     }
+}
+
+/// World-frame base velocities (DoFs 0, 1) into the base's body frame at `yaw`, where its
+/// driver ramps them (the Dingo's limits are per body axis); the other DoFs as they are.
+fn to_drive(v: &V, yaw: f64) -> V {
+    let (s, c) = yaw.sin_cos();
+    let mut d = *v;
+    d[0] = c * v[0] + s * v[1];
+    d[1] = -s * v[0] + c * v[1];
+    d
+}
+
+/// The inverse of [`to_drive`].
+fn from_drive(d: &V, yaw: f64) -> V {
+    to_drive(d, -yaw)
 }
 
 /// The obstacle's shape moved by `d`.
@@ -146,24 +168,26 @@ impl Governor {
     }
 
     /// Advances the modelled reference by one period of the drivers ramping toward
-    /// `sent`, the command last written.
-    pub fn sent(&mut self, qd_measured: &V, sent: &V) {
-        let r0 = self.reference.unwrap_or(*qd_measured);
+    /// `sent`, the command last written (`q`: the measured positions, for the base's yaw).
+    pub fn sent(&mut self, q: &V, qd_measured: &V, sent: &V) {
+        let yaw = q[2];
+        let r0 = to_drive(&self.reference.unwrap_or(*qd_measured), yaw);
         let dt = self.cfg.period_s;
-        let target = self.clamp(sent);
-        self.reference = Some(V::from_fn(|j, _| {
-            ramp(r0[j], target[j], self.accel[j], dt).1
-        }));
+        let target = to_drive(&self.clamp(sent), yaw);
+        let r1 = V::from_fn(|j, _| ramp(r0[j], target[j], self.accel[j], dt).1);
+        self.reference = Some(from_drive(&r1, yaw));
     }
 
     fn clamp(&self, v: &V) -> V {
         V::from_fn(|j, _| v[j].clamp(-self.vmax[j], self.vmax[j]))
     }
 
-    /// The braking path for command `c` from `q` with reference velocity `r`.
+    /// The braking path for command `c` from `q` with reference velocity `r` (world).
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
         let dt = self.cfg.period_s;
         let lag = self.cfg.lag_s;
+        let yaw = q[2];
+        let (r, c) = (to_drive(r, yaw), to_drive(c, yaw));
         let mut u1 = V::zeros();
         let mut t_end = dt;
         for j in 0..N {
@@ -180,16 +204,16 @@ impl Governor {
         for m in 1..=SAMPLES {
             let t = total * m as f64 / SAMPLES as f64;
             let tr = (t - lag).max(0.0);
-            for j in 0..N {
+            let d = V::from_fn(|j, _| {
                 let a = self.accel[j];
-                let mut d = r[j] * t.min(lag);
-                d += if tr <= dt {
-                    ramp(r[j], c[j], a, tr).0
-                } else {
-                    ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
-                };
-                p.q[m][j] = q[j] + d;
-            }
+                r[j] * t.min(lag)
+                    + if tr <= dt {
+                        ramp(r[j], c[j], a, tr).0
+                    } else {
+                        ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
+                    }
+            });
+            p.q[m] = q + from_drive(&d, yaw);
         }
         p
     }
@@ -269,7 +293,7 @@ impl Governor {
         sent: &V,
         v: &V,
     ) -> f64 {
-        self.sent(qd, sent);
+        self.sent(q, qd, sent);
         let r = self.reference.unwrap_or(*qd);
         self.evaluations = 0;
         self.predicted_clearance_m = f64::INFINITY;
@@ -305,9 +329,10 @@ impl Governor {
                 let ph = self.path(q, &r, &(full * 0.5));
                 self.judge(model, obstacles, &ph)
             };
-            let (s, c) = [(0.0, c0), (0.5, ch), (1.0, c1)]
-                .into_iter()
-                .fold((0.0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
+            let (s, c) = [(0.0, c0), (0.5, ch), (1.0, c1)].into_iter().fold(
+                (0.0, f64::NEG_INFINITY),
+                |b, x| if x.1 > b.1 { x } else { b },
+            );
             self.predicted_clearance_m = c + self.cfg.margin_m;
             return s;
         }
@@ -331,6 +356,128 @@ impl Governor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix3;
+
+    fn model() -> Model<N> {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/robot.toml");
+        Model::load(std::path::Path::new(p)).expect("deploy model")
+    }
+
+    /// Closed loop for `secs`: every 40 ms the governor scales the wanted command `want`;
+    /// in between, every DoF's drive ramps toward the scaled command at `model`'s limits
+    /// times `drive_factor` (1 ms steps, body frame for the base). Returns the smallest
+    /// clearance between any sphere and `obstacle` along the way.
+    fn closed_loop(want: V, obstacle: Shape, drive_factor: f64, governed: bool) -> f64 {
+        let secs = 6.0;
+        let m = model();
+        let cfg = GovernorConfig {
+            period_s: 0.04,
+            lag_s: 0.0,
+            margin_m: 0.01,
+        };
+        let mut g = Governor::new(&m, cfg);
+        let mut obs = Obstacles::new();
+        obs.push(Obstacle::fixed(obstacle)).expect("capacity");
+        let mut kin = Data::new(&m);
+        let mut q = V::zeros();
+        q[4] = -0.28;
+        q[5] = 1.3;
+        let (mut r, mut sent) = (V::zeros(), V::zeros());
+        let mut min_c = f64::INFINITY;
+        let accel = m.acceleration_limit() * drive_factor;
+        kinematics::forward(&m, &mut kin, &q, &V::zeros());
+        kinematics::spheres(&m, &mut kin);
+        let ee = kin.frame_position(m.ee_frame());
+        let start = m
+            .spheres()
+            .iter()
+            .enumerate()
+            .map(|(i, sp)| {
+                let d = obstacle.distance(&kin.spheres[i].p);
+                d.core - d.core_radius - sp.radius
+            })
+            .fold(f64::INFINITY, f64::min);
+        eprintln!("start: tool at {:?}, clearance {start:.3} m", ee.as_slice());
+        for _ in 0..(secs / 0.04) as usize {
+            let s = g.scale(&m, &obs, &q, &r, &sent, &want);
+            let s = if governed { s } else { 1.0 };
+            sent = want * s;
+            for _ in 0..40 {
+                let (rd, cd) = (to_drive(&r, q[2]), to_drive(&g.clamp(&sent), q[2]));
+                let next = V::from_fn(|j, _| ramp(rd[j], cd[j], accel[j], 0.001).1);
+                r = from_drive(&next, q[2]);
+                q += r * 0.001;
+                kinematics::forward(&m, &mut kin, &q, &V::zeros());
+                kinematics::spheres(&m, &mut kin);
+                for (i, sp) in m.spheres().iter().enumerate() {
+                    let d = obstacle.distance(&kin.spheres[i].p);
+                    min_c = min_c.min(d.core - d.core_radius - sp.radius);
+                }
+            }
+        }
+        min_c
+    }
+
+    /// The three motions of issue #14: the base driving at full speed at a sphere at
+    /// chassis height; the base driving past one while turning (the chassis' corners
+    /// sweep); the arm's shoulder and elbow swinging the gripper down into a table top at
+    /// full joint speed (their drives ramp at 0.43 and 0.34 rad/s²).
+    fn cases() -> [(&'static str, V, Shape); 3] {
+        let mut at = V::zeros();
+        at[0] = 1.3;
+        let mut past = V::zeros();
+        past[0] = 1.0;
+        past[2] = 1.5;
+        let mut arm = V::zeros();
+        arm[4] = 1.6;
+        arm[5] = -1.6;
+        let ball = |x: f64, y: f64| Shape::Sphere {
+            center: Vector3::new(x, y, 0.3),
+            radius: 0.22,
+        };
+        let table = Shape::Box {
+            center: Vector3::new(0.85, 0.0, 0.175),
+            rotation: Matrix3::identity(),
+            half_extents: Vector3::new(0.3, 0.4, 0.175),
+        };
+        [
+            ("at a ball", at, ball(1.6, 0.0)),
+            ("past a ball, turning", past, ball(1.2, 0.5)),
+            ("arm into a table", arm, table),
+        ]
+    }
+
+    #[test]
+    fn knowing_the_drives_ramps_the_robot_stops_clear() {
+        for (name, want, obstacle) in cases() {
+            let c = closed_loop(want, obstacle, 1.0, true);
+            eprintln!("{name}: min clearance {c:.4} m");
+            assert!(c > 0.0, "{name}: clearance {c:.4} m");
+        }
+    }
+
+    /// The negative cases: ungoverned, every motion ends in contact; and a governor that
+    /// believes the drives ramp three times faster than they do (as the old one did for
+    /// the arm: 0.7 m/s² per sphere) lets the base hit the ball.
+    #[test]
+    fn ungoverned_or_assuming_faster_drives_ends_in_contact() {
+        for (name, want, obstacle) in cases() {
+            let c = closed_loop(want, obstacle, 1.0, false);
+            eprintln!("{name}, ungoverned: min clearance {c:.4} m");
+            assert!(
+                c < 0.0,
+                "{name}: clear ungoverned ({c:.4} m): the case tests nothing"
+            );
+        }
+        for (name, want, obstacle) in [cases()[0]] {
+            let c = closed_loop(want, obstacle, 1.0 / 3.0, true);
+            eprintln!("{name}, drives 3x slower than assumed: min clearance {c:.4} m");
+            assert!(
+                c < 0.0,
+                "{name}: still clear ({c:.4} m): the ramps do not matter here"
+            );
+        }
+    }
 
     #[test]
     fn ramp_reaches_and_holds() {

@@ -272,7 +272,11 @@ pub fn run_batch(setup: &Setup, o: &BatchOptions, progress: &mut dyn FnMut(u64, 
         .values()
         .fold((0, 0), |(n, s), t| (n + t.count, s + t.stalled));
     r.stall_rate = st as f64 / n.max(1) as f64;
-    let reach = r.goals.get(&GoalKind::Reachable).copied().unwrap_or_default();
+    let reach = r
+        .goals
+        .get(&GoalKind::Reachable)
+        .copied()
+        .unwrap_or_default();
     r.reachable_stall_rate = reach.stalled as f64 / reach.count.max(1) as f64;
     if r.simulated_s > 0.0 {
         r.cpu_ms_per_sim_s = cpu * 1e3 / r.simulated_s;

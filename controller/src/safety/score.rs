@@ -3,14 +3,14 @@
 //!
 //! A sample where a sphere is inside an obstacle is a *penetration sample*; a run of such
 //! samples for one sphere–obstacle pair is a *contact*. A contact is **robot-caused** when
-//! the obstacle stands still, or when at its first sample the sphere moved into the
+//! the obstacle never moves, or when at its first sample the sphere moved into the
 //! obstacle on its own (its world velocity's component toward the obstacle above
 //! [`OWN_SPEED_EPS`]) at least as fast as the obstacle moved toward it; otherwise (a
 //! moving obstacle driving into a robot at rest, backing away or barely moving) it is
 //! **obstacle-caused** and reported apart. The literal per-sample test (sphere moving in,
 //! relative velocity pointing in) is counted as well, whatever the contact's class.
 
-use super::world::{GoalKind, Kind, World};
+use super::world::{GoalKind, Kind, Motion, World};
 use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::{SVector, Vector3};
@@ -179,7 +179,7 @@ impl<'a> Scorer<'a> {
                     self.score.moving_in_samples += 1;
                 }
                 let robot = *self.contact[pair].get_or_insert_with(|| {
-                    let still = o.velocity == Vector3::zeros();
+                    let still = matches!(body.motion, Motion::Still);
                     let robot = still || (own_in > OWN_SPEED_EPS && own_in >= obst_in);
                     if robot {
                         self.score.robot_caused_contacts += 1;

@@ -69,7 +69,11 @@ impl Motion {
                 } else {
                     (2.0 * span - phase, -1.0)
                 };
-                let v = if moving { dir * (speed * sign) } else { Vector3::zeros() };
+                let v = if moving {
+                    dir * (speed * sign)
+                } else {
+                    Vector3::zeros()
+                };
                 (dir * x, v)
             }
         }
@@ -373,7 +377,10 @@ fn box_top(s: &Shape) -> Option<(Vector3<f64>, f64)> {
             center,
             rotation,
             half_extents,
-        } => Some((center + rotation * Vector3::new(0.0, 0.0, half_extents.z), half_extents.z)),
+        } => Some((
+            center + rotation * Vector3::new(0.0, 0.0, half_extents.z),
+            half_extents.z,
+        )),
         _ => None,
     }
 }
@@ -427,7 +434,9 @@ fn draw_goal(
             }
             let b = cands[rng.random_range(0..cands.len())];
             let p = match (b.kind, box_top(&b.shape)) {
-                (Kind::Table, Some((top, _))) => top - Vector3::new(0.0, 0.0, rng.random_range(0.02..0.12)),
+                (Kind::Table, Some((top, _))) => {
+                    top - Vector3::new(0.0, 0.0, rng.random_range(0.02..0.12))
+                }
                 _ => centre(&b.shape)?,
             };
             Some(([p.x, p.y, clamp_z(p.z)], None))
@@ -495,9 +504,8 @@ pub fn draw(model: &Model<9>, rng: &mut ChaCha8Rng, mode: GoalMode, arm0: [f64; 
                 break;
             }
         }
-        let (kind, position, fixed) = g.unwrap_or_else(|| {
-            (GoalKind::Reachable, [base[0] + 0.6, base[1], 0.6], None)
-        });
+        let (kind, position, fixed) =
+            g.unwrap_or_else(|| (GoalKind::Reachable, [base[0] + 0.6, base[1], 0.6], None));
         let orientation = match (fixed, mode) {
             (Some(o), _) => Some(o),
             (None, GoalMode::Rgf) => Some(sampled_orientation(model, &mut kin, rng)),
@@ -538,7 +546,10 @@ mod tests {
         assert!((m.at(2.0).1.x - 1.0).abs() < 1e-12);
         assert!((m.at(4.0).0.x - 1.0).abs() < 1e-12);
         assert!((m.at(4.0).1.x + 1.0).abs() < 1e-12);
-        assert!((m.at(9.0).0.x - 1.0).abs() < 1e-12, "stands where it stopped");
+        assert!(
+            (m.at(9.0).0.x - 1.0).abs() < 1e-12,
+            "stands where it stopped"
+        );
         assert_eq!(m.at(9.0).1, Vector3::zeros());
     }
 }
