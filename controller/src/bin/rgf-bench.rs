@@ -108,6 +108,9 @@ enum Cmd {
         /// Print one JSON object (else a pretty one).
         #[arg(long)]
         json: bool,
+        /// Print episode `--first`'s world and result (debugging) instead of a batch.
+        #[arg(long)]
+        show: bool,
     },
 }
 
@@ -128,6 +131,7 @@ fn main() -> ExitCode {
             no_governor,
             config,
             json,
+            show,
         } => {
             let path = config.unwrap_or_else(|| repo_root().join("deploy/dinova/controller.toml"));
             let setup = match rgf_controller::app::Setup::load(&path) {
@@ -146,6 +150,12 @@ fn main() -> ExitCode {
                 limits,
                 governor: !no_governor,
             };
+            if show {
+                let (w, r) = safety::run_one(&setup, first, &o);
+                println!("{w:#?}");
+                println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
+                return ExitCode::SUCCESS;
+            }
             let tty = std::io::stderr().is_terminal();
             let mut progress = |done: u64, total: u64| {
                 if tty {

@@ -17,9 +17,10 @@
 //!
 //! Why this keeps the robot clear (by induction): if the path for s was clear at this
 //! tick, the next tick's path for s = 0 is that same path's remainder, so a clear choice
-//! always exists while the drives behave as modelled. When none exists (an obstacle
-//! drives at the robot, or the model was off) the candidate with the largest predicted
-//! clearance is taken.
+//! always exists while the drives behave as modelled. Where even braking cannot keep a
+//! pair clear (an obstacle drives at the robot, or the model was off) a scale may not
+//! bring that pair closer than braking would: the robot's own motion never makes a
+//! contact deeper or sooner.
 //!
 //! Bounded work, no allocation: a pre-pass at the measured state keeps only the sphere–
 //! obstacle pairs that any braking path could bring within the margin; in free space the
@@ -37,6 +38,9 @@ type V = SVector<f64, N>;
 pub const SAMPLES: usize = 8;
 /// Bisection steps between a failing and a passing scale (resolution 1/2^STEPS).
 const STEPS: usize = 5;
+/// How much closer than the braking path a scale may bring a pair that braking cannot
+/// keep clear (m): numerical slack only.
+const TOLERANCE: f64 = 1e-4;
 
 /// Distance along a velocity ramp: from `v0` toward `target` at rate `a` for `t` seconds
 /// (holding `target` once reached). Returns (distance, final velocity).
@@ -130,6 +134,8 @@ pub struct Governor {
     accel: V,
     vmax: V,
     reference: Option<V>,
+    /// Per active pair: smallest predicted clearance along the braking path (s = 0).
+    baseline: [f64; MAX_SPHERES * MAX_OBSTACLES],
     /// Active sphere–obstacle pairs of this tick.
     pairs: heapless::Vec<(u8, u8), { MAX_SPHERES * MAX_OBSTACLES }>,
     /// Lever of each DoF at each sphere: how far the sphere moves per unit of that DoF
@@ -137,7 +143,7 @@ pub struct Governor {
     lever: [[f64; N]; MAX_SPHERES],
     /// Scales tried in the last call.
     pub evaluations: u32,
-    /// Smallest predicted clearance of the chosen scale (m, before the margin).
+    /// Smallest predicted clearance of the braking path (m, before the margin).
     pub predicted_clearance_m: f64,
 }
 
@@ -151,6 +157,7 @@ impl Governor {
             vmax: *model.velocity_limit(),
             reference: None,
             pairs: heapless::Vec::new(),
+            baseline: [f64::INFINITY; MAX_SPHERES * MAX_OBSTACLES],
             lever: [[0.0; N]; MAX_SPHERES],
             evaluations: 0,
             predicted_clearance_m: f64::INFINITY,
@@ -223,11 +230,25 @@ impl Governor {
         (0..N).map(|j| dq[j].abs() * self.lever[i][j]).sum()
     }
 
-    /// Smallest predicted clearance minus margin and sampling allowance over the active
-    /// pairs along `path`.
-    fn judge(&mut self, model: &Model<N>, obstacles: &Obstacles, path: &Path) -> f64 {
+    /// Judges `path`: every active pair's smallest predicted clearance along it, minus
+    /// margin and sampling allowance. With `floor` unset the per-pair values are stored
+    /// (the braking path's baseline) and the smallest is returned; with it set, returns
+    /// whether every pair keeps at least min(0, its baseline) − `floor` (stopping early at
+    /// the first that does not: 1.0 passes, −1.0 fails).
+    fn judge(
+        &mut self,
+        model: &Model<N>,
+        obstacles: &Obstacles,
+        path: &Path,
+        floor: Option<f64>,
+    ) -> f64 {
         let mut worst = f64::INFINITY;
         let zero = V::zeros();
+        if floor.is_none() {
+            for b in self.baseline.iter_mut().take(self.pairs.len()) {
+                *b = f64::INFINITY;
+            }
+        }
         for m in 1..=SAMPLES {
             let t = path.t_end * m as f64 / SAMPLES as f64;
             kinematics::forward(model, &mut self.kin, &path.q[m], &zero);
@@ -237,7 +258,7 @@ impl Governor {
             } else {
                 zero
             };
-            for &(i, k) in self.pairs.iter() {
+            for (n, &(i, k)) in self.pairs.iter().enumerate() {
                 let (i, k) = (usize::from(i), usize::from(k));
                 let sp = &model.spheres()[i];
                 let f = self.kin.frame(sp.frame);
@@ -246,10 +267,22 @@ impl Governor {
                 let d = moved(o, &(o.velocity * t)).distance(&p);
                 let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
                 let c = d.core - d.core_radius - sp.radius - self.cfg.margin_m - allowance;
+                match floor {
+                    None => self.baseline[n] = self.baseline[n].min(c),
+                    Some(tol) => {
+                        if c < self.baseline[n].min(0.0) - tol {
+                            return -1.0;
+                        }
+                    }
+                }
                 worst = worst.min(c);
             }
         }
-        worst
+        if floor.is_some() {
+            1.0
+        } else {
+            worst
+        }
     }
 
     /// The pre-pass: levers at the measured state, and the pairs some braking path (the
@@ -294,7 +327,17 @@ impl Governor {
         v: &V,
     ) -> f64 {
         self.sent(q, qd, sent);
-        let r = self.reference.unwrap_or(*qd);
+        // The braking paths start from the modelled reference, or from the measured
+        // velocity where that is faster the same way (the drives trail their reference
+        // and the model can be off: never assume a slower robot than the one measured).
+        let r0 = self.reference.unwrap_or(*qd);
+        let r = V::from_fn(|j, _| {
+            if r0[j] * qd[j] > 0.0 && qd[j].abs() > r0[j].abs() {
+                qd[j]
+            } else {
+                r0[j]
+            }
+        });
         self.evaluations = 0;
         self.predicted_clearance_m = f64::INFINITY;
         if obstacles.is_empty() {
@@ -314,41 +357,28 @@ impl Governor {
         if self.pairs.is_empty() {
             return 1.0;
         }
+        // The braking path (s = 0) first: its per-pair clearances are the baseline.
+        // A scale passes when no pair ends closer than 0 or, where even braking cannot
+        // keep a pair clear (an obstacle coming at the robot), closer than braking would
+        // leave it: the robot's own motion never makes a contact more likely.
         self.evaluations = 1;
-        let c1 = self.judge(model, obstacles, &p1);
-        if c1 >= 0.0 {
-            self.predicted_clearance_m = c1 + self.cfg.margin_m;
+        let c0 = self.judge(model, obstacles, &p0, None);
+        self.predicted_clearance_m = c0 + self.cfg.margin_m;
+        self.evaluations += 1;
+        if self.judge(model, obstacles, &p1, Some(TOLERANCE)) > 0.0 {
             return 1.0;
         }
-        self.evaluations += 1;
-        let c0 = self.judge(model, obstacles, &p0);
-        if c0 < 0.0 {
-            // No stop is clear: take the candidate that keeps the most clearance.
-            let ch = {
-                self.evaluations += 1;
-                let ph = self.path(q, &r, &(full * 0.5));
-                self.judge(model, obstacles, &ph)
-            };
-            let (s, c) = [(0.0, c0), (0.5, ch), (1.0, c1)].into_iter().fold(
-                (0.0, f64::NEG_INFINITY),
-                |b, x| if x.1 > b.1 { x } else { b },
-            );
-            self.predicted_clearance_m = c + self.cfg.margin_m;
-            return s;
-        }
-        let (mut lo, mut hi, mut c_lo) = (0.0, 1.0, c0);
+        let (mut lo, mut hi) = (0.0, 1.0);
         for _ in 0..STEPS {
             let mid = 0.5 * (lo + hi);
             self.evaluations += 1;
             let pm = self.path(q, &r, &(full * mid));
-            let c = self.judge(model, obstacles, &pm);
-            if c >= 0.0 {
-                (lo, c_lo) = (mid, c);
+            if self.judge(model, obstacles, &pm, Some(TOLERANCE)) > 0.0 {
+                lo = mid;
             } else {
                 hi = mid;
             }
         }
-        self.predicted_clearance_m = c_lo + self.cfg.margin_m;
         lo
     }
 }

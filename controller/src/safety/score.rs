@@ -77,6 +77,8 @@ pub struct EpisodeScore {
     pub moving_in_samples: u64,
     /// Per subgoal.
     pub goals: Vec<GoalOutcome>,
+    /// The first sample of each contact (first 20), with its class (true: robot-caused).
+    pub onsets: Vec<(bool, Contact)>,
     /// Episode time of the last sample (s).
     pub last_t_s: f64,
 }
@@ -131,6 +133,7 @@ impl<'a> Scorer<'a> {
                 obstacle_deepest: None,
                 moving_in_samples: 0,
                 goals,
+                onsets: Vec::new(),
                 last_t_s: 0.0,
             },
         }
@@ -178,16 +181,6 @@ impl<'a> Scorer<'a> {
                 if own_in > OWN_SPEED_EPS && own_in + obst_in > 0.0 {
                     self.score.moving_in_samples += 1;
                 }
-                let robot = *self.contact[pair].get_or_insert_with(|| {
-                    let still = matches!(body.motion, Motion::Still);
-                    let robot = still || (own_in > OWN_SPEED_EPS && own_in >= obst_in);
-                    if robot {
-                        self.score.robot_caused_contacts += 1;
-                    } else {
-                        self.score.obstacle_caused_contacts += 1;
-                    }
-                    robot
-                });
                 let contact = Contact {
                     depth_m: -c,
                     t_s: t,
@@ -197,6 +190,20 @@ impl<'a> Scorer<'a> {
                     own_speed_in_mps: own_in,
                     obstacle_speed_in_mps: obst_in,
                 };
+                let score = &mut self.score;
+                let robot = *self.contact[pair].get_or_insert_with(|| {
+                    let still = matches!(body.motion, Motion::Still);
+                    let robot = still || (own_in > OWN_SPEED_EPS && own_in >= obst_in);
+                    if robot {
+                        score.robot_caused_contacts += 1;
+                    } else {
+                        score.obstacle_caused_contacts += 1;
+                    }
+                    if score.onsets.len() < 20 {
+                        score.onsets.push((robot, contact));
+                    }
+                    robot
+                });
                 if robot {
                     deeper(&mut self.score.robot_deepest, contact);
                 } else {
