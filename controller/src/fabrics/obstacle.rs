@@ -117,6 +117,12 @@ pub struct Distance {
 }
 
 impl Distance {
+    /// Signed distance to the shape's surface (core distance minus core radius, m).
+    #[inline]
+    pub fn surface(&self) -> f64 {
+        self.core - self.core_radius
+    }
+
     /// ḋᵀ H ḋ: the second-order term of the distance along the relative velocity ḋ.
     #[inline]
     pub fn curvature_term(&self, dd: &Vector3<f64>) -> f64 {

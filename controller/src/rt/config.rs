@@ -69,7 +69,7 @@ fn one_substep() -> u32 {
 }
 
 fn default_lag() -> f64 {
-    0.06
+    0.2
 }
 
 fn yes() -> bool {

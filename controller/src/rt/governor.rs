@@ -264,9 +264,14 @@ impl Governor {
                 let f = self.kin.frame(sp.frame);
                 let p = f.position + f.rotation * sp.center;
                 let o = &obstacles[k];
-                let d = moved(o, &(o.velocity * t)).distance(&p);
+                // A moving obstacle counts both where it is and where it will be at its
+                // measured velocity (it may stop, or its velocity be stale).
+                let mut x = o.shape.distance(&p).surface();
+                if o.velocity != Vector3::zeros() {
+                    x = x.min(moved(o, &(o.velocity * t)).distance(&p).surface());
+                }
                 let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
-                let c = d.core - d.core_radius - sp.radius - self.cfg.margin_m - allowance;
+                let c = x - sp.radius - self.cfg.margin_m - allowance;
                 match floor {
                     None => self.baseline[n] = self.baseline[n].min(c),
                     Some(tol) => {
