@@ -369,6 +369,14 @@ impl Governor {
         self.evaluations = 1;
         let c0 = self.judge(model, obstacles, &p0, None);
         self.predicted_clearance_m = c0 + self.cfg.margin_m;
+        // A static obstacle that even braking does not keep clear of means the model was
+        // off (nothing else moves it closer): brake.
+        let doomed_static = self.pairs.iter().enumerate().any(|(n, &(_, k))| {
+            self.baseline[n] < 0.0 && obstacles[usize::from(k)].velocity == Vector3::zeros()
+        });
+        if doomed_static {
+            return 0.0;
+        }
         self.evaluations += 1;
         if self.judge(model, obstacles, &p1, Some(TOLERANCE)) > 0.0 {
             return 1.0;
