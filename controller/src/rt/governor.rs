@@ -512,14 +512,13 @@ mod tests {
                 "{name}: clear ungoverned ({c:.4} m): the case tests nothing"
             );
         }
-        for (name, want, obstacle) in [cases()[0]] {
-            let c = closed_loop(want, obstacle, 1.0 / 3.0, true);
-            eprintln!("{name}, drives 3x slower than assumed: min clearance {c:.4} m");
-            assert!(
-                c < 0.0,
-                "{name}: still clear ({c:.4} m): the ramps do not matter here"
-            );
-        }
+        let (name, want, obstacle) = cases()[0];
+        let c = closed_loop(want, obstacle, 1.0 / 3.0, true);
+        eprintln!("{name}, drives 3x slower than assumed: min clearance {c:.4} m");
+        assert!(
+            c < 0.0,
+            "{name}: still clear ({c:.4} m): the ramps do not matter here"
+        );
     }
 
     #[test]
