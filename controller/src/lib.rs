@@ -16,6 +16,7 @@ pub mod proxies;
 #[cfg(feature = "ros2")]
 pub mod ros;
 pub mod rt;
+pub mod safety;
 pub mod scenario;
 pub mod sd_notify;
 pub mod supervisor;

@@ -70,13 +70,19 @@ pub struct LoopConfig {
     /// velocity is commanded, so stiff barrier terms are integrated at period/substeps.
     #[serde(default = "one_substep")]
     pub substeps: u32,
-    /// Braking governor: the deceleration (m/s²) every collision sphere is assumed able to
-    /// make toward an obstacle. Each tick the command is scaled down (uniformly: the
-    /// fabric's path is kept, only its speed changes) so that no sphere approaches an
-    /// obstacle faster than √(2·a·(clearance − 1 cm)), i.e. it can always stop before
-    /// contact within the robot's acceleration limits. 0 disables the governor.
+    /// Braking governor ([`super::governor`]): the command is scaled down uniformly (the
+    /// fabric's path is kept) so that the robot can always stop 1 cm clear of every
+    /// obstacle with each DoF ramping at its robot.toml acceleration limit. Off: the
+    /// fabric's command goes out as it is.
     #[serde(default)]
-    pub braking_decel_mps2: f64,
+    pub braking_governor: bool,
+    /// How long the measured motion trails the drivers' ramped reference velocity (s):
+    /// the governor's braking paths start with this much more travel at the reference.
+    #[serde(default = "default_lag")]
+    pub braking_lag_s: f64,
+    /// Hold (do not pursue) a subgoal whose position lies inside a box obstacle.
+    #[serde(default = "yes")]
+    pub hold_goal_inside_box: bool,
     /// No fresh subgoal for this long → hold (s).
     pub subgoal_timeout_s: f64,
     /// Robot state older than this → controlled stop (s).
@@ -91,6 +97,14 @@ pub struct LoopConfig {
 
 fn one_substep() -> u32 {
     1
+}
+
+fn default_lag() -> f64 {
+    0.2
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// `[input]`.
@@ -108,10 +122,6 @@ pub struct InputConfig {
     /// holds (fabric without attractor, still avoiding what is fresh). Default true.
     #[serde(default = "yes")]
     pub obstacles_required: bool,
-}
-
-fn yes() -> bool {
-    true
 }
 
 /// `[ros]`.
@@ -230,14 +240,7 @@ impl ControllerConfig {
         };
         let l = &self.rt;
         range(l.rate_hz, 1.0, false, 1000.0, "loop.rate_hz", "Hz");
-        range(
-            l.braking_decel_mps2,
-            0.0,
-            false,
-            20.0,
-            "loop.braking_decel_mps2",
-            "m/s²",
-        );
+        range(l.braking_lag_s, 0.0, false, 1.0, "loop.braking_lag_s", "s");
         range(
             l.subgoal_timeout_s,
             0.0,
