@@ -156,6 +156,31 @@ fn point_distance(d: Vector3<f64>, core_radius: f64, is_sphere: bool) -> Distanc
 }
 
 impl Shape {
+    /// The same shape moved by `d` (m); a plane is unbounded and stays where it is.
+    pub fn translated(&self, d: &Vector3<f64>) -> Shape {
+        match *self {
+            Shape::Sphere { center, radius } => Shape::Sphere {
+                center: center + d,
+                radius,
+            },
+            Shape::Box {
+                center,
+                rotation,
+                half_extents,
+            } => Shape::Box {
+                center: center + d,
+                rotation,
+                half_extents,
+            },
+            Shape::Capsule { a, b, radius } => Shape::Capsule {
+                a: a + d,
+                b: b + d,
+                radius,
+            },
+            p @ Shape::Plane { .. } => p,
+        }
+    }
+
     /// Distance from world point `p` to this shape's core.
     pub fn distance(&self, p: &Vector3<f64>) -> Distance {
         match self {

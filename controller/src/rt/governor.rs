@@ -26,7 +26,7 @@
 //! obstacle pairs that any braking path could bring within the margin; in free space the
 //! governor costs one forward-kinematics pass.
 
-use crate::fabrics::{Obstacle, Obstacles, Shape, MAX_OBSTACLES};
+use crate::fabrics::{Obstacles, MAX_OBSTACLES};
 use crate::kinematics::{self, Data};
 use crate::model::{Model, MAX_SPHERES};
 use nalgebra::{SVector, Vector3};
@@ -79,31 +79,6 @@ fn to_drive(v: &V, yaw: f64) -> V {
 /// The inverse of [`to_drive`].
 fn from_drive(d: &V, yaw: f64) -> V {
     to_drive(d, -yaw)
-}
-
-/// The obstacle's shape moved by `d`.
-fn moved(o: &Obstacle, d: &Vector3<f64>) -> Shape {
-    match o.shape {
-        Shape::Sphere { center, radius } => Shape::Sphere {
-            center: center + d,
-            radius,
-        },
-        Shape::Box {
-            center,
-            rotation,
-            half_extents,
-        } => Shape::Box {
-            center: center + d,
-            rotation,
-            half_extents,
-        },
-        Shape::Capsule { a, b, radius } => Shape::Capsule {
-            a: a + d,
-            b: b + d,
-            radius,
-        },
-        p @ Shape::Plane { .. } => p,
-    }
 }
 
 /// Settings of the governor.
@@ -268,7 +243,7 @@ impl Governor {
                 // measured velocity (it may stop, or its velocity be stale).
                 let mut x = o.shape.distance(&p).surface();
                 if o.velocity != Vector3::zeros() {
-                    x = x.min(moved(o, &(o.velocity * t)).distance(&p).surface());
+                    x = x.min(o.shape.translated(&(o.velocity * t)).distance(&p).surface());
                 }
                 let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
                 let c = x - sp.radius - self.cfg.margin_m - allowance;
@@ -399,6 +374,7 @@ impl Governor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fabrics::{Obstacle, Shape};
     use nalgebra::Matrix3;
 
     fn model() -> Model<N> {

@@ -103,27 +103,7 @@ impl Body {
     /// The obstacle at episode time `t` (shape moved, velocity set).
     pub fn at(&self, t: f64) -> Obstacle {
         let (o, v) = self.motion.at(t);
-        let shape = match self.shape {
-            Shape::Sphere { center, radius } => Shape::Sphere {
-                center: center + o,
-                radius,
-            },
-            Shape::Box {
-                center,
-                rotation,
-                half_extents,
-            } => Shape::Box {
-                center: center + o,
-                rotation,
-                half_extents,
-            },
-            Shape::Capsule { a, b, radius } => Shape::Capsule {
-                a: a + o,
-                b: b + o,
-                radius,
-            },
-            p @ Shape::Plane { .. } => p,
-        };
+        let shape = self.shape.translated(&o);
         Obstacle {
             shape,
             velocity: v,
