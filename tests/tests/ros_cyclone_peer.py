@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """An independent DDS peer for the interop test: Eclipse Cyclone DDS (the `cyclonedds` PyPI
 package) with ROS 2 naming (`rt/<ns>/<topic>`, `pkg::msg::dds_::Name_`), as rmw_cyclonedds
-uses it. It publishes a grasp candidate (geometry_msgs/PoseStamped) and rgf_msgs/Subgoal
-messages, subscribes our JointState / PoseStamped / rgf_msgs/CollisionSpheres /
+uses it. It publishes a grasp candidate (geometry_msgs/PoseStamped), rgf_msgs/Subgoal and
+rgf_msgs/ObstacleArray (perception: one far sphere) messages, subscribes our JointState / PoseStamped / rgf_msgs/CollisionSpheres /
 DiagnosticArray, and prints one JSON line with what it saw.
 
 usage: ros_cyclone_peer.py NAMESPACE SECONDS [SUBGOAL_X,Y,Z [CANDIDATE_NAMESPACE]]
@@ -119,6 +119,25 @@ class Subgoal(IdlStruct, typename="rgf_msgs::msg::dds_::Subgoal_"):
     q_final: sequence[float64] = field(default_factory=list)
 
 
+@dataclass
+class Obstacle(IdlStruct, typename="rgf_msgs::msg::dds_::Obstacle_"):
+    type: uint8 = 0
+    pose: Pose = field(default_factory=Pose)
+    half_extents: Vector3 = field(default_factory=Vector3)
+    radius: float64 = 0.0
+    point_b: Point = field(default_factory=Point)
+    normal: Vector3 = field(default_factory=Vector3)
+    offset: float64 = 0.0
+    velocity: Vector3 = field(default_factory=Vector3)
+    acceleration: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class ObstacleArray(IdlStruct, typename="rgf_msgs::msg::dds_::ObstacleArray_"):
+    header: Header = field(default_factory=Header)
+    obstacles: sequence[Obstacle] = field(default_factory=list)
+
+
 def ros_time(offset_s=0.0):
     ns = time.time_ns() + int(offset_s * 1e9)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -140,6 +159,8 @@ def main():
         "diagnostics": DataReader(dp, Topic(dp, f"rt/{ns}/diagnostics", DiagnosticArray), qos=reliable),
     }
     sub_w = DataWriter(dp, Topic(dp, f"rt/{ns}/subgoal", Subgoal), qos=reliable)
+    # Perception for the controller (it holds without it): one sphere far from the robot.
+    obs_w = DataWriter(dp, Topic(dp, f"rt/{ns}/obstacles", ObstacleArray), qos=best_effort)
     cand_w = DataWriter(
         dp,
         Topic(dp, f"rt/{cand_ns}/grasp_candidate", PoseStamped),
@@ -166,6 +187,18 @@ def main():
                 next_pub += 0.5
                 continue
             seq += 1
+            obs_w.write(
+                ObstacleArray(
+                    header=Header(stamp=ros_time(), frame_id="world"),
+                    obstacles=[
+                        Obstacle(
+                            type=0,
+                            pose=Pose(position=Point(5.0, 5.0, 0.5), orientation=Quaternion(0.0, 0.0, 0.0, 1.0)),
+                            radius=0.2,
+                        )
+                    ],
+                )
+            )
             sub_w.write(
                 Subgoal(
                     header=Header(stamp=ros_time(), frame_id="world"),
