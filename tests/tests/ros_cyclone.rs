@@ -126,7 +126,10 @@ fn cyclone_dds_peer_talks_to_controller_and_planner() {
     // Cyclone's perception (rgf_msgs/ObstacleArray) decoded and accepted: the robot was not
     // held for stale perception.
     let obs = c["ros"]["counters"]["obstacles_accepted"].as_u64().unwrap();
-    assert!(obs * 10 >= sent * 9, "sent {sent}, obstacle arrays accepted {obs}");
+    assert!(
+        obs * 10 >= sent * 9,
+        "sent {sent}, obstacle arrays accepted {obs}"
+    );
     // (at most the first few ticks, before the first array arrives)
     assert!(c["perception_stale_ticks"].as_u64().unwrap() <= 10, "{c}");
     assert!(c["final_ee_error_m"].as_f64().unwrap() < 0.01, "{c}");
