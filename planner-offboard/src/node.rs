@@ -83,6 +83,8 @@ pub struct NodeReport {
     pub solve_ms_max: f64,
     /// Last seq.
     pub last_seq: u64,
+    /// Publications DDS refused (subgoal, pose, trajectory, markers, diagnostics).
+    pub publish_errors: u64,
 }
 
 fn color(r: f32, g: f32, b: f32, a: f32) -> ColorRGBA {
@@ -262,7 +264,13 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         let Some((q, _)) = fresh_state else {
             rep.no_state += 1;
             last_status = "no fresh joint state".into();
-            publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
+            publish_diag(
+                &diag_pub,
+                &ns,
+                DiagnosticStatus::WARN,
+                &last_status,
+                &mut rep,
+            );
             continue;
         };
         if cfg.cycle.candidate_timeout_s > 0.0 {
@@ -272,7 +280,13 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         let Some((c, _, cand_pose)) = cand else {
             rep.no_candidate += 1;
             last_status = "no grasp candidate".into();
-            publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
+            publish_diag(
+                &diag_pub,
+                &ns,
+                DiagnosticStatus::WARN,
+                &last_status,
+                &mut rep,
+            );
             continue;
         };
         let t0 = Instant::now();
@@ -294,13 +308,16 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 if sub_pub.publish(msg).is_ok() {
                     rep.subgoals += 1;
                     rep.last_seq = seq;
+                } else {
+                    rep.publish_errors += 1;
                 }
-                let _ = ee_pub.publish(PoseStamped {
+                let ee_sent = ee_pub.publish(PoseStamped {
                     header: Header::new(stamp, "world"),
                     pose,
                 });
+                rep.publish_errors += u64::from(ee_sent.is_err());
                 let dt = 1.0 / (sg.waypoints.len().max(2) - 1) as f64;
-                let _ = traj_pub.publish(JointTrajectory {
+                let traj = traj_pub.publish(JointTrajectory {
                     header: Header::new(stamp, ""),
                     joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
                     points: sg
@@ -324,7 +341,8 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                     cycle.selected(),
                     stamp,
                 );
-                let _ = mark_pub.publish(markers);
+                rep.publish_errors += u64::from(traj.is_err());
+                rep.publish_errors += u64::from(mark_pub.publish(markers).is_err());
                 last_status = format!(
                     "planned in {:.1} ms ({})",
                     solve_ms.last().unwrap(),
@@ -332,7 +350,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 );
                 rep.solve_ms_p50 = quantile(&solve_ms, 0.5);
                 rep.solve_ms_max = solve_ms.iter().cloned().fold(0.0, f64::max);
-                publish_diag(&diag_pub, &ns, DiagnosticStatus::OK, &last_status, &rep);
+                publish_diag(&diag_pub, &ns, DiagnosticStatus::OK, &last_status, &mut rep);
             }
             Err(e) => {
                 rep.failures += 1;
@@ -344,12 +362,17 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                     );
                 }
                 last_status = status;
-                publish_diag(&diag_pub, &ns, DiagnosticStatus::WARN, &last_status, &rep);
+                publish_diag(
+                    &diag_pub,
+                    &ns,
+                    DiagnosticStatus::WARN,
+                    &last_status,
+                    &mut rep,
+                );
             }
         }
     }
     rep.solve_ms_p50 = quantile(&solve_ms, 0.5);
-    let _ = last_status;
     Ok(rep)
 }
 
@@ -367,9 +390,9 @@ fn publish_diag(
     ns: &str,
     level: u8,
     message: &str,
-    r: &NodeReport,
+    r: &mut NodeReport,
 ) {
-    let _ = p.publish(DiagnosticArray {
+    let sent = p.publish(DiagnosticArray {
         header: Header::new(builtin::Time::now(), ""),
         status: vec![DiagnosticStatus {
             level,
@@ -389,6 +412,7 @@ fn publish_diag(
             ],
         }],
     });
+    r.publish_errors += u64::from(sent.is_err());
 }
 
 #[allow(clippy::too_many_arguments)]

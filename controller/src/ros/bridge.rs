@@ -130,13 +130,19 @@ pub fn run(
     done: &AtomicBool,
     ready: SyncSender<Result<(), String>>,
 ) -> BridgeReport {
+    // The starter waits on `ready`; if it has gone, nobody would read what this thread
+    // does, so it does not start.
     let mut b = match Bridge::new(cfg, model, hw) {
         Ok(b) => {
-            let _ = ready.send(Ok(()));
+            if ready.send(Ok(())).is_err() {
+                return BridgeReport::default();
+            }
             b
         }
         Err(e) => {
-            let _ = ready.send(Err(e));
+            if let Err(std::sync::mpsc::SendError(Err(e))) = ready.send(Err(e)) {
+                eprintln!("rgf-controller: ROS 2 bridge: {e} (and its starter has gone)");
+            }
             return BridgeReport::default();
         }
     };
