@@ -108,6 +108,26 @@ impl RobotConfig {
 }
 
 /// A number for an error message: plain when ordinary, in exponent form when huge or tiny
+/// Pushes "`name` = v must be in [lo, hi] unit" onto `errors` unless `v` is finite and in
+/// the range; `(lo, lo_open, hi)`: the lower bound is excluded when `lo_open`. One wording
+/// for every config file's range errors.
+pub fn check_range(
+    errors: &mut Vec<String>,
+    v: f64,
+    (lo, lo_open, hi): (f64, bool, f64),
+    name: &str,
+    unit: &str,
+) {
+    let above = if lo_open { v > lo } else { v >= lo };
+    if !(v.is_finite() && above && v <= hi) {
+        let l = if lo_open { "(" } else { "[" };
+        errors.push(format!(
+            "{name} = {} must be in {l}{lo}, {hi}] {unit}",
+            show_number(v)
+        ));
+    }
+}
+
 /// (`1e300`, not three hundred digits).
 pub fn show_number(v: f64) -> String {
     let a = v.abs();

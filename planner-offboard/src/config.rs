@@ -179,14 +179,7 @@ impl NodeConfig {
     pub fn errors(&self) -> Vec<String> {
         let mut e = Vec::new();
         let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
-            let above = if lo_open { v > lo } else { v >= lo };
-            if !(v.is_finite() && above && v <= hi) {
-                let l = if lo_open { "(" } else { "[" };
-                e.push(format!(
-                    "{name} = {} must be in {l}{lo}, {hi}] {unit}",
-                    rgf_controller::config::show_number(v)
-                ));
-            }
+            rgf_controller::config::check_range(&mut e, v, (lo, lo_open, hi), name, unit)
         };
         let c = &self.cycle;
         range(c.rate_hz, 0.1, false, 100.0, "cycle.rate_hz", "Hz");

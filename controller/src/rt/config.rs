@@ -229,14 +229,7 @@ impl ControllerConfig {
     pub fn errors(&self) -> Vec<String> {
         let mut e = Vec::new();
         let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
-            let above = if lo_open { v > lo } else { v >= lo };
-            if !(v.is_finite() && above && v <= hi) {
-                let l = if lo_open { "(" } else { "[" };
-                e.push(format!(
-                    "{name} = {} must be in {l}{lo}, {hi}] {unit}",
-                    crate::config::show_number(v)
-                ));
-            }
+            crate::config::check_range(&mut e, v, (lo, lo_open, hi), name, unit)
         };
         let l = &self.rt;
         range(l.rate_hz, 1.0, false, 1000.0, "loop.rate_hz", "Hz");
