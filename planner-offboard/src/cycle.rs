@@ -28,7 +28,7 @@
 use crate::config::NodeConfig;
 use crate::controller_kin::ControllerKin;
 use crate::intake::{self, Intake};
-use crate::kin::{Config, Jac3, Kinematics, JOINTS};
+use crate::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
 use crate::problem::AxisName;
 use crate::problem::Obstacle as Sphere;
 use crate::receding::{Approach, GraspCandidate, PlanError, RecedingPlanner, RobotState, Subgoal};
@@ -39,6 +39,7 @@ use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quatern
 use rgf_controller::ros::msgs::rgf::{
     CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal as SubgoalMsg,
 };
+use rgf_controller::ros::msgs::sensor_msgs::JointState;
 use rgf_controller::ros::msgs::std_msgs::Header;
 
 /// Why an input message was refused (nothing of it is used).
@@ -82,6 +83,30 @@ fn pose_of(p: &Pose) -> Result<([f64; 3], [f64; 4]), InputError> {
         ));
     }
     Ok(([a.x, a.y, a.z], [o.x, o.y, o.z, o.w]))
+}
+
+/// Joint positions in planner order ([`JOINTS`]) from a `sensor_msgs/JointState`, matched
+/// by name, with the velocities when the message carries them (one per name); `None` when a
+/// joint is missing or a value is not finite.
+pub fn joint_state(js: &JointState) -> Option<(Config, Option<Config>)> {
+    let mut q = [f64::NAN; NQ];
+    let mut qd = [f64::NAN; NQ];
+    let with_velocity = js.velocity.len() == js.name.len();
+    for (k, name) in JOINTS.iter().enumerate() {
+        let i = js.name.iter().position(|n| n == name)?;
+        q[k] = *js.position.get(i)?;
+        if with_velocity {
+            qd[k] = js.velocity[i];
+        }
+    }
+    if !q.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let qd = with_velocity.then_some(qd);
+    if qd.is_some_and(|v| !v.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    Some((q, qd))
 }
 
 /// A bare pose as a candidate: the configured `[nlp]` interval and axes apply.

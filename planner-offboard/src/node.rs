@@ -26,8 +26,10 @@ use rgf_controller::ros::msgs::{
 use rgf_controller::ros::node::{domain_id, qos, RosNode};
 use rgf_planner::config::NodeConfig;
 use rgf_planner::controller_kin::ControllerKin;
-use rgf_planner::cycle::{candidate_from_msg, candidate_from_pose, subgoal_msg, PlannerCycle};
-use rgf_planner::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
+use rgf_planner::cycle::{
+    candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, PlannerCycle,
+};
+use rgf_planner::kin::{Config, Jac3, Kinematics, JOINTS};
 use rgf_planner::problem::Obstacle;
 use rgf_planner::receding::GraspCandidate;
 use std::path::PathBuf;
@@ -108,15 +110,14 @@ fn kv(k: &str, v: impl ToString) -> KeyValue {
 
 /// Joint positions in planner order from a JointState (by name).
 fn state_from(js: &JointState) -> Option<Config> {
-    let mut q = [f64::NAN; NQ];
-    for (k, name) in JOINTS.iter().enumerate() {
-        let i = js.name.iter().position(|n| n == name)?;
-        q[k] = *js.position.get(i)?;
-    }
-    q.iter().all(|v| v.is_finite()).then_some(q)
+    joint_state(js).map(|(q, _)| q)
 }
 
-/// Runs the node until `--duration` elapses or SIGINT/SIGTERM.
+/// SIGTERM → the node has ended at the latest this long after (a cycle takes at most the
+/// solver's time budget).
+const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// Runs the node until `--duration` elapses or `stop` is set (SIGINT/SIGTERM).
 pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let cfg = NodeConfig::load(&args.config)?;
     let ns = args.ns.clone().unwrap_or_else(|| cfg.ros.namespace.clone());
@@ -550,10 +551,23 @@ fn markers(
     MarkerArray { markers: all }
 }
 
-/// `rgf-planner node`: runs until `--duration` or a signal; prints a summary.
+/// `rgf-planner node`: runs until `--duration` or SIGINT/SIGTERM (the controller's
+/// supervisor: a signal asks for the end, the report is printed; a node that has not ended
+/// [`STOP_GRACE`] after it, or after a panic, is ended by the supervisor thread); prints a
+/// summary.
 pub fn main(args: &NodeArgs) -> std::process::ExitCode {
-    static STOP: AtomicBool = AtomicBool::new(false);
-    match run(args, &STOP) {
+    use rgf_controller::supervisor;
+    let installed = supervisor::install(supervisor::Settings {
+        fault_marker: None,
+        panic_exit: Duration::from_secs(1),
+        stop_grace: STOP_GRACE,
+    })
+    .and_then(|()| supervisor::spawn(None));
+    if let Err(e) = installed {
+        eprintln!("error: {e}");
+        return std::process::ExitCode::from(2);
+    }
+    match run(args, supervisor::stop_flag()) {
         Ok(r) => {
             if args.json {
                 println!("{}", serde_json::to_string(&r).expect("report serializes"));
@@ -575,6 +589,7 @@ pub fn main(args: &NodeArgs) -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rgf_planner::kin::NQ;
 
     #[test]
     fn state_by_name() {

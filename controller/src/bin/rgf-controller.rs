@@ -111,17 +111,46 @@ struct RunArgs {
     /// Another robot's namespace whose collision spheres are obstacles here (repeatable).
     #[arg(long = "peer")]
     peers: Vec<String>,
+    /// Mock HAL only: the simulated base starts at X,Y,YAW (world frame, m and rad) instead
+    /// of the origin (a scene's start pose; the DDS experiments place each robot so).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    mock_pose: Option<[f64; 3]>,
+    /// Mock HAL only: the simulated arm starts at these six joint positions (rad), instead
+    /// of hal.toml's `[mock.arm] initial_positions`; checked against the same limits.
+    #[arg(long, value_parser = parse_arm, allow_hyphen_values = true)]
+    mock_arm: Option<[f64; 6]>,
 }
 
-fn parse_xyz(s: &str) -> Result<[f64; 3], String> {
+fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
         .collect::<Result<_, _>>()?;
-    match v.as_slice() {
-        [x, y, z] if v.iter().all(|a| a.is_finite()) => Ok([*x, *y, *z]),
-        _ => Err("expected three finite numbers X,Y,Z".into()),
+    match <[f64; N]>::try_from(v.as_slice()) {
+        Ok(a) if a.iter().all(|x| x.is_finite()) => Ok(a),
+        _ => Err(format!("expected {N} finite numbers {what}")),
     }
+}
+
+fn parse_pose(s: &str) -> Result<[f64; 3], String> {
+    let p = parse_numbers::<3>(s, "X,Y,YAW")?;
+    if p[0].abs() > MAX_MOCK_POSE_M || p[1].abs() > MAX_MOCK_POSE_M {
+        return Err(format!(
+            "X,Y must be within ±{MAX_MOCK_POSE_M} m of the origin"
+        ));
+    }
+    Ok(p)
+}
+
+fn parse_arm(s: &str) -> Result<[f64; 6], String> {
+    parse_numbers::<6>(s, "Q1,...,Q6 (rad)")
+}
+
+/// Farthest `--mock-pose` from the origin (m): a floor plan, not a map.
+const MAX_MOCK_POSE_M: f64 = 100.0;
+
+fn parse_xyz(s: &str) -> Result<[f64; 3], String> {
+    parse_numbers::<3>(s, "X,Y,Z")
 }
 
 fn main() -> ExitCode {
@@ -256,11 +285,17 @@ fn run(args: &RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    let robot = match mock_robot(args, &setup) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let mut ctrl = setup.controller();
     ctrl.set_paused(paused);
-    let report = match args.hal {
-        HalKind::Mock => {
-            let robot = MockRobot::from_config(&setup.hal);
+    let report = match robot {
+        Some(robot) => {
             if args.sim_time {
                 drive(
                     ctrl,
@@ -278,7 +313,7 @@ fn run(args: &RunArgs) -> ExitCode {
                 drive(ctrl, robot, clock, loop_now, args, &setup, Hw::default())
             }
         }
-        HalKind::DingoKinova => drive_real(ctrl, args, &setup),
+        None => drive_real(ctrl, args, &setup),
     };
     let code = match report {
         Ok((r, bridge)) => {
@@ -325,6 +360,39 @@ fn run(args: &RunArgs) -> ExitCode {
     } else {
         code
     }
+}
+
+/// The mock robot of `--hal mock`, at `--mock-pose` / `--mock-arm` if given (checked
+/// against hal.toml's limits like `[mock.arm] initial_positions`); `None` for real hardware,
+/// where those flags are refused.
+fn mock_robot(args: &RunArgs, setup: &Setup) -> Result<Option<MockRobot>, String> {
+    if args.hal != HalKind::Mock {
+        if args.mock_pose.is_some() || args.mock_arm.is_some() {
+            return Err("--mock-pose and --mock-arm need --hal mock".into());
+        }
+        return Ok(None);
+    }
+    let mut hal = setup.hal.clone();
+    if let Some(q) = args.mock_arm {
+        hal.mock.arm.initial_positions = q;
+        let errors: Vec<String> = hal
+            .errors()
+            .into_iter()
+            .filter(|e| {
+                matches!(e, rgf_hal::config::ConfigError::Invalid { field, .. }
+                    if *field == "mock.arm.initial_positions")
+            })
+            .map(|e| e.to_string())
+            .collect();
+        if !errors.is_empty() {
+            return Err(format!("--mock-arm: {}", errors.join("; ")));
+        }
+    }
+    let mut robot = MockRobot::from_config(&hal);
+    if let Some(p) = args.mock_pose {
+        robot.base_mut().set_pose(p);
+    }
+    Ok(Some(robot))
 }
 
 /// Longest `--duration` (s): 31 years; beyond, time arithmetic would overflow.

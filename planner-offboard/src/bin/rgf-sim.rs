@@ -4,12 +4,17 @@
 //! ```text
 //! rgf-sim --scenario deploy/scenarios/deadlock-2.toml --mode rgf [--batch N --seed S]
 //!         [--json] [--plot OUT.png] [--record OUT.mcap]
+//! rgf-sim --scenario deploy/scenarios/deadlock-2.toml --mode rgf --transport dds [--batch N]
 //! ```
+//!
+//! `--transport dds` runs the deployed processes instead (`rgf-controller --hal mock` and
+//! `rgf-planner node` per robot, over DDS on `ROS_DOMAIN_ID`, in real time), this process
+//! playing the world and scoring the run the same way ([`rgf_planner::sim::dds`]).
 
 use clap::Parser;
 use rgf_controller::app::Setup;
 use rgf_controller::proxies::proxy_spheres;
-use rgf_planner::sim::{batch, plot, record, run, Mode, Scenario, SimConfig};
+use rgf_planner::sim::{batch, dds, plot, record, run, Mode, RunResult, Scenario, SimConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -54,10 +59,24 @@ struct Args {
     /// With --batch: also print every run's result as one JSON line on stderr.
     #[arg(long)]
     runs_jsonl: bool,
+    /// In process (the robots' code on simulated time) or over DDS (the deployed processes).
+    #[arg(long, value_enum, default_value = "in-process")]
+    transport: Transport,
+    /// With `--transport dds`: how long the robots' processes may take to come up (s).
+    #[arg(long, default_value_t = 30.0)]
+    startup_timeout_s: f64,
     /// Only check: the scenario, the controller config (and everything it names) and the
     /// planner config; print every error with its file and field (exit 2) or "valid".
     #[arg(long)]
     check: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Transport {
+    /// Every robot's planner cycle and controller loop body, called on simulated time.
+    InProcess,
+    /// The deployed processes over DDS, on the wall clock.
+    Dds,
 }
 
 /// Every error of the scenario, the controller setup, the planner config and the
@@ -84,6 +103,15 @@ fn load(a: &Args) -> Result<(Scenario, Setup, rgf_planner::config::NodeConfig), 
     }
     if a.batch == Some(0) {
         errors.push("--batch = 0: at least one run".into());
+    }
+    if !(a.startup_timeout_s.is_finite() && (1.0..=600.0).contains(&a.startup_timeout_s)) {
+        errors.push(format!(
+            "--startup-timeout-s = {} must be in [1, 600] s",
+            a.startup_timeout_s
+        ));
+    }
+    if a.transport == Transport::Dds && a.mode == Mode::RgfWaypoints {
+        errors.push("--mode rgf-waypoints has no deployed node: not with --transport dds".into());
     }
     match (scenario, setup, planner) {
         (Some(s), Some(setup), Some(p)) if errors.is_empty() => {
@@ -127,16 +155,11 @@ fn main() -> ExitCode {
     }
     let mut cfg = SimConfig::new(node);
     let wall = Instant::now();
-    let runs = match a.batch {
-        Some(n) => {
-            cfg.trace = a.plot.is_some() || a.record.is_some();
-            batch::run_batch(&setup, &cfg, &scenario, a.mode, a.seed, n, a.threads)
-        }
-        None => {
-            let proxies = proxy_spheres(&setup.model);
-            let scene = scenario.instantiate(a.seed);
-            run::run(&setup, &proxies, &cfg, &scene, a.mode).map(|r| vec![r])
-        }
+    let runs = if a.transport == Transport::Dds {
+        cfg.trace = a.batch.is_none() || a.plot.is_some() || a.record.is_some();
+        over_dds(&a, &setup, &cfg, &scenario)
+    } else {
+        in_process(&a, &setup, &mut cfg, &scenario).map(|r| (r, Vec::new()))
     };
     let runs = match runs {
         Ok(r) => r,
@@ -145,7 +168,80 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let wall = wall.elapsed().as_secs_f64();
+    report(
+        &a,
+        &setup,
+        &scenario,
+        &runs.0,
+        &runs.1,
+        wall.elapsed().as_secs_f64(),
+    )
+}
+
+/// The runs in process, in parallel for a batch.
+fn in_process(
+    a: &Args,
+    setup: &Setup,
+    cfg: &mut SimConfig,
+    scenario: &Scenario,
+) -> Result<Vec<RunResult>, String> {
+    match a.batch {
+        Some(n) => {
+            cfg.trace = a.plot.is_some() || a.record.is_some();
+            batch::run_batch(setup, cfg, scenario, a.mode, a.seed, n, a.threads)
+        }
+        None => {
+            let proxies = proxy_spheres(&setup.model);
+            let scene = scenario.instantiate(a.seed);
+            run::run(setup, &proxies, cfg, &scene, a.mode).map(|r| vec![r])
+        }
+    }
+}
+
+/// The runs over DDS, one after the other, and each run's process reports.
+fn over_dds(
+    a: &Args,
+    setup: &Setup,
+    cfg: &SimConfig,
+    scenario: &Scenario,
+) -> Result<(Vec<RunResult>, Vec<Vec<dds::ProcessReport>>), String> {
+    let opts = dds::DdsOptions {
+        bin_dir: dds::bin_dir()?,
+        controller_config: a.config.clone(),
+        planner_config: a.planner_config.clone(),
+        log_dir: std::env::temp_dir().join(format!("rgf-sim-dds-{}", std::process::id())),
+        startup_timeout_s: a.startup_timeout_s,
+        domain_id: rgf_controller::ros::node::domain_id(cfg.node.ros.domain_id)?,
+    };
+    let n = a.batch.unwrap_or(1);
+    let runs = dds::run_batch(setup, cfg, &opts, scenario, a.mode, a.seed, n)?;
+    Ok(runs.into_iter().map(|r| (r.result, r.processes)).unzip())
+}
+
+/// Pictures, recordings and the printed result.
+fn report(
+    a: &Args,
+    setup: &Setup,
+    scenario: &Scenario,
+    runs: &[RunResult],
+    procs: &[Vec<dds::ProcessReport>],
+    wall: f64,
+) -> ExitCode {
+    // A run as JSON, with its processes' reports when it ran over DDS.
+    let json = |k: usize, pretty: bool| {
+        let mut v = serde_json::to_value(&runs[k]).unwrap_or_default();
+        if let (Some(p), Some(o)) = (procs.get(k), v.as_object_mut()) {
+            o.insert(
+                "processes".into(),
+                serde_json::to_value(p).unwrap_or_default(),
+            );
+        }
+        if pretty {
+            serde_json::to_string_pretty(&v).unwrap_or_default()
+        } else {
+            v.to_string()
+        }
+    };
     let Some(first) = runs.first() else {
         eprintln!("rgf-sim: no runs");
         return ExitCode::from(2);
@@ -172,11 +268,11 @@ fn main() -> ExitCode {
     }
     if a.batch.is_some() {
         if a.runs_jsonl {
-            for r in &runs {
-                eprintln!("{}", serde_json::to_string(r).unwrap_or_default());
+            for k in 0..runs.len() {
+                eprintln!("{}", json(k, false));
             }
         }
-        let s = batch::summarize(&scenario.name, a.mode, a.seed, &runs, wall);
+        let s = batch::summarize(&scenario.name, a.mode, a.seed, runs, wall);
         if a.json {
             println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
         } else {
@@ -200,10 +296,7 @@ fn main() -> ExitCode {
             );
         }
     } else if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(first).unwrap_or_default()
-        );
+        println!("{}", json(0, true));
     } else {
         println!(
             "{} {} seed {}: {} ({:.1} s simulated, {:.2} s wall)",

@@ -8,11 +8,13 @@
 //! * [`batch`]: N seeded runs in parallel and their summary (Wilson interval, medians).
 
 pub mod batch;
+pub mod dds;
 pub mod plot;
 pub mod record;
 pub mod result;
 pub mod run;
 pub mod scenario;
+pub(crate) mod score;
 pub mod world;
 
 pub use result::RunResult;

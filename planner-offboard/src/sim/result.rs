@@ -25,7 +25,7 @@ pub struct Sample {
 }
 
 /// Per-robot outcome and metrics of a run.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct RobotResult {
     /// Namespace.
     pub namespace: String,

@@ -19,12 +19,13 @@
 //! Ground truth (the metrics) uses every collision sphere of the robot model against the
 //! exact shapes: tables, people, static spheres and every sphere of every other robot.
 
-use super::result::{percentile, Hold, RobotResult, RunResult, Sample};
+use super::result::{percentile, RobotResult, RunResult};
 use super::scenario::Scene;
+use super::score::{angle_between, robot_result, run_outcome, score_tick, Track};
 use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
 use crate::cycle::{candidate_from_msg, subgoal_msg, PlannerCycle};
-use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
+use nalgebra::{SVector, Vector3};
 use rgf_controller::app::Setup;
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
@@ -99,20 +100,13 @@ struct Bot {
     hw: MockRobot,
     ctrl: Controller,
     cycle: Option<PlannerCycle>,
-    kin: Data<9>,
-    object: usize,
+    /// Ground truth: the measured state, its kinematics, the grasp check.
+    track: Track,
     state: RobotState,
     published: CollisionSpheres,
     pending: Option<SubgoalMsg>,
-    current: Option<([f64; 3], Matrix3<f64>)>,
     seq: u64,
     last_seq: Option<u64>,
-    fault: Option<(String, f64)>,
-    /// Grasped as commanded.
-    grasp: Hold,
-    /// The looser criterion: a valid grasp pose anywhere in the object's interval.
-    any_pose: Hold,
-    trace: Vec<Sample>,
     solve_ms: Vec<f64>,
     step_us: Vec<f64>,
     cycles: usize,
@@ -121,21 +115,6 @@ struct Bot {
     planner_rejected: usize,
     last_plan_error: Option<String>,
     angles: Vec<(f64, f64)>,
-    min_c: [f64; 3],
-    ee_len: f64,
-    base_len: f64,
-    last_ee: Option<Vector3<f64>>,
-    last_base: Option<[f64; 2]>,
-    moving_at: f64,
-}
-
-fn quat_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    [q.i, q.j, q.k, q.w]
-}
-
-fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>, col: usize) -> f64 {
-    a.column(col).dot(&b.column(col)).clamp(-1.0, 1.0).acos()
 }
 
 /// Each robot's new bot: own HAL (own seed, start pose), own controller, own planner.
@@ -177,18 +156,12 @@ fn make_bots(
             hw,
             ctrl: setup.controller(),
             cycle,
-            kin: Data::new(&setup.model),
-            object: r.object,
+            track: Track::new(&setup.model, r.object),
             state: RobotState::default(),
             published: CollisionSpheres::default(),
             pending: None,
-            current: None,
             seq: 0,
             last_seq: None,
-            fault: None,
-            grasp: Hold::default(),
-            any_pose: Hold::default(),
-            trace: Vec::new(),
             solve_ms: Vec::new(),
             step_us: Vec::new(),
             cycles: 0,
@@ -197,12 +170,6 @@ fn make_bots(
             planner_rejected: 0,
             last_plan_error: None,
             angles: Vec::new(),
-            min_c: [f64::INFINITY; 3],
-            ee_len: 0.0,
-            base_len: 0.0,
-            last_ee: None,
-            last_base: None,
-            moving_at: 0.0,
         });
     }
     Ok((bots, t_start))
@@ -210,14 +177,9 @@ fn make_bots(
 
 /// Forward kinematics at the measured state, and the proxy spheres it publishes.
 fn publish(model: &Model<9>, proxies: &[Proxy], b: &mut Bot, now: Time) {
-    kinematics::forward(
-        model,
-        &mut b.kin,
-        &SVector::from(b.state.q),
-        &SVector::from(b.state.qd),
-    );
+    b.track.observe(model, b.state.q, b.state.qd);
     let header = Header::new(time_map(now).to_ros(now), "world");
-    b.published = proxies_msg(proxies, &b.kin, &b.ns, header);
+    b.published = proxies_msg(proxies, &b.track.kin, &b.ns, header);
 }
 
 /// One planner cycle of robot `i` (the node's, on simulated time).
@@ -234,7 +196,7 @@ fn plan_cycle(
     now: Time,
 ) {
     let stamp = time_map(now).to_ros(now);
-    let obj = &scene.objects[bots[i].object];
+    let obj = &scene.objects[bots[i].track.object];
     let peers: Vec<CollisionSpheres> = (0..bots.len())
         .filter(|&j| j != i)
         .map(|j| bots[j].published.clone())
@@ -296,7 +258,7 @@ fn plan_cycle(
     let mut target = (sub.ee_position, sub.ee_rotation);
     if mode == Mode::RgfWaypoints {
         let ee_frame = model.ee_frame();
-        let ee = *b.kin.frame_position(ee_frame);
+        let ee = *b.track.kin.frame_position(ee_frame);
         let mut kin = Data::new(model);
         for wq in &sub.waypoints[1..] {
             kinematics::forward(model, &mut kin, &SVector::from(*wq), &SVector::zeros());
@@ -355,7 +317,7 @@ fn controller_inputs(
         match convert::subgoal(&m, &map, b.last_seq, lim) {
             Ok(s) => {
                 b.last_seq = Some(s.seq);
-                b.current = s.rotation().map(|r| (s.position, r));
+                b.track.current = s.rotation().map(|r| (s.position, r));
                 inputs.push_back(Input::Subgoal(s));
             }
             Err(_) => refused += 1,
@@ -400,7 +362,7 @@ pub fn run(
         let world = World::at(scene, t);
         if step % plan_every == 0 {
             for i in 0..bots.len() {
-                if bots[i].grasp.at.is_none() && bots[i].fault.is_none() {
+                if bots[i].track.grasp.at.is_none() && bots[i].track.fault.is_none() {
                     plan_cycle(model, cfg, scene, &world, &mut bots, i, mode, t, now);
                 }
             }
@@ -409,7 +371,7 @@ pub fn run(
             continue;
         }
         for i in 0..bots.len() {
-            if bots[i].fault.is_some() {
+            if bots[i].track.fault.is_some() {
                 continue; // the loop has ended; the drivers' own timeouts stop the devices
             }
             let mut inputs = controller_inputs(&mut bots, i, &world, &lim, now);
@@ -425,13 +387,14 @@ pub fn run(
                     .ctrl
                     .stop_reason()
                     .map_or("stopped".into(), |r| r.to_string());
-                b.fault = Some((why, t));
+                b.track.fault = Some((why, t));
             }
         }
         for b in bots.iter_mut() {
             publish(model, proxies, b, now);
         }
-        let done = score_tick(model, scene, &world, &mut bots, cfg.trace, t);
+        let mut tracks: Vec<&mut Track> = bots.iter_mut().map(|b| &mut b.track).collect();
+        let done = score_tick(model, scene, &world, &mut tracks, cfg.trace, t);
         if cfg.trace {
             people_trace.push(world.people_xy.iter().map(|p| p.0).collect());
         }
@@ -453,113 +416,6 @@ pub fn run(
     ))
 }
 
-struct TickScore {
-    all_grasped: bool,
-    any_moving: bool,
-}
-
-/// Ground truth of one tick: clearances, the grasp check, paths, the trace.
-fn score_tick(
-    model: &Model<9>,
-    scene: &Scene,
-    world: &World,
-    bots: &mut [Bot],
-    trace: bool,
-    t: f64,
-) -> TickScore {
-    let succ = &scene.success;
-    let ee_frame = model.ee_frame();
-    let mut clear: Vec<f64> = vec![f64::INFINITY; bots.len()];
-    let centers: Vec<Vec<Vector3<f64>>> =
-        bots.iter().map(|b| sphere_centers(model, &b.kin)).collect();
-    let radii: Vec<f64> = model.spheres().iter().map(|s| s.radius).collect();
-    for i in 0..bots.len() {
-        for j in i + 1..bots.len() {
-            let mut m = f64::INFINITY;
-            for (a, ra) in centers[i].iter().zip(&radii) {
-                for (bb, rb) in centers[j].iter().zip(&radii) {
-                    m = m.min((a - bb).norm() - ra - rb);
-                }
-            }
-            bots[i].min_c[1] = bots[i].min_c[1].min(m);
-            bots[j].min_c[1] = bots[j].min_c[1].min(m);
-            clear[i] = clear[i].min(m);
-            clear[j] = clear[j].min(m);
-        }
-    }
-    let mut any_moving = false;
-    for (i, b) in bots.iter_mut().enumerate() {
-        let (mut c_t, mut c_o) = (f64::INFINITY, f64::INFINITY);
-        for (k, s) in model.spheres().iter().enumerate() {
-            let gap = |o: &rgf_controller::fabrics::Obstacle| {
-                let d = o.shape.distance(&centers[i][k]);
-                d.core - d.core_radius - s.radius
-            };
-            c_t = world.tables.iter().map(gap).fold(c_t, f64::min);
-            c_o = world
-                .spheres
-                .iter()
-                .chain(world.people.iter().flatten())
-                .map(gap)
-                .fold(c_o, f64::min);
-        }
-        b.min_c[0] = b.min_c[0].min(c_t);
-        b.min_c[2] = b.min_c[2].min(c_o);
-        clear[i] = clear[i].min(c_t).min(c_o);
-        let ee = *b.kin.frame_position(ee_frame);
-        let rot = *b.kin.frame_rotation(ee_frame);
-        let obj = &scene.objects[b.object];
-        if let Some(l) = b.last_ee {
-            b.ee_len += (ee - l).norm();
-        }
-        let bxy = [b.state.q[0], b.state.q[1]];
-        if let Some(l) = b.last_base {
-            b.base_len += (bxy[0] - l[0]).hypot(bxy[1] - l[1]);
-        }
-        b.last_ee = Some(ee);
-        b.last_base = Some(bxy);
-        let pos_ok = (ee - obj.position).norm() <= succ.position_tolerance_m;
-        let tol = succ.angle_tolerance_rad;
-        let align = angle_between(&rot, &obj.rotation, 0);
-        let theta = angle_between(&rot, &obj.rotation, 2);
-        let ori_ok = align <= tol && theta >= obj.angle[0] - tol && theta <= obj.angle[1] + tol;
-        // Grasped as commanded: the tool's approach axis also within tolerance of the
-        // subgoal it was sent (vanilla: the fixed candidate; RGF: the planner's grasp), so a
-        // controller that drifts to some other pose is not credited with it.
-        let as_sent = b
-            .current
-            .is_some_and(|(_, r)| angle_between(&rot, &r, 2) <= tol);
-        b.any_pose.update(pos_ok && ori_ok, t, succ.hold_s);
-        if b.grasp.at.is_none() {
-            b.grasp.update(pos_ok && ori_ok && as_sent, t, succ.hold_s);
-            let v_ee = b.kin.frame(ee_frame).velocity.norm();
-            let v_base = b.state.qd[0].hypot(b.state.qd[1]);
-            if v_ee > succ.stall_speed_mps || v_base > succ.stall_speed_mps {
-                b.moving_at = t;
-            }
-            if t - b.moving_at < succ.stall_s && b.fault.is_none() {
-                any_moving = true;
-            }
-        }
-        if trace {
-            b.trace.push(Sample {
-                t,
-                q: b.state.q,
-                qd: b.state.qd,
-                ee: ee.into(),
-                ee_quat: quat_xyzw(&rot),
-                subgoal: b.current.map(|c| c.0),
-                subgoal_quat: b.current.map(|c| quat_xyzw(&c.1)),
-                clearance: clear[i],
-            });
-        }
-    }
-    TickScore {
-        all_grasped: bots.iter().all(|b| b.grasp.at.is_some()),
-        any_moving,
-    }
-}
-
 #[allow(clippy::too_many_arguments)]
 fn finish(
     model: &Model<9>,
@@ -571,43 +427,13 @@ fn finish(
     people_stop: Option<f64>,
     people_trace: Vec<Vec<[f64; 2]>>,
 ) -> RunResult {
-    let ee_frame = model.ee_frame();
     let robots: Vec<RobotResult> = bots
         .iter()
         .map(|b| {
-            let obj = &scene.objects[b.object];
-            let min_all = b.min_c.iter().cloned().fold(f64::INFINITY, f64::min);
-            let success = if min_all < 0.0 {
-                -1
-            } else if b.fault.is_some() {
-                -3
-            } else if b.grasp.at.is_some() {
-                1
-            } else {
-                -2
-            };
             let variation = b.angles.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum();
             let st = &b.ctrl.stats;
             let vanilla_angle = (mode == Mode::Vanilla).then_some(0.0);
             RobotResult {
-                namespace: b.ns.clone(),
-                success,
-                hal_fault: b.fault.as_ref().map(|f| f.0.clone()),
-                hal_fault_s: b.fault.as_ref().map(|f| f.1),
-                time_to_grasp_s: b.grasp.at,
-                any_pose_grasp_s: b.any_pose.at,
-                min_clearance_m: min_all,
-                min_clearance_table_m: b.min_c[0],
-                min_clearance_robots_m: b.min_c[1],
-                min_clearance_obstacles_m: b.min_c[2],
-                ee_path_length_m: b.ee_len,
-                base_path_length_m: b.base_len,
-                final_position_error_m: (b.kin.frame_position(ee_frame) - obj.position).norm(),
-                final_tool_angle_rad: angle_between(
-                    b.kin.frame_rotation(ee_frame),
-                    &obj.rotation,
-                    2,
-                ),
                 planner_cycles: b.cycles,
                 planner_failures: b.failures,
                 planner_over_budget: b.over_budget,
@@ -627,39 +453,20 @@ fn finish(
                 grasp_angle_final_rad: b.angles.last().map(|a| a.1).or(vanilla_angle),
                 grasp_angle_variation_rad: variation,
                 grasp_angle_series: b.angles.clone(),
+                ..robot_result(model, scene, &b.ns, &b.track)
             }
         })
         .collect();
-    let success = if robots.iter().any(|r| r.success == -1) {
-        -1
-    } else if robots.iter().any(|r| r.success == -3) {
-        -3
-    } else if robots.iter().all(|r| r.success == 1) {
-        1
-    } else {
-        -2
-    };
     RunResult {
         scenario: scene.name.clone(),
         mode,
         seed: scene.seed,
-        success,
+        success: run_outcome(&robots),
         sim_time_s: end_t,
         wall_time_s: wall0.elapsed().as_secs_f64(),
         people_stop_s: people_stop,
         robots,
-        trace: bots.into_iter().map(|b| b.trace).collect(),
+        trace: bots.into_iter().map(|b| b.track.trace).collect(),
         people_trace,
     }
-}
-
-fn sphere_centers(model: &Model<9>, kin: &Data<9>) -> Vec<Vector3<f64>> {
-    model
-        .spheres()
-        .iter()
-        .map(|s| {
-            let f = kin.frame(s.frame);
-            f.position + f.rotation * s.center
-        })
-        .collect()
 }

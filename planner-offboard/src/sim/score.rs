@@ -1,0 +1,328 @@
+//! Ground truth of a run, one function for every way a scene is run: the in-process
+//! simulator ([`super::run`]) and the DDS world process ([`super::dds`]) both keep one
+//! [`Track`] per robot, feed it the robot's measured joint state each controller tick, and
+//! score the tick with [`score_tick`]; [`robot_result`] and [`run_outcome`] turn the tracks
+//! into the shared [`RunResult`] shape.
+//!
+//! Clearances use every collision sphere of the full robot model (not the inflated proxies
+//! the robots publish to each other) against the exact shapes of the world — tables,
+//! people, static spheres — and every sphere of every other robot.
+
+use super::result::{Hold, RobotResult, Sample};
+use super::scenario::Scene;
+use super::world::World;
+use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
+use rgf_controller::kinematics::{self, Data};
+use rgf_controller::model::Model;
+
+/// One robot's ground truth over a run.
+pub(crate) struct Track {
+    /// Index of the robot's object in the scene.
+    pub object: usize,
+    /// Measured joint positions and velocities (model order).
+    pub q: [f64; 9],
+    /// … velocities.
+    pub qd: [f64; 9],
+    /// Forward kinematics of the full model at the measured state.
+    pub kin: Data<9>,
+    /// The subgoal the controller was last sent (position, rotation), if it has one.
+    pub current: Option<([f64; 3], Matrix3<f64>)>,
+    /// The robot's loop ended (a HAL fault, the process exited): why, and when (s).
+    pub fault: Option<(String, f64)>,
+    /// Grasped as commanded.
+    pub grasp: Hold,
+    /// The looser criterion: a valid grasp pose anywhere in the object's interval.
+    pub any_pose: Hold,
+    /// The per-tick trace (when kept).
+    pub trace: Vec<Sample>,
+    /// Smallest clearance to tables, other robots, other obstacles (m).
+    pub min_c: [f64; 3],
+    ee_len: f64,
+    base_len: f64,
+    last_ee: Option<Vector3<f64>>,
+    last_base: Option<[f64; 2]>,
+    moving_at: f64,
+}
+
+impl Track {
+    /// A robot reaching for `object`.
+    pub fn new(model: &Model<9>, object: usize) -> Self {
+        Self {
+            object,
+            q: [0.0; 9],
+            qd: [0.0; 9],
+            kin: Data::new(model),
+            current: None,
+            fault: None,
+            grasp: Hold::default(),
+            any_pose: Hold::default(),
+            trace: Vec::new(),
+            min_c: [f64::INFINITY; 3],
+            ee_len: 0.0,
+            base_len: 0.0,
+            last_ee: None,
+            last_base: None,
+            moving_at: 0.0,
+        }
+    }
+
+    /// Takes a measured state and runs forward kinematics of the full model at it.
+    pub fn observe(&mut self, model: &Model<9>, q: [f64; 9], qd: [f64; 9]) {
+        self.q = q;
+        self.qd = qd;
+        kinematics::forward(model, &mut self.kin, &SVector::from(q), &SVector::from(qd));
+    }
+}
+
+/// What one scored tick says about the run.
+pub(crate) struct TickScore {
+    /// Every robot has grasped.
+    pub all_grasped: bool,
+    /// Some robot that has not grasped moved within the stall window.
+    pub any_moving: bool,
+}
+
+/// Rotation to a quaternion [x, y, z, w].
+pub(crate) fn quat_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    [q.i, q.j, q.k, q.w]
+}
+
+/// Angle between column `col` of two rotations (rad).
+pub(crate) fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>, col: usize) -> f64 {
+    a.column(col).dot(&b.column(col)).clamp(-1.0, 1.0).acos()
+}
+
+fn sphere_centers(model: &Model<9>, kin: &Data<9>) -> Vec<Vector3<f64>> {
+    model
+        .spheres()
+        .iter()
+        .map(|s| {
+            let f = kin.frame(s.frame);
+            f.position + f.rotation * s.center
+        })
+        .collect()
+}
+
+/// Ground truth of one tick at `t` (s): clearances, the grasp check, paths, the trace.
+pub(crate) fn score_tick(
+    model: &Model<9>,
+    scene: &Scene,
+    world: &World,
+    tracks: &mut [&mut Track],
+    trace: bool,
+    t: f64,
+) -> TickScore {
+    let succ = &scene.success;
+    let ee_frame = model.ee_frame();
+    let mut clear: Vec<f64> = vec![f64::INFINITY; tracks.len()];
+    let centers: Vec<Vec<Vector3<f64>>> = tracks
+        .iter()
+        .map(|b| sphere_centers(model, &b.kin))
+        .collect();
+    let radii: Vec<f64> = model.spheres().iter().map(|s| s.radius).collect();
+    for i in 0..tracks.len() {
+        for j in i + 1..tracks.len() {
+            let mut m = f64::INFINITY;
+            for (a, ra) in centers[i].iter().zip(&radii) {
+                for (bb, rb) in centers[j].iter().zip(&radii) {
+                    m = m.min((a - bb).norm() - ra - rb);
+                }
+            }
+            tracks[i].min_c[1] = tracks[i].min_c[1].min(m);
+            tracks[j].min_c[1] = tracks[j].min_c[1].min(m);
+            clear[i] = clear[i].min(m);
+            clear[j] = clear[j].min(m);
+        }
+    }
+    let mut any_moving = false;
+    for (i, b) in tracks.iter_mut().enumerate() {
+        let (mut c_t, mut c_o) = (f64::INFINITY, f64::INFINITY);
+        for (k, s) in model.spheres().iter().enumerate() {
+            let gap = |o: &rgf_controller::fabrics::Obstacle| {
+                let d = o.shape.distance(&centers[i][k]);
+                d.core - d.core_radius - s.radius
+            };
+            c_t = world.tables.iter().map(gap).fold(c_t, f64::min);
+            c_o = world
+                .spheres
+                .iter()
+                .chain(world.people.iter().flatten())
+                .map(gap)
+                .fold(c_o, f64::min);
+        }
+        b.min_c[0] = b.min_c[0].min(c_t);
+        b.min_c[2] = b.min_c[2].min(c_o);
+        clear[i] = clear[i].min(c_t).min(c_o);
+        let ee = *b.kin.frame_position(ee_frame);
+        let rot = *b.kin.frame_rotation(ee_frame);
+        let obj = &scene.objects[b.object];
+        if let Some(l) = b.last_ee {
+            b.ee_len += (ee - l).norm();
+        }
+        let bxy = [b.q[0], b.q[1]];
+        if let Some(l) = b.last_base {
+            b.base_len += (bxy[0] - l[0]).hypot(bxy[1] - l[1]);
+        }
+        b.last_ee = Some(ee);
+        b.last_base = Some(bxy);
+        let pos_ok = (ee - obj.position).norm() <= succ.position_tolerance_m;
+        let tol = succ.angle_tolerance_rad;
+        let align = angle_between(&rot, &obj.rotation, 0);
+        let theta = angle_between(&rot, &obj.rotation, 2);
+        let ori_ok = align <= tol && theta >= obj.angle[0] - tol && theta <= obj.angle[1] + tol;
+        // Grasped as commanded: the tool's approach axis also within tolerance of the
+        // subgoal it was sent (vanilla: the fixed candidate; RGF: the planner's grasp), so a
+        // controller that drifts to some other pose is not credited with it.
+        let as_sent = b
+            .current
+            .is_some_and(|(_, r)| angle_between(&rot, &r, 2) <= tol);
+        b.any_pose.update(pos_ok && ori_ok, t, succ.hold_s);
+        if b.grasp.at.is_none() {
+            b.grasp.update(pos_ok && ori_ok && as_sent, t, succ.hold_s);
+            let v_ee = b.kin.frame(ee_frame).velocity.norm();
+            let v_base = b.qd[0].hypot(b.qd[1]);
+            if v_ee > succ.stall_speed_mps || v_base > succ.stall_speed_mps {
+                b.moving_at = t;
+            }
+            if t - b.moving_at < succ.stall_s && b.fault.is_none() {
+                any_moving = true;
+            }
+        }
+        if trace {
+            b.trace.push(Sample {
+                t,
+                q: b.q,
+                qd: b.qd,
+                ee: ee.into(),
+                ee_quat: quat_xyzw(&rot),
+                subgoal: b.current.map(|c| c.0),
+                subgoal_quat: b.current.map(|c| quat_xyzw(&c.1)),
+                clearance: clear[i],
+            });
+        }
+    }
+    TickScore {
+        all_grasped: tracks.iter().all(|b| b.grasp.at.is_some()),
+        any_moving,
+    }
+}
+
+/// A robot's result from its track: the outcome (1 grasped, −1 collision, −3 stopped by a
+/// HAL fault, −2 not reached), the ground-truth metrics; the planner and controller
+/// counters are left at zero for the caller, which knows where they come from.
+pub(crate) fn robot_result(
+    model: &Model<9>,
+    scene: &Scene,
+    namespace: &str,
+    b: &Track,
+) -> RobotResult {
+    let ee_frame = model.ee_frame();
+    let obj = &scene.objects[b.object];
+    let min_all = b.min_c.iter().cloned().fold(f64::INFINITY, f64::min);
+    let success = if min_all < 0.0 {
+        -1
+    } else if b.fault.is_some() {
+        -3
+    } else if b.grasp.at.is_some() {
+        1
+    } else {
+        -2
+    };
+    RobotResult {
+        namespace: namespace.to_string(),
+        success,
+        hal_fault: b.fault.as_ref().map(|f| f.0.clone()),
+        hal_fault_s: b.fault.as_ref().map(|f| f.1),
+        time_to_grasp_s: b.grasp.at,
+        any_pose_grasp_s: b.any_pose.at,
+        min_clearance_m: min_all,
+        min_clearance_table_m: b.min_c[0],
+        min_clearance_robots_m: b.min_c[1],
+        min_clearance_obstacles_m: b.min_c[2],
+        ee_path_length_m: b.ee_len,
+        base_path_length_m: b.base_len,
+        final_position_error_m: (b.kin.frame_position(ee_frame) - obj.position).norm(),
+        final_tool_angle_rad: angle_between(b.kin.frame_rotation(ee_frame), &obj.rotation, 2),
+        ..RobotResult::default()
+    }
+}
+
+/// The run's outcome from its robots': −1 if any collided, −3 if any was stopped by a HAL
+/// fault, 1 if all grasped, −2 otherwise.
+pub(crate) fn run_outcome(robots: &[RobotResult]) -> i32 {
+    if robots.iter().any(|r| r.success == -1) {
+        -1
+    } else if robots.iter().any(|r| r.success == -3) {
+        -3
+    } else if robots.iter().all(|r| r.success == 1) {
+        1
+    } else {
+        -2
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::scenario::Scenario;
+    use rgf_controller::app::Setup;
+
+    fn repo(p: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(p)
+    }
+
+    /// A robot placed so one of its model spheres overlaps the table is scored as a
+    /// collision; moved clear, it is not. The clearance is checked against an independent
+    /// computation: the distance from every sphere centre to the table box, by clamping.
+    #[test]
+    fn clearance_against_the_exact_table() {
+        let setup = Setup::load(&repo("deploy/dinova/controller.toml")).unwrap();
+        let model = &setup.model;
+        let sc = Scenario::load(&repo("deploy/scenarios/table-far-side.toml")).unwrap();
+        let scene = sc.instantiate(1);
+        let world = World::at(&scene, 0.0);
+        let table = &scene.tables[0];
+        let mut q = [0.0; 9];
+        q[0] = table.center.x;
+        q[1] = table.center.y; // the base under the table: inside it
+        let mut inside_track = Track::new(model, 0);
+        inside_track.observe(model, q, [0.0; 9]);
+        score_tick(model, &scene, &world, &mut [&mut inside_track], false, 0.0);
+        let oracle = |kin: &Data<9>| {
+            let r = table.rotation();
+            model
+                .spheres()
+                .iter()
+                .map(|s| {
+                    let f = kin.frame(s.frame);
+                    let c = f.position + f.rotation * s.center;
+                    let local = r.transpose() * (c - table.center);
+                    let out =
+                        Vector3::from_fn(|i, _| (local[i].abs() - table.half_extents[i]).max(0.0));
+                    out.norm() - s.radius
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let inside = oracle(&inside_track.kin);
+        assert!(inside < 0.0, "the oracle sees the overlap: {inside}");
+        assert!(inside_track.min_c[0] < 0.0);
+        assert_eq!(robot_result(model, &scene, "r", &inside_track).success, -1);
+
+        let mut far = q;
+        far[0] = table.center.x + 5.0;
+        let mut clear = Track::new(model, 0);
+        clear.observe(model, far, [0.0; 9]);
+        score_tick(model, &scene, &world, &mut [&mut clear], false, 0.0);
+        let expect = oracle(&clear.kin);
+        assert!(expect > 0.0);
+        assert!(
+            (clear.min_c[0] - expect).abs() < 1e-9,
+            "{} vs {expect}",
+            clear.min_c[0]
+        );
+        assert_eq!(robot_result(model, &scene, "r", &clear).success, -2);
+    }
+}
