@@ -323,6 +323,7 @@ fn run(args: &RunArgs) -> ExitCode {
                     ros: bridge.as_ref(),
                     started_paused: paused,
                     paused_subgoals: r.paused_subgoals,
+                    finish_error: r.finish_error.as_deref(),
                 };
                 println!(
                     "{}",
@@ -340,10 +341,19 @@ fn run(args: &RunArgs) -> ExitCode {
                     print_bridge(b);
                 }
             }
-            if r.report.stop_reason == "duration" || r.report.stop_reason == "requested" {
+            if let Some(e) = &r.finish_error {
+                eprintln!("error: {e}");
+            }
+            let clean = r.report.stop_reason == "duration" || r.report.stop_reason == "requested";
+            if clean && r.finish_error.is_none() {
                 ExitCode::SUCCESS
             } else {
-                supervisor::record_fault(&format!("the loop stopped: {}", r.report.stop_reason));
+                let why = match &r.finish_error {
+                    Some(e) if clean => format!("stopping the drivers: {e}"),
+                    Some(e) => format!("the loop stopped: {}; then {e}", r.report.stop_reason),
+                    None => format!("the loop stopped: {}", r.report.stop_reason),
+                };
+                supervisor::record_fault(&why);
                 ExitCode::FAILURE
             }
         }
@@ -445,6 +455,10 @@ fn supervise(args: &RunArgs, setup: &Setup) -> Result<bool, String> {
 struct Ran {
     report: LoopReport,
     paused_subgoals: u64,
+    /// The drivers' stop after the loop (`deactivate`, `shutdown`) failed: why. The loop's
+    /// report still stands (e.g. the bus went off: the loop stopped on it, and the stop
+    /// commands could not be sent either).
+    finish_error: Option<String>,
 }
 
 /// Runs the loop (`f`); a panic inside it (fabric, driver) is caught here and the HAL's
@@ -584,6 +598,8 @@ struct Output<'a> {
     started_paused: bool,
     /// Subgoals ignored while paused.
     paused_subgoals: u64,
+    /// The drivers' stop after the loop failed: why (none: it did not).
+    finish_error: Option<&'a str>,
 }
 
 #[cfg(feature = "ros2")]
@@ -790,6 +806,7 @@ fn drive_ros<R: Robot, C: Clock>(
                 Ran {
                     report,
                     paused_subgoals: ctrl.stats.paused_subgoals,
+                    finish_error: None,
                 }
             })
         });
@@ -801,8 +818,8 @@ fn drive_ros<R: Robot, C: Clock>(
         let b = h
             .join()
             .map_err(|_| "ROS 2 bridge thread panicked".to_string())?;
-        let report = result?;
-        finished?;
+        let mut report = result?;
+        report.finish_error = finished.err();
         Ok((report, b))
     })
 }
@@ -913,6 +930,7 @@ fn drive_local<R: Robot, C: Clock>(
                 Ran {
                     report,
                     paused_subgoals: ctrl.stats.paused_subgoals,
+                    finish_error: None,
                 }
             })
         });
@@ -922,7 +940,8 @@ fn drive_local<R: Robot, C: Clock>(
         }
         report
     })?;
-    finish(&mut robot, &mut clock)?;
+    let mut report = report;
+    report.finish_error = finish(&mut robot, &mut clock).err();
     Ok(report)
 }
 

@@ -1,0 +1,145 @@
+//! The experiments over real DDS: `rgf-sim --transport dds` runs every robot's deployed
+//! processes (`rgf-controller --hal mock`, `rgf-planner node`) on loopback and scores the run
+//! from their published joint states with the simulator's ground truth.
+//!
+//! Property: on deadlock-2, deadlock-3 and table-far-side (RGF, seeds 1 and 2), every robot
+//! grasps over DDS with no collision, no HAL fault, no input refused or dropped by any
+//! controller or planner, and every process ends cleanly on the world's SIGTERM with its
+//! report.
+//!
+//! Negative cases, so the scoring cannot pass everything: vanilla fabrics on the far side of
+//! the table (sent the candidate as the subgoal by the world, as in process) never grasps;
+//! and a controller whose mock bus goes off mid-run ends its loop (`hal: …`), which the
+//! world reports as that robot's outcome −3.
+//!
+//! Debug builds solve slower than the deployed release build, so the planner here runs a
+//! 400 ms wall budget (the shipped 80 ms is for release; the README's DDS figures are from
+//! release builds with the shipped config).
+
+use rgf_system_tests::{repo, workspace_bin, ScratchDeploy};
+use serde_json::Value;
+use std::process::Command;
+
+fn binaries() -> std::path::PathBuf {
+    workspace_bin("rgf-controller", "rgf-controller");
+    workspace_bin("rgf-planner", "rgf-planner");
+    workspace_bin("rgf-sim", "rgf-planner")
+}
+
+/// One run at a time: each is a handful of real-time processes, and the tests are about
+/// what they do on time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// One run over DDS on `domain`; the whole JSON result with the processes' reports.
+fn run(scratch: &ScratchDeploy, domain: u16, scene: &str, mode: &str, seed: u64) -> Value {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let budget = if cfg!(debug_assertions) { 400 } else { 80 };
+    let planner = scratch.path("planner.toml");
+    let text = std::fs::read_to_string(&planner).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("time_budget_ms"))
+        .expect("planner.toml has time_budget_ms")
+        .to_string();
+    std::fs::write(
+        &planner,
+        text.replace(&line, &format!("time_budget_ms = {budget}")),
+    )
+    .unwrap();
+    let out = Command::new(binaries())
+        .current_dir(repo(""))
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("RGF_DDS_NETWORKS", "127.0.0.1")
+        .args(["--scenario", &format!("deploy/scenarios/{scene}.toml")])
+        .args(["--mode", mode, "--transport", "dds", "--json"])
+        .args(["--seed", &seed.to_string()])
+        .arg("--config")
+        .arg(scratch.path("controller.toml"))
+        .arg("--planner-config")
+        .arg(&planner)
+        .output()
+        .expect("run rgf-sim");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{scene} {mode} seed {seed}: rgf-sim failed: {}\n{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{scene}: {e}: {stdout}"))
+}
+
+fn u(v: &Value, k: &str) -> u64 {
+    v[k].as_u64()
+        .unwrap_or_else(|| panic!("{k} missing in {v}"))
+}
+
+#[test]
+fn shipped_scenes_over_dds() {
+    let scratch = ScratchDeploy::new("dds-world");
+    for (k, scene) in ["deadlock-2", "deadlock-3", "table-far-side"]
+        .iter()
+        .enumerate()
+    {
+        for seed in [1, 2] {
+            let r = run(&scratch, 71 + k as u16, scene, "rgf", seed);
+            let what = format!("{scene} seed {seed}");
+            for robot in r["robots"].as_array().unwrap() {
+                let ns = robot["namespace"].as_str().unwrap();
+                assert!(
+                    robot["min_clearance_m"].as_f64().unwrap() >= 0.0,
+                    "{what} {ns}: collision: {robot}"
+                );
+                assert!(
+                    robot["hal_fault"].is_null(),
+                    "{what} {ns}: HAL fault: {robot}"
+                );
+                for key in [
+                    "controller_rejected_inputs",
+                    "controller_obstacles_dropped",
+                    "planner_rejected_inputs",
+                ] {
+                    assert_eq!(u(robot, key), 0, "{what} {ns}: {key}: {robot}");
+                }
+                assert!(
+                    u(robot, "planner_cycles") > 0,
+                    "{what} {ns}: no planner report"
+                );
+                assert_eq!(robot["success"], 1, "{what} {ns}: did not grasp: {robot}");
+            }
+            for p in r["processes"].as_array().unwrap() {
+                assert_eq!(p["ended_early"], false, "{what}: {p}");
+                assert!(p["report"].is_object(), "{what}: no report from {p}");
+                assert_eq!(p["exit"], "exit status: 0", "{what}: {p}");
+            }
+            assert_eq!(r["success"], 1, "{what}");
+        }
+    }
+}
+
+#[test]
+fn vanilla_never_reaches_the_far_side_over_dds() {
+    let scratch = ScratchDeploy::new("dds-world-vanilla");
+    let r = run(&scratch, 74, "table-far-side", "vanilla", 1);
+    let robot = &r["robots"][0];
+    assert!(robot["time_to_grasp_s"].is_null(), "{robot}");
+    assert_eq!(r["success"], -2, "{r}");
+    // The world itself sent the candidate: the controller accepted its subgoals.
+    let ctrl = &r["processes"][0]["report"]["ros"]["counters"];
+    assert!(ctrl["subgoals_accepted"].as_u64().unwrap() > 10, "{ctrl}");
+}
+
+#[test]
+fn a_hal_fault_ends_the_robot_over_dds() {
+    let scratch = ScratchDeploy::new("dds-world-fault");
+    scratch.edit(
+        "hal.toml",
+        "faults = []",
+        "faults = [{ at_s = 2.0, kind = \"bus_off\" }]",
+    );
+    let r = run(&scratch, 75, "table-far-side", "rgf", 1);
+    let robot = &r["robots"][0];
+    assert_eq!(r["success"], -3, "{r}");
+    let fault = robot["hal_fault"].as_str().unwrap();
+    assert!(fault.starts_with("hal"), "{fault}");
+    assert_eq!(r["processes"][0]["ended_early"], true);
+}
