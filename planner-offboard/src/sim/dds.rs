@@ -29,7 +29,7 @@
 use super::result::{RobotResult, RunResult};
 use super::run::{Mode, SimConfig};
 use super::scenario::{Scenario, Scene};
-use super::score::{angle_between, robot_result, run_outcome, score_tick, Track};
+use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, World};
 use crate::cycle::{joint_state, subgoal_msg};
 use rgf_controller::app::Setup;
@@ -518,7 +518,7 @@ pub fn run(
             Err(e) => stop_errors.push(e),
         }
     }
-    let (end_t, people_stop, people_trace) = result?;
+    let end = result?;
     if !stop_errors.is_empty() {
         return Err(stop_errors.join("; "));
     }
@@ -530,35 +530,24 @@ pub fn run(
             ));
         }
     }
-    let result = RunResult {
-        scenario: scene.name.clone(),
-        mode,
-        seed: scene.seed,
-        success: run_outcome(&results),
-        sim_time_s: end_t,
-        wall_time_s: wall0.elapsed().as_secs_f64(),
-        people_stop_s: people_stop,
-        robots: results,
-        trace: robots
-            .iter_mut()
-            .map(|r| std::mem::take(&mut r.track.trace))
-            .collect(),
-        people_trace,
-    };
+    let trace = robots
+        .iter_mut()
+        .map(|r| std::mem::take(&mut r.track.trace))
+        .collect();
+    let result = run_result(scene, mode, results, trace, end, wall0);
+
     Ok(DdsRun { result, processes })
 }
 
-type Ended = (f64, Option<f64>, Vec<Vec<[f64; 2]>>);
-
 /// The world's loop: waits for the controllers, then publishes and scores at 50 / 25 Hz
-/// until the run ends. Returns the end time, when the people stopped, and their trace.
+/// until the run ends.
 fn drive(
     setup: &Setup,
     cfg: &SimConfig,
     opts: &DdsOptions,
     scene: &Scene,
     robots: &mut [Robot],
-) -> Result<Ended, String> {
+) -> Result<RunEnd, String> {
     let lim = setup.input_limits();
     let plan_every = ((50.0 / cfg.node.cycle.rate_hz).round() as u64).max(1);
     let people_stop = scene
@@ -643,10 +632,18 @@ fn drive(
         }
         let people_still = people_stop.is_none_or(|s| t >= s + scene.success.stall_s);
         if done.all_grasped || (!done.any_moving && people_still) {
-            return Ok((t, people_stop, people_trace));
+            return Ok(RunEnd {
+                t,
+                people_stop,
+                people_trace,
+            });
         }
     }
-    Ok((start.elapsed().as_secs_f64(), people_stop, people_trace))
+    Ok(RunEnd {
+        t: start.elapsed().as_secs_f64(),
+        people_stop,
+        people_trace,
+    })
 }
 
 /// Runs seeds `seed..seed + n` of `scenario` one after the other on one participant.

@@ -21,7 +21,7 @@
 
 use super::result::{percentile, RobotResult, RunResult};
 use super::scenario::Scene;
-use super::score::{angle_between, robot_result, run_outcome, score_tick, Track};
+use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
 use crate::cycle::{candidate_from_msg, subgoal_msg, PlannerCycle};
@@ -457,16 +457,11 @@ fn finish(
             }
         })
         .collect();
-    RunResult {
-        scenario: scene.name.clone(),
-        mode,
-        seed: scene.seed,
-        success: run_outcome(&robots),
-        sim_time_s: end_t,
-        wall_time_s: wall0.elapsed().as_secs_f64(),
-        people_stop_s: people_stop,
-        robots,
-        trace: bots.into_iter().map(|b| b.track.trace).collect(),
+    let trace = bots.into_iter().map(|b| b.track.trace).collect();
+    let end = RunEnd {
+        t: end_t,
+        people_stop,
         people_trace,
-    }
+    };
+    run_result(scene, mode, robots, trace, end, wall0)
 }

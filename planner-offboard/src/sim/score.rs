@@ -8,12 +8,14 @@
 //! the robots publish to each other) against the exact shapes of the world — tables,
 //! people, static spheres — and every sphere of every other robot.
 
-use super::result::{Hold, RobotResult, Sample};
+use super::result::{Hold, RobotResult, RunResult, Sample};
+use super::run::Mode;
 use super::scenario::Scene;
 use super::world::World;
 use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
+use std::time::Instant;
 
 /// One robot's ground truth over a run.
 pub(crate) struct Track {
@@ -248,9 +250,40 @@ pub(crate) fn robot_result(
     }
 }
 
+/// How a run ended: when (s since the start), when the last person stopped, and the
+/// people's trace.
+pub(crate) struct RunEnd {
+    pub t: f64,
+    pub people_stop: Option<f64>,
+    pub people_trace: Vec<Vec<[f64; 2]>>,
+}
+
+/// The run's result from its robots' results and traces.
+pub(crate) fn run_result(
+    scene: &Scene,
+    mode: Mode,
+    robots: Vec<RobotResult>,
+    trace: Vec<Vec<Sample>>,
+    end: RunEnd,
+    wall0: Instant,
+) -> RunResult {
+    RunResult {
+        scenario: scene.name.clone(),
+        mode,
+        seed: scene.seed,
+        success: run_outcome(&robots),
+        sim_time_s: end.t,
+        wall_time_s: wall0.elapsed().as_secs_f64(),
+        people_stop_s: end.people_stop,
+        robots,
+        trace,
+        people_trace: end.people_trace,
+    }
+}
+
 /// The run's outcome from its robots': −1 if any collided, −3 if any was stopped by a HAL
 /// fault, 1 if all grasped, −2 otherwise.
-pub(crate) fn run_outcome(robots: &[RobotResult]) -> i32 {
+fn run_outcome(robots: &[RobotResult]) -> i32 {
     if robots.iter().any(|r| r.success == -1) {
         -1
     } else if robots.iter().any(|r| r.success == -3) {
