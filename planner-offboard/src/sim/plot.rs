@@ -102,6 +102,10 @@ fn draw_inner(
         xs.push(r.start[0]);
         ys.push(r.start[1]);
     }
+    for (c, r) in &scene.spheres {
+        xs.extend([c.x - r, c.x + r]);
+        ys.extend([c.y - r, c.y + r]);
+    }
     let (x0, x1) = (
         xs.iter().cloned().fold(f64::INFINITY, f64::min) - 0.7,
         xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) + 0.7,
@@ -159,6 +163,26 @@ fn draw_inner(
         top.draw_series(std::iter::once(PathElement::new(
             closed,
             RGBColor(139, 90, 43).stroke_width(2),
+        )))?;
+    }
+    // Static spheres (a standing person, a bin): their horizontal section through the
+    // centre, in data coordinates.
+    for (k, (c, r)) in scene.spheres.iter().enumerate() {
+        let disc: Vec<(f64, f64)> = (0..=32)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 32.0;
+                (c.x + r * a.cos(), c.y + r * a.sin())
+            })
+            .collect();
+        top.draw_series(std::iter::once(Polygon::new(
+            disc.clone(),
+            BLACK.mix(0.25).filled(),
+        )))?
+        .label(if k == 0 { "static obstacle" } else { "" })
+        .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.mix(0.25).filled()));
+        top.draw_series(std::iter::once(PathElement::new(
+            disc,
+            BLACK.mix(0.6).stroke_width(1),
         )))?;
     }
     for (k, p) in scene.people.iter().enumerate() {
