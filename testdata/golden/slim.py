@@ -10,6 +10,11 @@ whole `format`, `config` and `stats`, every sample and every rollout; dropped: t
 obstacles, qddot, qddot_lu and cutoff (so the `debug` internals, fk, qddot_raw, ...), per
 rollout record everything but k, q and qdot. Numbers are written back with Python's
 shortest round-trip repr, i.e. as the same decimal strings the reference wrote.
+
+It also writes golden_small.json, the few-sample file the load-refusal tests edit
+(tests/tests/refused_at_load.rs): golden_free's format and config, its first 3 samples and its
+first rollout cut to 40 steps (5 records), without `stats` and without the rollout's summary
+fields, which describe the whole 1500-step rollout.
 """
 import json
 import os
@@ -18,6 +23,16 @@ import sys
 FILES = ["golden_free.json", "golden_obst2.json", "golden_obst5_orient.json"]
 SAMPLE_KEYS = ["q", "qdot", "goal", "obstacles", "qddot", "qddot_lu", "cutoff"]
 RECORD_KEYS = ["k", "q", "qdot"]
+SMALL = "golden_small.json"
+SMALL_SAMPLES = 3
+SMALL_STEPS = 40
+ROLLOUT_SUMMARY_KEYS = [
+    "first_step_action_zeroed",
+    "n_steps_action_zeroed",
+    "final_tool_goal_error",
+    "min_leaf_x_over_records",
+    "max_norm_qddot_over_records",
+]
 
 
 def slim(doc):
@@ -25,6 +40,22 @@ def slim(doc):
     for r in doc["rollouts"]:
         r["records"] = [{k: rec[k] for k in RECORD_KEYS} for rec in r["records"]]
     return doc
+
+
+def small(free):
+    """golden_small.json from the slimmed golden_free.json."""
+    r = {k: v for k, v in free["rollouts"][0].items() if k not in ROLLOUT_SUMMARY_KEYS}
+    r["steps"] = SMALL_STEPS
+    r["records"] = [rec for rec in r["records"] if rec["k"] < SMALL_STEPS + 1]
+    r["note"] = (
+        f"regular rollout, first {SMALL_STEPS} steps (trimmed from testdata/golden/golden_free.json)"
+    )
+    return {
+        "format": free["format"],
+        "config": free["config"],
+        "samples": free["samples"][:SMALL_SAMPLES],
+        "rollouts": [r],
+    }
 
 
 def main():
@@ -39,6 +70,10 @@ def main():
             json.dump(doc, f, separators=(",", ":"))
             f.write("\n")
         print(f"{name}: {len(doc['samples'])} samples, {len(doc['rollouts'])} rollouts")
+        if name == "golden_free.json":
+            with open(os.path.join(out, SMALL), "w") as f:
+                json.dump(small(doc), f, indent=0)
+            print(f"{SMALL}: {SMALL_SAMPLES} samples, 1 rollout of {SMALL_STEPS} steps")
 
 
 if __name__ == "__main__":

@@ -453,7 +453,7 @@ fn every_error_in_every_file_is_printed() {
 
 /// The trimmed golden file in the repo, with `edit` applied to its JSON.
 fn golden_with(s: &ScratchDeploy, edit: impl FnOnce(&mut serde_json::Value)) -> String {
-    let text = std::fs::read_to_string(repo("controller/tests/data/golden_small.json")).unwrap();
+    let text = std::fs::read_to_string(repo("testdata/golden/golden_small.json")).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     edit(&mut v);
     std::fs::write(s.path("golden.json"), v.to_string()).unwrap();
