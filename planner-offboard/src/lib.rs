@@ -4,7 +4,7 @@
 //! Layering (as Clarabel's): problem data ([`problem`], [`nlp`]) → settings
 //! ([`sqp::SqpSettings`]) → solver ([`sqp::Solver`], QPs in [`qp`]) → solution with status
 //! ([`sqp::Solution`]). [`receding::RecedingPlanner`] is the API the ROS 2 node and the
-//! simulator call; [`bench`] runs the benchmark over a problem folder.
+//! simulator call; [`bench`](mod@bench) runs the benchmark over a problem folder.
 
 // Numeric kernels index several arrays in lockstep (blocks, joints, rows); range loops are clearer there.
 #![allow(clippy::needless_range_loop)]

@@ -439,7 +439,7 @@ impl Qp {
         }
     }
 
-    /// Duals of the nonlinear rows after a solve: y[j] for the d-gradient of the Lagrangian,
+    /// Duals of the nonlinear rows after a solve: `y[j]` for the d-gradient of the Lagrangian,
     /// i.e. adds Σ_rows z_row · a_row(lin) into `out` (nx), where a_row are the d-parts of A.
     pub fn constraint_gradient(&self, lin: &Linearization, nlp: &GraspNlp, out: &mut [f64]) {
         let z = &self.solver.solution.z;
