@@ -1,6 +1,9 @@
 //! The HAL configuration (`deploy/dinova/hal.toml`). Units: metres, radians, seconds, unless
 //! a field name says otherwise. Every field is required (no silent defaults), and
 //! [`HalConfig::validate`] names the field that broke.
+//!
+//! Why over 600 lines: one struct per hal.toml section with its range checks, kept in one file that
+//! mirrors hal.toml (about 850 lines of code, the rest unit tests).
 
 use serde::Deserialize;
 

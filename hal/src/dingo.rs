@@ -22,6 +22,9 @@
 //!   `deactivate` (then `activate`) clears the latch.
 //! * If the host stops sending altogether, only the Puma's own command timeout remains
 //!   (unverified on hardware, `puma-can.md` §1.8).
+//!
+//! Why over 600 lines: one driver state machine (Puma configuration steps, streaming, status, fault
+//! latching, lifecycle) whose parts share its private state.
 
 use core::time::Duration;
 

@@ -23,6 +23,8 @@
 //! * on a stale command (no `write` for `command_timeout_s`) or stale state (no joint state for
 //!   `state_timeout_s`, latched as a Timeout) sends a decelerating stop trajectory
 //!   ([`stop_trajectory`]) by itself.
+//!
+//! Why over 600 lines: its unit tests; the driver itself is about 550 lines.
 
 use core::time::Duration;
 

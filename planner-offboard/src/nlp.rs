@@ -9,6 +9,9 @@
 //! - alignment, written as the equivalent ball ‖x_ee − a_g‖ ≤ ρ = √(2(1 − cos tol)) (a cone
 //!   constraint in the QP; the dot-product form has a vanishing gradient at its optimum);
 //! - approach: cos θ_max ≤ z_ee·z_g ≤ cos θ_min.
+//!
+//! Why over 600 lines: one formulation, each derivative beside its constraint (about 620 lines of
+//! code); the rest is its unit tests against finite differences.
 
 use crate::kin::{Config, Jac3, Kinematics, NQ};
 use crate::problem::{Obstacle, Problem};

@@ -21,6 +21,9 @@
 //! SocketCAN (`[base] driver = "can"`) or Clearpath's stack (`"cmd_vel"`: Twist out,
 //! Odometry in); the same bridge thread serves those topics through the drivers' lock-free
 //! queues ([`rgf_controller::ros::hw`]).
+//!
+//! Why over 600 lines: the binary still holds the application's wiring (threads, signals, the ROS 2
+//! bridge, reports); moving it into an `app` module is planned (issue #16, crates by concern).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use heapless::spsc::Queue;

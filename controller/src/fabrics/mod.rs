@@ -10,6 +10,10 @@
 //!
 //! Nothing here allocates, locks or panics on bad data: capacities are compile-time
 //! (`heapless`), non-finite inputs and singular metrics return a [`StepError`].
+//!
+//! Why over 600 lines: the whole fabric step (leaves, root, integration) is still one unit here;
+//! its split into named stages with a step report is planned (issue #16, crates by concern) once
+//! #14's changes to it have landed.
 
 // Index loops read like the formulas in the dense 9×9 kernels.
 #![allow(clippy::needless_range_loop)]

@@ -3,6 +3,9 @@
 //!
 //! ROS time is the system clock (nanoseconds since the Unix epoch); loop time is the RT
 //! loop's monotonic clock. A [`TimeMap`] taken at receipt maps one onto the other.
+//!
+//! Why over 600 lines: its unit tests (one per rejection); the conversions themselves are about 500
+//! lines.
 
 use super::msgs::{builtin, geometry_msgs, rgf, std_msgs};
 use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};

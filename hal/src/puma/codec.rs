@@ -5,6 +5,8 @@
 //! value) or an argument-less command (`SPD_EN`); the device replies with the same ID.
 //!
 //! Nothing here allocates or panics; every malformed input is a [`DecodeError`].
+//!
+//! Why over 600 lines: its unit tests (one per frame kind); the codec itself is about 510 lines.
 
 use crate::can::CanFrame;
 

@@ -18,6 +18,9 @@
 //!
 //! Ground truth (the metrics) uses every collision sphere of the robot model against the
 //! exact shapes: tables, people, static spheres and every sphere of every other robot.
+//!
+//! Why over 600 lines: one simulated run — setup, planner cycles, controller inputs, the tick loop
+//! and its scoring — sharing the private per-robot state.
 
 use super::result::{percentile, Hold, RobotResult, RunResult, Sample};
 use super::scenario::Scene;

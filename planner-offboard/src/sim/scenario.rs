@@ -3,6 +3,9 @@
 //! and the per-seed randomization ranges of a batch. [`Scenario::load`] parses and checks
 //! every value (errors name the file and the field); [`Scenario::instantiate`] draws one
 //! seeded variation as a concrete [`Scene`].
+//!
+//! Why over 600 lines: the scenario format is one schema — its types, every field's check and the
+//! seeded instantiation (about 790 lines of code, the rest unit tests).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
