@@ -111,7 +111,61 @@ enum Cmd {
         /// Print episode `--first`'s world and result (debugging) instead of a batch.
         #[arg(long)]
         show: bool,
+        /// With `--show`: one line per tick on stderr (time, mode, governor and limit
+        /// factors, predicted and true clearance, measured/reference/commanded velocity).
+        #[arg(long)]
+        trace: bool,
     },
+}
+
+/// One `--trace` line: the closest sphere–obstacle pair at the measured state (ground
+/// truth), the governor's view, and the velocities (measured, modelled reference, sent).
+fn print_trace_row(
+    model: &Model<9>,
+    kin: &mut rgf_controller::kinematics::Data<9>,
+    w: &safety::world::World,
+    row: &safety::episode::TraceRow<'_>,
+) {
+    let s = row.telemetry;
+    let (q, qd) = (SVector::from(s.q), SVector::from(s.qd));
+    rgf_controller::kinematics::forward(model, kin, &q, &qd);
+    rgf_controller::kinematics::spheres(model, kin);
+    let mut best = (f64::INFINITY, 0, 0);
+    for (i, sp) in model.spheres().iter().enumerate() {
+        for (b, body) in w.bodies.iter().enumerate() {
+            let d = body.at(row.t_s).shape.distance(&kin.spheres[i].p);
+            let c = d.core - d.core_radius - sp.radius;
+            if c < best.0 {
+                best = (c, i, b);
+            }
+        }
+    }
+    let c = row.controller;
+    let fmt = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:+.3}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let reference = c
+        .governor
+        .reference()
+        .map(|r| fmt(r.as_slice()))
+        .unwrap_or_default();
+    eprintln!(
+        "t {:.2} {:?} gov {:.3} lim {:.3} pred {:+.4} true {:+.4} (sphere {} body {}) qd [{}] ref [{}] cmd [{}]",
+        row.t_s,
+        s.mode,
+        c.last_speed_scale,
+        c.last_limit_scale,
+        c.governor.predicted_clearance_m,
+        best.0,
+        best.1,
+        best.2,
+        fmt(&s.qd),
+        reference,
+        fmt(&s.cmd)
+    );
 }
 
 fn repo_root() -> PathBuf {
@@ -132,6 +186,7 @@ fn main() -> ExitCode {
             config,
             json,
             show,
+            trace,
         } => {
             let path = config.unwrap_or_else(|| repo_root().join("deploy/dinova/controller.toml"));
             let setup = match rgf_controller::app::Setup::load(&path) {
@@ -151,7 +206,13 @@ fn main() -> ExitCode {
                 governor: !no_governor,
             };
             if show {
-                let (w, r) = safety::run_one(&setup, first, &o);
+                let mut kin = rgf_controller::kinematics::Data::new(&setup.model);
+                let mut print = |w: &safety::world::World, row: &safety::episode::TraceRow<'_>| {
+                    if trace {
+                        print_trace_row(&setup.model, &mut kin, w, row);
+                    }
+                };
+                let (w, r) = safety::run_one_traced(&setup, first, &o, &mut print);
                 println!("{w:#?}");
                 println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
                 return ExitCode::SUCCESS;

@@ -47,9 +47,32 @@ pub fn thread_cpu_s() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
+/// One tick as the controller saw it, for tracing an episode (`rgf-bench safety --show
+/// --trace`).
+#[derive(Debug, Clone, Copy)]
+pub struct TraceRow<'a> {
+    /// Episode time of the tick (s).
+    pub t_s: f64,
+    /// The tick's telemetry (measured state, command sent).
+    pub telemetry: &'a Telemetry,
+    /// The controller after the tick (governor and limit factors, obstacles).
+    pub controller: &'a Controller,
+}
+
 /// Runs `world` with `ctrl` (built from `setup`, possibly with changed settings) on a mock
 /// HAL seeded with `hal_seed`.
-pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) -> EpisodeResult {
+pub fn run(setup: &Setup, ctrl: Controller, world: &World, hal_seed: u64) -> EpisodeResult {
+    run_traced(setup, ctrl, world, hal_seed, &mut |_| {})
+}
+
+/// [`run`], calling `trace` once per tick.
+pub fn run_traced(
+    setup: &Setup,
+    mut ctrl: Controller,
+    world: &World,
+    hal_seed: u64,
+    trace: &mut dyn FnMut(&TraceRow<'_>),
+) -> EpisodeResult {
     let mut hal = setup.hal.clone();
     hal.mock.seed = hal_seed;
     hal.mock.arm.initial_positions = world.arm;
@@ -86,6 +109,11 @@ pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) ->
             let s0 = thread_cpu_s();
             while let Some(s) = trx.dequeue() {
                 scorer.add(ep_t(s.now), &s.q, &s.qd);
+                trace(&TraceRow {
+                    t_s: ep_t(s.now),
+                    telemetry: &s,
+                    controller: c,
+                });
             }
             score_cpu += thread_cpu_s() - s0;
             let t = ep_t(now);

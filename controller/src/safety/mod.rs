@@ -165,6 +165,16 @@ pub fn controller(setup: &Setup, o: &BatchOptions) -> Controller {
 
 /// Draws and runs episode `i` of `seed`.
 pub fn run_one(setup: &Setup, i: u64, o: &BatchOptions) -> (world::World, episode::EpisodeResult) {
+    run_one_traced(setup, i, o, &mut |_, _| {})
+}
+
+/// [`run_one`], calling `trace` once per tick with the episode's world.
+pub fn run_one_traced(
+    setup: &Setup,
+    i: u64,
+    o: &BatchOptions,
+    trace: &mut dyn FnMut(&world::World, &episode::TraceRow<'_>),
+) -> (world::World, episode::EpisodeResult) {
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
     rng.set_stream(i);
     let w = world::draw(
@@ -174,7 +184,9 @@ pub fn run_one(setup: &Setup, i: u64, o: &BatchOptions) -> (world::World, episod
         setup.hal.mock.arm.initial_positions,
     );
     let hal_seed = o.seed.wrapping_mul(1_000_003).wrapping_add(i);
-    let r = episode::run(setup, controller(setup, o), &w, hal_seed);
+    let r = episode::run_traced(setup, controller(setup, o), &w, hal_seed, &mut |row| {
+        trace(&w, row)
+    });
     (w, r)
 }
 
