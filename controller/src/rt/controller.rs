@@ -355,6 +355,15 @@ impl Controller {
         }
         match result {
             Ok(c) => {
+                // First inside every driver's limit, in its own frame, by one factor; then
+                // the governor judges the command that will actually go out (its verdict
+                // holds for the scale it checked, not for a smaller one applied after it).
+                let limit = self.limits.scale(&c.velocity, s.q[2]);
+                if limit < 1.0 {
+                    self.stats.limited_ticks += 1;
+                }
+                self.last_limit_scale = limit;
+                let limited = c.velocity * limit;
                 let scale = if self.cfg.braking_governor {
                     self.governor.scale(
                         &self.model,
@@ -362,19 +371,13 @@ impl Controller {
                         &V9::from(s.q),
                         &V9::from(s.qd),
                         &self.cmd,
-                        &c.velocity,
+                        &limited,
                     )
                 } else {
                     1.0
                 };
                 self.last_speed_scale = scale;
-                // Last: inside every driver's limit, in its own frame, by one factor.
-                let limit = self.limits.scale(&(c.velocity * scale), s.q[2]);
-                if limit < 1.0 {
-                    self.stats.limited_ticks += 1;
-                }
-                self.last_limit_scale = limit;
-                self.cmd = c.velocity * (scale * limit);
+                self.cmd = limited * scale;
                 self.last_step_error = None;
                 self.cmd.into()
             }

@@ -77,6 +77,7 @@ fn to_drive(v: &V, yaw: f64) -> V {
 }
 
 /// The inverse of [`to_drive`].
+#[cfg(test)]
 fn from_drive(d: &V, yaw: f64) -> V {
     to_drive(d, -yaw)
 }
@@ -108,6 +109,8 @@ pub struct Governor {
     kin: Data<N>,
     accel: V,
     vmax: V,
+    /// The drivers' reference velocity in their own frames (base: body-frame vx, vy, wz,
+    /// which the Dingo driver holds while the chassis turns; arm: per joint).
     reference: Option<V>,
     /// Per active pair: smallest predicted clearance along the braking path (s = 0).
     baseline: [f64; MAX_SPHERES * MAX_OBSTACLES],
@@ -121,6 +124,10 @@ pub struct Governor {
     /// Smallest predicted clearance of the braking path (m, before the margin).
     pub predicted_clearance_m: f64,
 }
+
+/// Sub-intervals per sample interval over which the base's body-frame travel is rotated
+/// into the world at the interval's mid-yaw.
+const YAW_SUBSTEPS: usize = 4;
 
 impl Governor {
     /// A governor for `model` (its acceleration and velocity limits).
@@ -144,32 +151,43 @@ impl Governor {
         self.reference = None;
     }
 
-    /// The modelled reference velocity of the drivers.
+    /// The modelled reference velocity of the drivers, in their frames (base: body-frame
+    /// vx, vy, wz; arm joints).
     pub fn reference(&self) -> Option<&V> {
         self.reference.as_ref()
     }
 
     /// Advances the modelled reference by one period of the drivers ramping toward
     /// `sent`, the command last written (`q`: the measured positions, for the base's yaw).
+    /// The base driver got `sent` turned into its body frame at the yaw of that write and
+    /// ramps its body-frame reference toward it; the reference stays in that frame (it
+    /// turns with the chassis in the world).
     pub fn sent(&mut self, q: &V, qd_measured: &V, sent: &V) {
         let yaw = q[2];
-        let r0 = to_drive(&self.reference.unwrap_or(*qd_measured), yaw);
+        let r0 = self
+            .reference
+            .unwrap_or_else(|| to_drive(qd_measured, yaw));
         let dt = self.cfg.period_s;
         let target = to_drive(&self.clamp(sent), yaw);
-        let r1 = V::from_fn(|j, _| ramp(r0[j], target[j], self.accel[j], dt).1);
-        self.reference = Some(from_drive(&r1, yaw));
+        self.reference = Some(V::from_fn(|j, _| {
+            ramp(r0[j], target[j], self.accel[j], dt).1
+        }));
     }
 
     fn clamp(&self, v: &V) -> V {
         V::from_fn(|j, _| v[j].clamp(-self.vmax[j], self.vmax[j]))
     }
 
-    /// The braking path for command `c` from `q` with reference velocity `r` (world).
+    /// The braking path for world command `c` from `q` with drive-frame reference `r`:
+    /// `lag_s` at `r`, one period ramping toward `c` (turned into the body frame at the
+    /// current yaw, as the driver gets it), then every DoF ramping to rest at its own
+    /// limit. The base's body-frame travel is turned into the world along the path's own
+    /// yaw (a turning chassis drives a curve).
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
         let dt = self.cfg.period_s;
         let lag = self.cfg.lag_s;
-        let yaw = q[2];
-        let (r, c) = (to_drive(r, yaw), to_drive(c, yaw));
+        let yaw0 = q[2];
+        let c = to_drive(c, yaw0);
         let mut u1 = V::zeros();
         let mut t_end = dt;
         for j in 0..N {
@@ -179,23 +197,40 @@ impl Governor {
             }
         }
         let total = lag + t_end;
+        // Drive-frame travel of DoF j after t seconds.
+        let travel = |j: usize, t: f64| {
+            let a = self.accel[j];
+            let tr = (t - lag).max(0.0);
+            r[j] * t.min(lag)
+                + if tr <= dt {
+                    ramp(r[j], c[j], a, tr).0
+                } else {
+                    ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
+                }
+        };
         let mut p = Path {
             q: [*q; SAMPLES + 1],
             t_end: total,
         };
+        let (mut x, mut y) = (q[0], q[1]);
+        let (mut bx, mut by) = (0.0, 0.0);
+        let h = total / (SAMPLES * YAW_SUBSTEPS) as f64;
         for m in 1..=SAMPLES {
+            for k in 1..=YAW_SUBSTEPS {
+                let t = h * ((m - 1) * YAW_SUBSTEPS + k) as f64;
+                let (nx, ny) = (travel(0, t), travel(1, t));
+                let mid = yaw0 + travel(2, t - 0.5 * h);
+                let (sn, cs) = mid.sin_cos();
+                let (dx, dy) = (nx - bx, ny - by);
+                x += cs * dx - sn * dy;
+                y += sn * dx + cs * dy;
+                (bx, by) = (nx, ny);
+            }
             let t = total * m as f64 / SAMPLES as f64;
-            let tr = (t - lag).max(0.0);
-            let d = V::from_fn(|j, _| {
-                let a = self.accel[j];
-                r[j] * t.min(lag)
-                    + if tr <= dt {
-                        ramp(r[j], c[j], a, tr).0
-                    } else {
-                        ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
-                    }
-            });
-            p.q[m] = q + from_drive(&d, yaw);
+            let mut qm = q + V::from_fn(|j, _| if j < 2 { 0.0 } else { travel(j, t) });
+            qm[0] = x;
+            qm[1] = y;
+            p.q[m] = qm;
         }
         p
     }
@@ -310,10 +345,11 @@ impl Governor {
         // The braking paths start from the modelled reference, or from the measured
         // velocity where that is faster the same way (the drives trail their reference
         // and the model can be off: never assume a slower robot than the one measured).
-        let r0 = self.reference.unwrap_or(*qd);
+        let qd_drive = to_drive(qd, q[2]);
+        let r0 = self.reference.unwrap_or(qd_drive);
         let r = V::from_fn(|j, _| {
-            if r0[j] * qd[j] > 0.0 && qd[j].abs() > r0[j].abs() {
-                qd[j]
+            if r0[j] * qd_drive[j] > 0.0 && qd_drive[j].abs() > r0[j].abs() {
+                qd_drive[j]
             } else {
                 r0[j]
             }
@@ -384,7 +420,7 @@ mod tests {
 
     /// Closed loop for `secs`: every 40 ms the governor scales the wanted command `want`;
     /// in between, every DoF's drive ramps toward the scaled command at `model`'s limits
-    /// times `drive_factor` (1 ms steps, body frame for the base). Returns the smallest
+    /// times `drive_factor` (1 ms steps; the base's reference `r` in its body frame). Returns the smallest
     /// clearance between any sphere and `obstacle` along the way.
     fn closed_loop(want: V, obstacle: Shape, drive_factor: f64, governed: bool) -> f64 {
         let secs = 6.0;
@@ -418,14 +454,15 @@ mod tests {
             .fold(f64::INFINITY, f64::min);
         eprintln!("start: tool at {:?}, clearance {start:.3} m", ee.as_slice());
         for _ in 0..(secs / 0.04) as usize {
-            let s = g.scale(&m, &obs, &q, &r, &sent, &want);
+            let s = g.scale(&m, &obs, &q, &from_drive(&r, q[2]), &sent, &want);
             let s = if governed { s } else { 1.0 };
             sent = want * s;
+            // The base driver turns the command into its body frame once per write and
+            // ramps its body-frame reference toward it (which turns with the chassis).
+            let cd = to_drive(&g.clamp(&sent), q[2]);
             for _ in 0..40 {
-                let (rd, cd) = (to_drive(&r, q[2]), to_drive(&g.clamp(&sent), q[2]));
-                let next = V::from_fn(|j, _| ramp(rd[j], cd[j], accel[j], 0.001).1);
-                r = from_drive(&next, q[2]);
-                q += r * 0.001;
+                r = V::from_fn(|j, _| ramp(r[j], cd[j], accel[j], 0.001).1);
+                q += from_drive(&r, q[2]) * 0.001;
                 kinematics::forward(&m, &mut kin, &q, &V::zeros());
                 kinematics::spheres(&m, &mut kin);
                 for (i, sp) in m.spheres().iter().enumerate() {
