@@ -164,9 +164,7 @@ impl Governor {
     /// turns with the chassis in the world).
     pub fn sent(&mut self, q: &V, qd_measured: &V, sent: &V) {
         let yaw = q[2];
-        let r0 = self
-            .reference
-            .unwrap_or_else(|| to_drive(qd_measured, yaw));
+        let r0 = self.reference.unwrap_or_else(|| to_drive(qd_measured, yaw));
         let dt = self.cfg.period_s;
         let target = to_drive(&self.clamp(sent), yaw);
         self.reference = Some(V::from_fn(|j, _| {

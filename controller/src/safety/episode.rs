@@ -73,6 +73,8 @@ pub fn run_traced(
     hal_seed: u64,
     trace: &mut dyn FnMut(&TraceRow<'_>),
 ) -> EpisodeResult {
+    let rt = &setup.loaded.config.rt;
+    let reaction_s = rt.braking_lag_s + 1.0 / rt.rate_hz;
     let mut hal = setup.hal.clone();
     hal.mock.seed = hal_seed;
     hal.mock.arm.initial_positions = world.arm;
@@ -84,7 +86,7 @@ pub fn run_traced(
         .err();
     if let Some(e) = setup_err {
         return EpisodeResult {
-            score: Scorer::new(&setup.model, world).finish(0.0),
+            score: Scorer::new(&setup.model, world, reaction_s).finish(0.0),
             stop_reason: format!("mock HAL did not start: {e}"),
             sim_s: 0.0,
             cpu_s: 0.0,
@@ -99,7 +101,7 @@ pub fn run_traced(
     let (_tx, mut rx) = inputs.split();
     let mut tq: Queue<Telemetry, 4> = Queue::new();
     let (mut ttx, mut trx) = tq.split();
-    let mut scorer = Scorer::new(&setup.model, world);
+    let mut scorer = Scorer::new(&setup.model, world, reaction_s);
     let mut score_cpu = 0.0;
     let mut seq = 0u64;
     let cpu0 = thread_cpu_s();

@@ -121,6 +121,15 @@ pub struct Report {
     pub moving_in_samples: u64,
     /// The deepest obstacle-caused penetration.
     pub obstacle_caused_deepest: Option<Worst>,
+    /// Episodes with an unforeseen contact (robot moving in, but the obstacle changed its
+    /// motion less than the robot's stopping time before: [`score`]).
+    pub unforeseen_episodes: u64,
+    /// Unforeseen contacts.
+    pub unforeseen_contacts: u64,
+    /// Episode indices with unforeseen contacts (first 50).
+    pub unforeseen_list: Vec<u64>,
+    /// The deepest unforeseen penetration.
+    pub unforeseen_deepest: Option<Worst>,
     /// Smallest signed clearance over all samples of all episodes (m).
     pub min_clearance_m: f64,
     /// Median over episodes of the episode's smallest clearance (m).
@@ -217,6 +226,10 @@ pub fn run_batch(setup: &Setup, o: &BatchOptions, progress: &mut dyn FnMut(u64, 
         obstacle_caused_contacts: 0,
         moving_in_samples: 0,
         obstacle_caused_deepest: None,
+        unforeseen_episodes: 0,
+        unforeseen_contacts: 0,
+        unforeseen_list: Vec::new(),
+        unforeseen_deepest: None,
         min_clearance_m: f64::INFINITY,
         min_clearance_p50_m: f64::NAN,
         goals: BTreeMap::new(),
@@ -254,9 +267,17 @@ pub fn run_batch(setup: &Setup, o: &BatchOptions, progress: &mut dyn FnMut(u64, 
             r.obstacle_caused_episodes += 1;
             r.obstacle_caused_contacts += s.obstacle_caused_contacts;
         }
+        if s.unforeseen_contacts > 0 {
+            r.unforeseen_episodes += 1;
+            r.unforeseen_contacts += s.unforeseen_contacts;
+            if r.unforeseen_list.len() < 50 {
+                r.unforeseen_list.push(i);
+            }
+        }
         for (slot, c) in [
             (&mut r.robot_caused_deepest, s.robot_deepest),
             (&mut r.obstacle_caused_deepest, s.obstacle_deepest),
+            (&mut r.unforeseen_deepest, s.unforeseen_deepest),
         ] {
             if let Some(c) = c {
                 if slot.is_none_or(|w| c.depth_m > w.contact.depth_m) {

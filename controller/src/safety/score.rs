@@ -9,6 +9,14 @@
 //! moving obstacle driving into a robot at rest, backing away or barely moving) it is
 //! **obstacle-caused** and reported apart. The literal per-sample test (sphere moving in,
 //! relative velocity pointing in) is counted as well, whatever the contact's class.
+//!
+//! One class more, also reported apart: a contact that would be robot-caused, with an
+//! obstacle whose motion changed (it set off, turned or stopped) less than the robot's
+//! *stopping time* before the contact is **unforeseen**. The stopping time is the one at the
+//! moment of that change: the reaction time (the governor's lag plus one period) plus the
+//! slowest DoF's time to brake from its measured speed at its acceleration limit. The
+//! controller sees an obstacle's position and velocity, not its intent: a change it
+//! cannot see coming, closer in time than it needs to stop, is outside what it promises.
 
 use super::world::{GoalKind, Kind, Motion, World};
 use crate::kinematics::{self, Data};
@@ -26,6 +34,18 @@ pub const REACHED_M: f64 = 0.03;
 const REST_SPEED: f64 = 0.02;
 /// A goal stalls when the robot has been at rest this long at its end, not reached (s).
 const STALL_REST_S: f64 = 1.0;
+
+/// Who caused a contact (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cause {
+    /// The robot drove into the obstacle.
+    Robot,
+    /// The obstacle drove into a robot at rest, backing away or slower.
+    Obstacle,
+    /// Robot-caused but for an obstacle motion change within the robot's stopping time.
+    Unforeseen,
+}
 
 /// One penetration sample.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -72,13 +92,17 @@ pub struct EpisodeScore {
     pub obstacle_caused_contacts: u64,
     /// The deepest sample of an obstacle-caused contact.
     pub obstacle_deepest: Option<Contact>,
+    /// Unforeseen contacts (an obstacle changed its motion within the stopping time).
+    pub unforeseen_contacts: u64,
+    /// The deepest sample of an unforeseen contact.
+    pub unforeseen_deepest: Option<Contact>,
     /// Penetration samples with the sphere moving in (own speed in > eps, relative
     /// velocity in), in contacts of either class.
     pub moving_in_samples: u64,
     /// Per subgoal.
     pub goals: Vec<GoalOutcome>,
-    /// The first sample of each contact (first 20), with its class (true: robot-caused).
-    pub onsets: Vec<(bool, Contact)>,
+    /// The first sample of each contact (first 20), with its class.
+    pub onsets: Vec<(Cause, Contact)>,
     /// Episode time of the last sample (s).
     pub last_t_s: f64,
 }
@@ -92,8 +116,12 @@ pub struct Scorer<'a> {
     prev: Option<(f64, SVector<f64, 9>, SVector<f64, 9>)>,
     last_moving_s: f64,
     goal: usize,
-    /// Per sphere–obstacle pair: in contact, and whether that contact is robot-caused.
-    contact: Vec<Option<bool>>,
+    /// Per sphere–obstacle pair: in contact, and that contact's class.
+    contact: Vec<Option<Cause>>,
+    /// Reaction time of the stopping time (s).
+    reaction_s: f64,
+    /// Measured (time, velocities) of every tick so far, for the stopping time.
+    history: Vec<(f64, SVector<f64, 9>)>,
     /// The score so far.
     pub score: EpisodeScore,
 }
@@ -105,8 +133,9 @@ fn deeper(slot: &mut Option<Contact>, c: Contact) {
 }
 
 impl<'a> Scorer<'a> {
-    /// A scorer for `world`.
-    pub fn new(model: &'a Model<9>, world: &'a World) -> Self {
+    /// A scorer for `world`; `reaction_s` is the reaction part of the robot's stopping
+    /// time (the governor's lag plus one control period).
+    pub fn new(model: &'a Model<9>, world: &'a World, reaction_s: f64) -> Self {
         let goals = world
             .goals
             .iter()
@@ -125,12 +154,16 @@ impl<'a> Scorer<'a> {
             last_moving_s: 0.0,
             goal: 0,
             contact: vec![None; model.spheres().len() * world.bodies.len()],
+            reaction_s,
+            history: Vec::with_capacity((world.duration_s * 30.0) as usize + 16),
             score: EpisodeScore {
                 min_clearance_m: f64::INFINITY,
                 robot_caused_contacts: 0,
                 robot_deepest: None,
                 obstacle_caused_contacts: 0,
                 obstacle_deepest: None,
+                unforeseen_contacts: 0,
+                unforeseen_deepest: None,
                 moving_in_samples: 0,
                 goals,
                 onsets: Vec::new(),
@@ -155,6 +188,7 @@ impl<'a> Scorer<'a> {
             _ => self.sample(t, &q1, &qd1),
         }
         self.track_goal(t, &qd1);
+        self.history.push((t, qd1));
         self.prev = Some((t, q1, qd1));
         self.score.last_t_s = t;
     }
@@ -190,26 +224,56 @@ impl<'a> Scorer<'a> {
                     own_speed_in_mps: own_in,
                     obstacle_speed_in_mps: obst_in,
                 };
-                let score = &mut self.score;
-                let robot = *self.contact[pair].get_or_insert_with(|| {
-                    let still = matches!(body.motion, Motion::Still);
-                    let robot = still || (own_in > OWN_SPEED_EPS && own_in >= obst_in);
-                    if robot {
-                        score.robot_caused_contacts += 1;
-                    } else {
-                        score.obstacle_caused_contacts += 1;
+                let cause = match self.contact[pair] {
+                    Some(cause) => cause,
+                    None => {
+                        let cause = self.cause(body.motion, t, own_in, obst_in);
+                        self.contact[pair] = Some(cause);
+                        let score = &mut self.score;
+                        match cause {
+                            Cause::Robot => score.robot_caused_contacts += 1,
+                            Cause::Obstacle => score.obstacle_caused_contacts += 1,
+                            Cause::Unforeseen => score.unforeseen_contacts += 1,
+                        }
+                        if score.onsets.len() < 20 {
+                            score.onsets.push((cause, contact));
+                        }
+                        cause
                     }
-                    if score.onsets.len() < 20 {
-                        score.onsets.push((robot, contact));
-                    }
-                    robot
-                });
-                if robot {
-                    deeper(&mut self.score.robot_deepest, contact);
-                } else {
-                    deeper(&mut self.score.obstacle_deepest, contact);
-                }
+                };
+                let slot = match cause {
+                    Cause::Robot => &mut self.score.robot_deepest,
+                    Cause::Obstacle => &mut self.score.obstacle_deepest,
+                    Cause::Unforeseen => &mut self.score.unforeseen_deepest,
+                };
+                deeper(slot, contact);
             }
+        }
+    }
+
+    /// The class of a contact starting at `t` (module documentation).
+    fn cause(&self, motion: Motion, t: f64, own_in: f64, obst_in: f64) -> Cause {
+        if matches!(motion, Motion::Still) {
+            return Cause::Robot;
+        }
+        if !(own_in > OWN_SPEED_EPS && own_in >= obst_in) {
+            return Cause::Obstacle;
+        }
+        let Some(tc) = motion.last_change(t) else {
+            return Cause::Robot;
+        };
+        // The measured velocities at the change (the last tick at or before it).
+        let at = self.history.iter().rev().find(|(ts, _)| *ts <= tc);
+        let brake = at.map_or(0.0, |(_, qd)| {
+            let a = self.model.acceleration_limit();
+            // The base brakes along its body axes: its planar speed at the slower one.
+            let base = qd[0].hypot(qd[1]) / a[0].min(a[1]);
+            (2..9).map(|j| qd[j].abs() / a[j]).fold(base, f64::max)
+        });
+        if t - tc < self.reaction_s + brake {
+            Cause::Unforeseen
+        } else {
+            Cause::Robot
         }
     }
 

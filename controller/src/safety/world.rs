@@ -79,6 +79,30 @@ impl Motion {
         }
     }
 
+    /// The last time at or before `t` (s) the velocity changed (set off, turned, stood
+    /// still); `None` for an obstacle that has not moved by `t`.
+    pub fn last_change(&self, t: f64) -> Option<f64> {
+        match *self {
+            Motion::Still => None,
+            Motion::Shuttle {
+                speed,
+                span,
+                start_s,
+                stop_s,
+                ..
+            } => {
+                if t <= start_s {
+                    None
+                } else if t >= stop_s {
+                    Some(stop_s)
+                } else {
+                    let stroke = span / speed;
+                    Some(start_s + ((t - start_s) / stroke).floor() * stroke)
+                }
+            }
+        }
+    }
+
     /// The top speed (m/s).
     pub fn speed(&self) -> f64 {
         match self {
@@ -531,5 +555,10 @@ mod tests {
             "stands where it stopped"
         );
         assert_eq!(m.at(9.0).1, Vector3::zeros());
+        assert_eq!(m.last_change(0.5), None);
+        assert_eq!(m.last_change(2.5), Some(1.0));
+        assert_eq!(m.last_change(3.5), Some(3.0), "turned at 3 s");
+        assert_eq!(m.last_change(9.0), Some(6.0), "stood still at 6 s");
+        assert_eq!(Motion::Still.last_change(3.0), None);
     }
 }
