@@ -153,7 +153,7 @@ fn print_trace_row(
         .map(|r| fmt(r.as_slice()))
         .unwrap_or_default();
     eprintln!(
-        "t {:.2} {:?} gov {:.3} lim {:.3} pred {:+.4} true {:+.4} (sphere {} body {}) qd [{}] ref [{}] cmd [{}]",
+        "t {:.2} {:?} gov {:.3} lim {:.3} pred {:+.4} true {:+.4} (sphere {} body {}) qd [{}] ref [{}] cmd [{}] q [{}] rest [{}]",
         row.t_s,
         s.mode,
         c.last_speed_scale,
@@ -164,7 +164,9 @@ fn print_trace_row(
         best.2,
         fmt(&s.qd),
         reference,
-        fmt(&s.cmd)
+        fmt(&s.cmd),
+        fmt(&s.q),
+        fmt(c.governor.predicted_rest.as_slice())
     );
 }
 

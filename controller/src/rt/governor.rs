@@ -96,7 +96,10 @@ pub struct GovernorConfig {
 /// One braking path: joint positions at the sample points.
 #[derive(Debug, Clone, Copy)]
 struct Path {
+    /// Per DoF, the middle of the tube at each sample.
     q: [V; SAMPLES + 1],
+    /// Per DoF, the tube's width at each sample (the lag unknown in [0, `lag_s`]).
+    spread: [V; SAMPLES + 1],
     /// Duration of the path (s).
     t_end: f64,
 }
@@ -123,6 +126,8 @@ pub struct Governor {
     pub evaluations: u32,
     /// Smallest predicted clearance of the braking path (m, before the margin).
     pub predicted_clearance_m: f64,
+    /// Where the last braking path (s = 0) ends: the predicted rest positions.
+    pub predicted_rest: V,
 }
 
 /// Sub-intervals per sample interval over which the base's body-frame travel is rotated
@@ -143,6 +148,7 @@ impl Governor {
             lever: [[0.0; N]; MAX_SPHERES],
             evaluations: 0,
             predicted_clearance_m: f64::INFINITY,
+            predicted_rest: V::zeros(),
         }
     }
 
@@ -177,13 +183,27 @@ impl Governor {
     }
 
     /// The braking path for world command `c` from `q` with drive-frame reference `r`:
-    /// `lag_s` at `r`, one period ramping toward `c` (turned into the body frame at the
+    /// a lag at `r`, one period ramping toward `c` (turned into the body frame at the
     /// current yaw, as the driver gets it), then every DoF ramping to rest at its own
     /// limit. The base's body-frame travel is turned into the world along the path's own
-    /// yaw (a turning chassis drives a curve).
+    /// yaw (a turning chassis drives a curve). The measured motion trails the reference by
+    /// an unknown lag in [0, `lag_s`]: the path is a tube between the two (per DoF, the
+    /// middle and the width at each sample).
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
+        let slow = self.path_with_lag(q, r, c, self.cfg.lag_s, None);
+        let fast = self.path_with_lag(q, r, c, 0.0, Some(slow.t_end));
+        let mut p = slow;
+        for m in 1..=SAMPLES {
+            p.q[m] = (slow.q[m] + fast.q[m]) * 0.5;
+            p.spread[m] = (slow.q[m] - fast.q[m]).abs();
+        }
+        p
+    }
+
+    /// One braking path with the measured motion trailing the reference by `lag` (s),
+    /// sampled over `total` s (default: until every DoF is at rest).
+    fn path_with_lag(&self, q: &V, r: &V, c: &V, lag: f64, total: Option<f64>) -> Path {
         let dt = self.cfg.period_s;
-        let lag = self.cfg.lag_s;
         let yaw0 = q[2];
         let c = to_drive(c, yaw0);
         let mut u1 = V::zeros();
@@ -194,7 +214,7 @@ impl Governor {
                 t_end = t_end.max(dt + u1[j].abs() / self.accel[j]);
             }
         }
-        let total = lag + t_end;
+        let total = total.unwrap_or(lag + t_end);
         // Drive-frame travel of DoF j after t seconds.
         let travel = |j: usize, t: f64| {
             let a = self.accel[j];
@@ -208,6 +228,7 @@ impl Governor {
         };
         let mut p = Path {
             q: [*q; SAMPLES + 1],
+            spread: [V::zeros(); SAMPLES + 1],
             t_end: total,
         };
         let (mut x, mut y) = (q[0], q[1]);
@@ -278,7 +299,10 @@ impl Governor {
                 if o.velocity != Vector3::zeros() {
                     x = x.min(o.shape.translated(&(o.velocity * t)).distance(&p).surface());
                 }
-                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
+                // Half the sphere's travel to the neighbouring samples (the path between
+                // them) and half the tube's width (the lag unknown).
+                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after))
+                    + 0.5 * self.travel(i, &path.spread[m]);
                 let c = x - sp.radius - self.cfg.margin_m - allowance;
                 match floor {
                     None => self.baseline[n] = self.baseline[n].min(c),
@@ -360,11 +384,15 @@ impl Governor {
         let full = self.clamp(v);
         let p1 = self.path(q, &r, &full);
         let p0 = self.path(q, &r, &V::zeros());
+        self.predicted_rest = p0.q[SAMPLES];
         // Per DoF the farthest any sample of either path gets (a scale in between moves
         // each DoF between the two at every instant).
         let reach = V::from_fn(|j, _| {
             (1..=SAMPLES)
-                .map(|m| (p1.q[m][j] - q[j]).abs().max((p0.q[m][j] - q[j]).abs()))
+                .map(|m| {
+                    let far = |p: &Path| (p.q[m][j] - q[j]).abs() + 0.5 * p.spread[m][j];
+                    far(&p1).max(far(&p0))
+                })
                 .fold(0.0, f64::max)
         });
         self.select_pairs(model, obstacles, q, &reach, p1.t_end.max(p0.t_end));
