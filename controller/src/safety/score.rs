@@ -310,3 +310,76 @@ impl<'a> Scorer<'a> {
         self.score
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fabrics::Shape;
+    use crate::safety::world::{Body, Motion};
+
+    fn model() -> Model<9> {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/robot.toml");
+        Model::load(std::path::Path::new(p)).expect("deploy model")
+    }
+
+    /// The base drives along +x at 0.5 m/s into a ball at chassis height that moves as
+    /// `motion` (slowly: the robot is the faster one), until `stop_s`, then stands (5 s in
+    /// all); returns the score.
+    fn drive_into(model: &Model<9>, motion: Motion, stop_s: f64) -> EpisodeScore {
+        let world = World {
+            bodies: vec![Body {
+                kind: Kind::Sphere,
+                shape: Shape::Sphere {
+                    center: Vector3::new(1.5, 0.0, 0.3),
+                    radius: 0.2,
+                },
+                motion,
+            }],
+            base: [0.0; 3],
+            arm: [0.0, -0.28, 1.3, 0.0, 0.0, 0.0],
+            goals: vec![],
+            duration_s: 5.0,
+        };
+        let mut s = Scorer::new(model, &world, 0.24);
+        let mut q = [0.0, 0.0, 0.0, 0.0, -0.28, 1.3, 0.0, 0.0, 0.0];
+        let mut qd = [0.0; 9];
+        qd[0] = 0.5;
+        for k in 0..=125 {
+            let t = k as f64 * 0.04;
+            q[0] = 0.5 * t.min(stop_s);
+            qd[0] = if t < stop_s { 0.5 } else { 0.0 };
+            s.add(t, &q, &qd);
+        }
+        s.finish(5.0)
+    }
+
+    fn creeping(start_s: f64) -> Motion {
+        Motion::Shuttle {
+            dir: -Vector3::x(),
+            speed: 0.01,
+            span: 100.0,
+            start_s,
+            stop_s: f64::INFINITY,
+        }
+    }
+
+    #[test]
+    fn an_obstacle_that_set_off_within_the_stopping_time_makes_the_contact_unforeseen() {
+        let m = model();
+        let still = drive_into(&m, Motion::Still, 5.0);
+        assert!(still.robot_caused_contacts > 0);
+        assert_eq!(still.unforeseen_contacts + still.obstacle_caused_contacts, 0);
+        let onset = still.onsets.first().expect("the robot hits the ball").1.t_s;
+        assert!(onset > 1.0, "contact at {onset} s: too early for the cases below");
+        // Set off 0.1 s before the contact: stopping from 0.5 m/s takes 0.24 + 0.5 s (the
+        // robot stands 0.2 s after the first contact, before that time is up).
+        let stop = onset + 0.2;
+        let late = drive_into(&m, creeping(onset - 0.1), stop);
+        assert_eq!(late.robot_caused_contacts, 0, "{:?}", late.onsets);
+        assert!(late.unforeseen_contacts > 0);
+        // Moving the same way since the start, long before: the robot's doing.
+        let early = drive_into(&m, creeping(0.0), stop);
+        assert_eq!(early.unforeseen_contacts, 0, "{:?}", early.onsets);
+        assert!(early.robot_caused_contacts > 0);
+    }
+}
