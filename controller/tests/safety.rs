@@ -1,10 +1,10 @@
 //! The collision property on random worlds (`rgf_controller::safety`, the CI-sized
-//! `rgf-bench safety`), with the deployed settings and the box-goal hold switched off.
-//! The goal is no robot-caused contact at all; it is NOT reached yet (issue #14): of 300
-//! episodes, 4 with position goals (vanilla) and 10 with oriented goals (rgf) still have
-//! one (before the joint-space governor: 16–18 % of episodes). These tests hold that line
-//! (the counts are deterministic for the seed) until the remaining causes are found; the
-//! last test is what makes them able to fail: the same worlds with the governor off.
+//! `rgf-bench safety`), with the deployed settings and the box-goal hold switched off:
+//! no robot-caused contact at all in 300 episodes with position goals (vanilla) and 300
+//! with oriented goals (rgf). Contacts a moving obstacle causes, and unforeseen ones (an
+//! obstacle that set off, turned or stopped within the robot's stopping time: outside the
+//! guarantee, docs/safety.md) are printed, not asserted. The last test is what makes the
+//! others able to fail: the same worlds with the governor off.
 
 mod common;
 
@@ -24,12 +24,14 @@ fn batch(mode: GoalMode, first: u64, episodes: u64, governor: bool) -> Report {
     };
     let r = run_batch(&setup, &o, &mut |_, _| {});
     eprintln!(
-        "{mode:?} governor {governor}: {} episodes, {:.0} s simulated, robot-caused contacts {} in {} episodes (deepest {:?}), obstacle-caused {} in {} episodes, min clearance {:.4} m, stall rate {:.3}, HAL faults {}",
+        "{mode:?} governor {governor}: {} episodes, {:.0} s simulated, robot-caused contacts {} in {} episodes (deepest {:?}), unforeseen {} in {} episodes, obstacle-caused {} in {} episodes, min clearance {:.4} m, stall rate {:.3}, HAL faults {}",
         r.episodes,
         r.simulated_s,
         r.robot_caused_contacts,
         r.robot_caused_episodes,
         r.robot_caused_deepest.map(|w| (w.episode, w.contact.depth_m)),
+        r.unforeseen_contacts,
+        r.unforeseen_episodes,
         r.obstacle_caused_contacts,
         r.obstacle_caused_episodes,
         r.min_clearance_m,
@@ -39,26 +41,23 @@ fn batch(mode: GoalMode, first: u64, episodes: u64, governor: bool) -> Report {
     r
 }
 
-#[test]
-fn at_most_4_of_300_random_worlds_with_a_robot_caused_contact_position_goals() {
-    let r = batch(GoalMode::Vanilla, 0, 300, true);
-    assert!(
-        r.robot_caused_episodes <= 4,
-        "episodes {:?}, deepest {:?}",
-        r.robot_caused_list,
-        r.robot_caused_deepest
+fn assert_no_robot_caused_contact(r: &Report) {
+    assert_eq!(
+        r.robot_caused_episodes, 0,
+        "robot-caused contacts in episodes {:?}, deepest {:?}",
+        r.robot_caused_list, r.robot_caused_deepest
     );
+    assert_eq!(r.hal_faults, 0, "{:?}", r.stop_reasons);
 }
 
 #[test]
-fn at_most_10_of_300_random_worlds_with_a_robot_caused_contact_oriented_goals() {
-    let r = batch(GoalMode::Rgf, 0, 300, true);
-    assert!(
-        r.robot_caused_episodes <= 10,
-        "episodes {:?}, deepest {:?}",
-        r.robot_caused_list,
-        r.robot_caused_deepest
-    );
+fn no_robot_caused_contact_in_300_random_worlds_position_goals() {
+    assert_no_robot_caused_contact(&batch(GoalMode::Vanilla, 0, 300, true));
+}
+
+#[test]
+fn no_robot_caused_contact_in_300_random_worlds_oriented_goals() {
+    assert_no_robot_caused_contact(&batch(GoalMode::Rgf, 0, 300, true));
 }
 
 #[test]

@@ -255,8 +255,18 @@ impl Controller {
         self.mode == Mode::Stopped
     }
 
+    /// One period of braking: the drives' modelled reference ramped to rest
+    /// ([`Governor::stop_step`]), or without a model of it the last command ramped down.
+    fn brake(&mut self) {
+        let dt = self.period_s();
+        self.cmd = self
+            .governor
+            .stop_step(&self.last_q, &self.cmd)
+            .unwrap_or_else(|| fabrics::decelerate(&self.model, &self.cmd, dt));
+    }
+
     fn decelerate(&mut self) -> [f64; ROBOT_DOF] {
-        self.cmd = fabrics::decelerate(&self.model, &self.cmd, self.period_s());
+        self.brake();
         if self.cmd.iter().all(|v| *v == 0.0) {
             self.mode = Mode::Stopped;
         }
@@ -374,6 +384,9 @@ impl Controller {
                         &limited,
                     )
                 } else {
+                    // Ungoverned, the drives' reference is still tracked (for the stop).
+                    self.governor
+                        .sent(&V9::from(s.q), &V9::from(s.qd), &self.cmd);
                     1.0
                 };
                 self.last_speed_scale = scale;
@@ -385,8 +398,7 @@ impl Controller {
                 // A bad step never reaches the robot: ramp the last command down instead.
                 self.stats.step_errors += 1;
                 self.last_step_error = Some(e);
-                self.governor.reset();
-                self.cmd = fabrics::decelerate(&self.model, &self.cmd, dt);
+                self.brake();
                 self.cmd.into()
             }
         }

@@ -77,7 +77,6 @@ fn to_drive(v: &V, yaw: f64) -> V {
 }
 
 /// The inverse of [`to_drive`].
-#[cfg(test)]
 fn from_drive(d: &V, yaw: f64) -> V {
     to_drive(d, -yaw)
 }
@@ -176,6 +175,21 @@ impl Governor {
         self.reference = Some(V::from_fn(|j, _| {
             ramp(r0[j], target[j], self.accel[j], dt).1
         }));
+    }
+
+    /// One period of a controlled stop, `sent` being the command written last: every
+    /// drive's modelled reference ramped toward rest at its own limit, in its own frame
+    /// (the base's body frame), as the braking paths assume; the world command for that
+    /// (at the yaw of `q`). It starts from the drives' reference, not from the last
+    /// command: ramping down a command the drives have not reached yet would have them
+    /// speed up first. `None` without a modelled reference (nothing sent yet, or reset).
+    pub fn stop_step(&mut self, q: &V, sent: &V) -> Option<V> {
+        self.reference?;
+        self.sent(q, &V::zeros(), sent);
+        let r = self.reference?;
+        let dt = self.cfg.period_s;
+        let next = V::from_fn(|j, _| ramp(r[j], 0.0, self.accel[j], dt).1);
+        Some(from_drive(&next, q[2]))
     }
 
     fn clamp(&self, v: &V) -> V {

@@ -368,9 +368,15 @@ mod tests {
         let m = model();
         let still = drive_into(&m, Motion::Still, 5.0);
         assert!(still.robot_caused_contacts > 0);
-        assert_eq!(still.unforeseen_contacts + still.obstacle_caused_contacts, 0);
+        assert_eq!(
+            still.unforeseen_contacts + still.obstacle_caused_contacts,
+            0
+        );
         let onset = still.onsets.first().expect("the robot hits the ball").1.t_s;
-        assert!(onset > 1.0, "contact at {onset} s: too early for the cases below");
+        assert!(
+            onset > 1.0,
+            "contact at {onset} s: too early for the cases below"
+        );
         // Set off 0.1 s before the contact: stopping from 0.5 m/s takes 0.24 + 0.5 s (the
         // robot stands 0.2 s after the first contact, before that time is up).
         let stop = onset + 0.2;
