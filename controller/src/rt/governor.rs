@@ -95,7 +95,10 @@ pub struct GovernorConfig {
 /// One braking path: joint positions at the sample points.
 #[derive(Debug, Clone, Copy)]
 struct Path {
+    /// Per DoF, the middle of the tube at each sample.
     q: [V; SAMPLES + 1],
+    /// Per DoF, the tube's width at each sample (the lag unknown in [0, `lag_s`]).
+    spread: [V; SAMPLES + 1],
     /// Duration of the path (s).
     t_end: f64,
 }
@@ -108,6 +111,8 @@ pub struct Governor {
     kin: Data<N>,
     accel: V,
     vmax: V,
+    /// The drivers' reference velocity in their own frames (base: body-frame vx, vy, wz,
+    /// which the Dingo driver holds while the chassis turns; arm: per joint).
     reference: Option<V>,
     /// Per active pair: smallest predicted clearance along the braking path (s = 0).
     baseline: [f64; MAX_SPHERES * MAX_OBSTACLES],
@@ -120,7 +125,13 @@ pub struct Governor {
     pub evaluations: u32,
     /// Smallest predicted clearance of the braking path (m, before the margin).
     pub predicted_clearance_m: f64,
+    /// Where the last braking path (s = 0) ends: the predicted rest positions.
+    pub predicted_rest: V,
 }
+
+/// Sub-intervals per sample interval over which the base's body-frame travel is rotated
+/// into the world at the interval's mid-yaw.
+const YAW_SUBSTEPS: usize = 4;
 
 impl Governor {
     /// A governor for `model` (its acceleration and velocity limits).
@@ -136,6 +147,7 @@ impl Governor {
             lever: [[0.0; N]; MAX_SPHERES],
             evaluations: 0,
             predicted_clearance_m: f64::INFINITY,
+            predicted_rest: V::zeros(),
         }
     }
 
@@ -144,32 +156,70 @@ impl Governor {
         self.reference = None;
     }
 
-    /// The modelled reference velocity of the drivers.
+    /// The modelled reference velocity of the drivers, in their frames (base: body-frame
+    /// vx, vy, wz; arm joints).
     pub fn reference(&self) -> Option<&V> {
         self.reference.as_ref()
     }
 
     /// Advances the modelled reference by one period of the drivers ramping toward
     /// `sent`, the command last written (`q`: the measured positions, for the base's yaw).
+    /// The base driver got `sent` turned into its body frame at the yaw of that write and
+    /// ramps its body-frame reference toward it; the reference stays in that frame (it
+    /// turns with the chassis in the world).
     pub fn sent(&mut self, q: &V, qd_measured: &V, sent: &V) {
         let yaw = q[2];
-        let r0 = to_drive(&self.reference.unwrap_or(*qd_measured), yaw);
+        let r0 = self.reference.unwrap_or_else(|| to_drive(qd_measured, yaw));
         let dt = self.cfg.period_s;
         let target = to_drive(&self.clamp(sent), yaw);
-        let r1 = V::from_fn(|j, _| ramp(r0[j], target[j], self.accel[j], dt).1);
-        self.reference = Some(from_drive(&r1, yaw));
+        self.reference = Some(V::from_fn(|j, _| {
+            ramp(r0[j], target[j], self.accel[j], dt).1
+        }));
+    }
+
+    /// One period of a controlled stop, `sent` being the command written last: every
+    /// drive's modelled reference ramped toward rest at its own limit, in its own frame
+    /// (the base's body frame), as the braking paths assume; the world command for that
+    /// (at the yaw of `q`). It starts from the drives' reference, not from the last
+    /// command: ramping down a command the drives have not reached yet would have them
+    /// speed up first. `None` without a modelled reference (nothing sent yet, or reset).
+    pub fn stop_step(&mut self, q: &V, sent: &V) -> Option<V> {
+        self.reference?;
+        self.sent(q, &V::zeros(), sent);
+        let r = self.reference?;
+        let dt = self.cfg.period_s;
+        let next = V::from_fn(|j, _| ramp(r[j], 0.0, self.accel[j], dt).1);
+        Some(from_drive(&next, q[2]))
     }
 
     fn clamp(&self, v: &V) -> V {
         V::from_fn(|j, _| v[j].clamp(-self.vmax[j], self.vmax[j]))
     }
 
-    /// The braking path for command `c` from `q` with reference velocity `r` (world).
+    /// The braking path for world command `c` from `q` with drive-frame reference `r`:
+    /// a lag at `r`, one period ramping toward `c` (turned into the body frame at the
+    /// current yaw, as the driver gets it), then every DoF ramping to rest at its own
+    /// limit. The base's body-frame travel is turned into the world along the path's own
+    /// yaw (a turning chassis drives a curve). The measured motion trails the reference by
+    /// an unknown lag in [0, `lag_s`]: the path is a tube between the two (per DoF, the
+    /// middle and the width at each sample).
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
+        let slow = self.path_with_lag(q, r, c, self.cfg.lag_s, None);
+        let fast = self.path_with_lag(q, r, c, 0.0, Some(slow.t_end));
+        let mut p = slow;
+        for m in 1..=SAMPLES {
+            p.q[m] = (slow.q[m] + fast.q[m]) * 0.5;
+            p.spread[m] = (slow.q[m] - fast.q[m]).abs();
+        }
+        p
+    }
+
+    /// One braking path with the measured motion trailing the reference by `lag` (s),
+    /// sampled over `total` s (default: until every DoF is at rest).
+    fn path_with_lag(&self, q: &V, r: &V, c: &V, lag: f64, total: Option<f64>) -> Path {
         let dt = self.cfg.period_s;
-        let lag = self.cfg.lag_s;
-        let yaw = q[2];
-        let (r, c) = (to_drive(r, yaw), to_drive(c, yaw));
+        let yaw0 = q[2];
+        let c = to_drive(c, yaw0);
         let mut u1 = V::zeros();
         let mut t_end = dt;
         for j in 0..N {
@@ -178,24 +228,42 @@ impl Governor {
                 t_end = t_end.max(dt + u1[j].abs() / self.accel[j]);
             }
         }
-        let total = lag + t_end;
+        let total = total.unwrap_or(lag + t_end);
+        // Drive-frame travel of DoF j after t seconds.
+        let travel = |j: usize, t: f64| {
+            let a = self.accel[j];
+            let tr = (t - lag).max(0.0);
+            r[j] * t.min(lag)
+                + if tr <= dt {
+                    ramp(r[j], c[j], a, tr).0
+                } else {
+                    ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
+                }
+        };
         let mut p = Path {
             q: [*q; SAMPLES + 1],
+            spread: [V::zeros(); SAMPLES + 1],
             t_end: total,
         };
+        let (mut x, mut y) = (q[0], q[1]);
+        let (mut bx, mut by) = (0.0, 0.0);
+        let h = total / (SAMPLES * YAW_SUBSTEPS) as f64;
         for m in 1..=SAMPLES {
+            for k in 1..=YAW_SUBSTEPS {
+                let t = h * ((m - 1) * YAW_SUBSTEPS + k) as f64;
+                let (nx, ny) = (travel(0, t), travel(1, t));
+                let mid = yaw0 + travel(2, t - 0.5 * h);
+                let (sn, cs) = mid.sin_cos();
+                let (dx, dy) = (nx - bx, ny - by);
+                x += cs * dx - sn * dy;
+                y += sn * dx + cs * dy;
+                (bx, by) = (nx, ny);
+            }
             let t = total * m as f64 / SAMPLES as f64;
-            let tr = (t - lag).max(0.0);
-            let d = V::from_fn(|j, _| {
-                let a = self.accel[j];
-                r[j] * t.min(lag)
-                    + if tr <= dt {
-                        ramp(r[j], c[j], a, tr).0
-                    } else {
-                        ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
-                    }
-            });
-            p.q[m] = q + from_drive(&d, yaw);
+            let mut qm = q + V::from_fn(|j, _| if j < 2 { 0.0 } else { travel(j, t) });
+            qm[0] = x;
+            qm[1] = y;
+            p.q[m] = qm;
         }
         p
     }
@@ -245,7 +313,10 @@ impl Governor {
                 if o.velocity != Vector3::zeros() {
                     x = x.min(o.shape.translated(&(o.velocity * t)).distance(&p).surface());
                 }
-                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
+                // Half the sphere's travel to the neighbouring samples (the path between
+                // them) and half the tube's width (the lag unknown).
+                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after))
+                    + 0.5 * self.travel(i, &path.spread[m]);
                 let c = x - sp.radius - self.cfg.margin_m - allowance;
                 match floor {
                     None => self.baseline[n] = self.baseline[n].min(c),
@@ -310,10 +381,11 @@ impl Governor {
         // The braking paths start from the modelled reference, or from the measured
         // velocity where that is faster the same way (the drives trail their reference
         // and the model can be off: never assume a slower robot than the one measured).
-        let r0 = self.reference.unwrap_or(*qd);
+        let qd_drive = to_drive(qd, q[2]);
+        let r0 = self.reference.unwrap_or(qd_drive);
         let r = V::from_fn(|j, _| {
-            if r0[j] * qd[j] > 0.0 && qd[j].abs() > r0[j].abs() {
-                qd[j]
+            if r0[j] * qd_drive[j] > 0.0 && qd_drive[j].abs() > r0[j].abs() {
+                qd_drive[j]
             } else {
                 r0[j]
             }
@@ -326,11 +398,15 @@ impl Governor {
         let full = self.clamp(v);
         let p1 = self.path(q, &r, &full);
         let p0 = self.path(q, &r, &V::zeros());
+        self.predicted_rest = p0.q[SAMPLES];
         // Per DoF the farthest any sample of either path gets (a scale in between moves
         // each DoF between the two at every instant).
         let reach = V::from_fn(|j, _| {
             (1..=SAMPLES)
-                .map(|m| (p1.q[m][j] - q[j]).abs().max((p0.q[m][j] - q[j]).abs()))
+                .map(|m| {
+                    let far = |p: &Path| (p.q[m][j] - q[j]).abs() + 0.5 * p.spread[m][j];
+                    far(&p1).max(far(&p0))
+                })
                 .fold(0.0, f64::max)
         });
         self.select_pairs(model, obstacles, q, &reach, p1.t_end.max(p0.t_end));
@@ -384,7 +460,7 @@ mod tests {
 
     /// Closed loop for `secs`: every 40 ms the governor scales the wanted command `want`;
     /// in between, every DoF's drive ramps toward the scaled command at `model`'s limits
-    /// times `drive_factor` (1 ms steps, body frame for the base). Returns the smallest
+    /// times `drive_factor` (1 ms steps; the base's reference `r` in its body frame). Returns the smallest
     /// clearance between any sphere and `obstacle` along the way.
     fn closed_loop(want: V, obstacle: Shape, drive_factor: f64, governed: bool) -> f64 {
         let secs = 6.0;
@@ -418,14 +494,15 @@ mod tests {
             .fold(f64::INFINITY, f64::min);
         eprintln!("start: tool at {:?}, clearance {start:.3} m", ee.as_slice());
         for _ in 0..(secs / 0.04) as usize {
-            let s = g.scale(&m, &obs, &q, &r, &sent, &want);
+            let s = g.scale(&m, &obs, &q, &from_drive(&r, q[2]), &sent, &want);
             let s = if governed { s } else { 1.0 };
             sent = want * s;
+            // The base driver turns the command into its body frame once per write and
+            // ramps its body-frame reference toward it (which turns with the chassis).
+            let cd = to_drive(&g.clamp(&sent), q[2]);
             for _ in 0..40 {
-                let (rd, cd) = (to_drive(&r, q[2]), to_drive(&g.clamp(&sent), q[2]));
-                let next = V::from_fn(|j, _| ramp(rd[j], cd[j], accel[j], 0.001).1);
-                r = from_drive(&next, q[2]);
-                q += r * 0.001;
+                r = V::from_fn(|j, _| ramp(r[j], cd[j], accel[j], 0.001).1);
+                q += from_drive(&r, q[2]) * 0.001;
                 kinematics::forward(&m, &mut kin, &q, &V::zeros());
                 kinematics::spheres(&m, &mut kin);
                 for (i, sp) in m.spheres().iter().enumerate() {

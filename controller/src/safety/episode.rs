@@ -47,9 +47,34 @@ pub fn thread_cpu_s() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
+/// One tick as the controller saw it, for tracing an episode (`rgf-bench safety --show
+/// --trace`).
+#[derive(Debug, Clone, Copy)]
+pub struct TraceRow<'a> {
+    /// Episode time of the tick (s).
+    pub t_s: f64,
+    /// The tick's telemetry (measured state, command sent).
+    pub telemetry: &'a Telemetry,
+    /// The controller after the tick (governor and limit factors, obstacles).
+    pub controller: &'a Controller,
+}
+
 /// Runs `world` with `ctrl` (built from `setup`, possibly with changed settings) on a mock
 /// HAL seeded with `hal_seed`.
-pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) -> EpisodeResult {
+pub fn run(setup: &Setup, ctrl: Controller, world: &World, hal_seed: u64) -> EpisodeResult {
+    run_traced(setup, ctrl, world, hal_seed, &mut |_| {})
+}
+
+/// [`run`], calling `trace` once per tick.
+pub fn run_traced(
+    setup: &Setup,
+    mut ctrl: Controller,
+    world: &World,
+    hal_seed: u64,
+    trace: &mut dyn FnMut(&TraceRow<'_>),
+) -> EpisodeResult {
+    let rt = &setup.loaded.config.rt;
+    let reaction_s = rt.braking_lag_s + 1.0 / rt.rate_hz;
     let mut hal = setup.hal.clone();
     hal.mock.seed = hal_seed;
     hal.mock.arm.initial_positions = world.arm;
@@ -61,7 +86,7 @@ pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) ->
         .err();
     if let Some(e) = setup_err {
         return EpisodeResult {
-            score: Scorer::new(&setup.model, world).finish(0.0),
+            score: Scorer::new(&setup.model, world, reaction_s).finish(0.0),
             stop_reason: format!("mock HAL did not start: {e}"),
             sim_s: 0.0,
             cpu_s: 0.0,
@@ -76,7 +101,7 @@ pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) ->
     let (_tx, mut rx) = inputs.split();
     let mut tq: Queue<Telemetry, 4> = Queue::new();
     let (mut ttx, mut trx) = tq.split();
-    let mut scorer = Scorer::new(&setup.model, world);
+    let mut scorer = Scorer::new(&setup.model, world, reaction_s);
     let mut score_cpu = 0.0;
     let mut seq = 0u64;
     let cpu0 = thread_cpu_s();
@@ -86,6 +111,11 @@ pub fn run(setup: &Setup, mut ctrl: Controller, world: &World, hal_seed: u64) ->
             let s0 = thread_cpu_s();
             while let Some(s) = trx.dequeue() {
                 scorer.add(ep_t(s.now), &s.q, &s.qd);
+                trace(&TraceRow {
+                    t_s: ep_t(s.now),
+                    telemetry: &s,
+                    controller: c,
+                });
             }
             score_cpu += thread_cpu_s() - s0;
             let t = ep_t(now);
