@@ -84,6 +84,7 @@ impl Setup {
             c.input,
         )
         .with_command_limits(self.command_limits())
+        .with_heartbeat(self.hal.operator.heartbeat_timeout())
     }
 
     /// The effective command limits: `[dingo] max_velocity` (both base drivers check it,

@@ -130,6 +130,12 @@ pub fn tick() {
     TICKS.fetch_add(1, Ordering::Relaxed);
 }
 
+/// An operator resumed by other means than SIGUSR1 (the ROS 2 resume service): the same
+/// path, the fault marker is removed and [`take_resume`] reports it.
+pub fn request_resume() {
+    RESUME_REQUEST.store(true, Ordering::SeqCst);
+}
+
 /// Whether an operator resumed since the last call (RT-safe).
 pub fn take_resume() -> bool {
     RESUMED.swap(false, Ordering::AcqRel)

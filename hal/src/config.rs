@@ -4,6 +4,9 @@
 
 use serde::Deserialize;
 
+mod operator;
+pub use operator::OperatorConfig;
+
 /// Error loading or validating the configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -262,6 +265,8 @@ pub struct HalConfig {
     pub kinova: KinovaConfig,
     /// Mock HAL.
     pub mock: MockConfig,
+    /// The operator's safety inputs (e-stop, heartbeat, arm fault, services).
+    pub operator: OperatorConfig,
 }
 
 fn check(e: &mut Vec<ConfigError>, ok: bool, field: &'static str, reason: impl Into<String>) {
@@ -673,6 +678,7 @@ impl HalConfig {
             "must be > 0",
         );
         self.physical_ranges(e);
+        self.operator.check(e);
         errs
     }
 

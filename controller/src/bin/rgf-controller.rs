@@ -581,6 +581,22 @@ fn print_report(r: &LoopReport) {
         ),
         None => println!("no subgoal given: the robot held still"),
     }
+    for s in &r.operator.stops {
+        println!(
+            "operator stop: {} ({}) at {:.3} s · zero after {} (ramp bound {:.3} s from {:.3}) · {}",
+            s.cause,
+            s.input,
+            s.asserted_at_s,
+            s.to_zero_s
+                .map(|z| format!("{z:.3} s"))
+                .unwrap_or_else(|| "never".into()),
+            s.ramp_bound_s,
+            s.speed_at_assertion,
+            s.resumed_after_s
+                .map(|z| format!("resumed after {z:.2} s"))
+                .unwrap_or_else(|| "not resumed".into()),
+        );
+    }
     if r.rejected_inputs + r.step_errors + r.write_errors > 0 {
         println!(
             "rejected inputs {} · fabric step errors {} · HAL write errors {}",
@@ -658,6 +674,7 @@ fn drive_ros<R: Robot, C: Clock>(
         fixed_subgoal: args.subgoal,
         fixed_validity_s: CLI_SUBGOAL_VALIDITY_S,
         diagnostics_period_s: 0.5,
+        operator: setup.hal.operator.clone(),
     };
     let mut inputs: Queue<Input, { rgf_controller::rt::input::INPUT_QUEUE }> = Queue::new();
     let (mut tx, mut rx) = inputs.split();

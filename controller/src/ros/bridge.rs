@@ -15,6 +15,7 @@ use super::msgs::rgf::{CollisionSpheres, ObstacleArray, Subgoal as SubgoalMsg};
 use super::msgs::sensor_msgs::JointState;
 use super::msgs::std_msgs::Header;
 use super::node::{qos, RosNode};
+use super::operator::{OperatorCounters, OperatorLink};
 use super::topics;
 use crate::kinematics::{self, Data};
 use crate::model::Model;
@@ -49,6 +50,8 @@ pub struct BridgeConfig {
     pub fixed_validity_s: f64,
     /// Diagnostics period (s); also sent at once on every mode change.
     pub diagnostics_period_s: f64,
+    /// The operator's safety inputs (`hal.toml` `[operator]`).
+    pub operator: rgf_hal::config::OperatorConfig,
 }
 
 /// Subgoal latency (publish stamp → bridge receipt), µs.
@@ -97,6 +100,8 @@ pub struct BridgeReport {
     /// The drivers' topics (`--hal dingo-kinova`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hardware: Option<HwCounters>,
+    /// The operator's inputs and services.
+    pub operator: OperatorCounters,
 }
 
 fn kv(key: &str, value: impl ToString) -> KeyValue {
@@ -112,6 +117,7 @@ fn mode_name(m: Mode) -> &'static str {
         Mode::Holding => "holding",
         Mode::Stopping => "stopping",
         Mode::Stopped => "stopped",
+        Mode::Halted => "halted",
     }
 }
 
@@ -163,6 +169,7 @@ struct Bridge<'m> {
     spheres_pub: ros2_client::Publisher<CollisionSpheres>,
     diag_pub: ros2_client::Publisher<DiagnosticArray>,
     hw: HwBridge,
+    operator: OperatorLink,
     counters: Counters,
     latency: Histogram,
     last_seq: Option<u64>,
@@ -194,6 +201,7 @@ impl<'m> Bridge<'m> {
         }
         let mut node = RosNode::new(&cfg.namespace, "rgf_controller", cfg.domain_id)?;
         let hw = HwBridge::new(&mut node, hw)?;
+        let operator = OperatorLink::new(&mut node, &cfg.operator)?;
         let subgoal_sub = match cfg.fixed_subgoal {
             None => Some(node.subscription::<SubgoalMsg>(topics::SUBGOAL, qos::reliable(10))?),
             Some(_) => None,
@@ -219,6 +227,7 @@ impl<'m> Bridge<'m> {
             spheres_pub: node.publisher(topics::COLLISION_SPHERES, qos::sensor(1))?,
             diag_pub: node.publisher(topics::DIAGNOSTICS, qos::reliable(10))?,
             hw,
+            operator,
             _node: node,
             subgoal_sub,
             obstacles_sub,
@@ -251,6 +260,7 @@ impl<'m> Bridge<'m> {
             publish_errors: self.publish_errors,
             first_subgoal_s: self.first_subgoal_s,
             hardware: (!self.hw.is_empty()).then(|| self.hw.counters()),
+            operator: self.operator.counters.clone(),
         }
     }
 
@@ -279,6 +289,7 @@ impl<'m> Bridge<'m> {
         while !done.load(Ordering::Acquire) {
             let _ = poll.poll(&mut events, Some(Duration::from_millis(4)));
             self.hw.spin(loop_now);
+            self.operator.spin(tx, loop_now);
             self.take_inputs(tx, loop_now);
             self.send_fixed(tx, loop_now);
             self.publish_telemetry(tel, loop_now, false);
@@ -460,11 +471,21 @@ impl<'m> Bridge<'m> {
         };
         self.last_mode = Some(t.mode);
         self.last_diag = Some(Instant::now());
+        let halted;
         let (level, message) = match t.mode {
             Mode::Running => (DiagnosticStatus::OK, "running: tracking a fresh subgoal"),
             Mode::Holding => (DiagnosticStatus::WARN, "holding: no fresh subgoal"),
             Mode::Stopping => (DiagnosticStatus::ERROR, "stopping"),
             Mode::Stopped => (DiagnosticStatus::ERROR, "stopped"),
+            Mode::Halted => {
+                halted = format!(
+                    "halted: {} ({}); ramped to zero, call {} to move again",
+                    t.halt.map(|c| c.to_string()).unwrap_or_default(),
+                    t.halt.map(|c| c.input()).unwrap_or_default(),
+                    self.cfg.operator.resume_service
+                );
+                (DiagnosticStatus::ERROR, halted.as_str())
+            }
         };
         let lat = Latency::of(&self.latency);
         let mut values = vec![
@@ -482,7 +503,14 @@ impl<'m> Bridge<'m> {
             kv("subgoal_latency_p99_us", lat.p99_us),
             kv("subgoal_latency_max_us", lat.max_us),
             kv("rejected_total", self.counters.rejected()),
+            kv(
+                "halt_cause",
+                t.halt.map(|c| c.to_string()).unwrap_or_default(),
+            ),
         ];
+        if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(&self.operator.counters) {
+            values.extend(m.into_iter().map(|(k, v)| kv(&format!("operator.{k}"), v)));
+        }
         if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(&self.counters) {
             values.extend(m.into_iter().map(|(k, v)| kv(&k, v)));
         }

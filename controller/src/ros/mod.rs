@@ -19,12 +19,19 @@
 //! `trajectory_msgs/JointTrajectory` or `std_msgs/Float64MultiArray` out (reliable), and
 //! with `base.driver = "cmd_vel"` `geometry_msgs/Twist` out (reliable) and
 //! `nav_msgs/Odometry` in (best effort).
+//!
+//! Always, the operator's safety inputs ([`operator`], names from `hal.toml` `[operator]`):
+//! the e-stop `std_msgs/Bool` in (latched or best effort), an optional heartbeat
+//! (`std_msgs/Header`) in, ros2_kortex's fault state `example_interfaces/Bool` in, and the
+//! `std_srvs/srv/Trigger` services `pause`, `resume` and `reset_fault` (the last forwarded
+//! to ros2_kortex's `example_interfaces/srv/Trigger` `reset_fault`).
 
 pub mod bridge;
 pub mod convert;
 pub mod hw;
 pub mod msgs;
 pub mod node;
+pub mod operator;
 
 /// The mio (1.x) that ros2-client's subscriptions register with.
 pub use mio;

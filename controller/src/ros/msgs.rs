@@ -35,6 +35,9 @@ macro_rules! ros_type {
     };
 }
 
+mod safety;
+pub use safety::{example_interfaces, std_srvs};
+
 /// `builtin_interfaces/Time` and `Duration`.
 pub mod builtin {
     use super::*;
@@ -105,6 +108,7 @@ pub mod builtin {
 
 /// `std_msgs`.
 pub mod std_msgs {
+    pub use super::safety::StdBool as Bool;
     use super::*;
 
     /// `std_msgs/Header`.

@@ -4,10 +4,11 @@
 use super::msgs::RosType;
 use ros2_client::dds::rustdds::Topic;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+pub use ros2_client::service::{Client, Server};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile,
 };
-pub use ros2_client::{Publisher, Subscription};
+pub use ros2_client::{Publisher, ServiceMapping, Subscription};
 use std::time::Duration;
 
 /// `ROS_DOMAIN_ID` from the environment (ros2-client does not read it), else `default`.
@@ -177,5 +178,44 @@ impl RosNode {
         self.node
             .create_subscription::<T>(&t, Some(qos))
             .map_err(|e| format!("subscription {topic}: {e:?}"))
+    }
+
+    /// A service server `name` of type `package/srv/type_name` (relative to the namespace
+    /// unless it starts with `/`), reliable.
+    pub fn server<Req, Resp>(
+        &mut self,
+        name: &str,
+        package: &str,
+        type_name: &str,
+        mapping: ServiceMapping,
+    ) -> Result<Server<Req, Resp>, String>
+    where
+        Req: ros2_client::Message + Clone + 'static,
+        Resp: ros2_client::Message + 'static,
+    {
+        let n = self.name(name)?;
+        let t = ros2_client::ServiceTypeName::new(package, type_name);
+        self.node
+            .create_server::<Req, Resp>(mapping, &n, &t, qos::reliable(10), qos::reliable(10))
+            .map_err(|e| format!("service {name}: {e:?}"))
+    }
+
+    /// A client of the service `name` (see [`RosNode::server`]).
+    pub fn client<Req, Resp>(
+        &mut self,
+        name: &str,
+        package: &str,
+        type_name: &str,
+        mapping: ServiceMapping,
+    ) -> Result<Client<Req, Resp>, String>
+    where
+        Req: ros2_client::Message + Clone + 'static,
+        Resp: ros2_client::Message + 'static,
+    {
+        let n = self.name(name)?;
+        let t = ros2_client::ServiceTypeName::new(package, type_name);
+        self.node
+            .create_client::<Req, Resp>(mapping, &n, &t, qos::reliable(10), qos::reliable(10))
+            .map_err(|e| format!("service client {name}: {e:?}"))
     }
 }

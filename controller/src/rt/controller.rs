@@ -6,6 +6,7 @@ use super::config::{InputConfig, LoopConfig};
 use super::governor::{Governor, GovernorConfig};
 use super::input::{check_obstacles, check_subgoal, Input, InputLimits, Subgoal};
 use super::limits::CommandLimits;
+use super::operator::{HaltCause, OperatorGate};
 use super::sources::ObstacleSources;
 use super::stats::LoopStats;
 use crate::fabrics::{self, Fabric, FabricData, Goal, Obstacles, State, StepError};
@@ -28,6 +29,9 @@ pub enum Mode {
     Stopping,
     /// At rest, commanding zero.
     Stopped,
+    /// Halted by an operator input (e-stop, heartbeat lost, arm fault, pause): ramping to
+    /// zero at the acceleration limits, then zero, until resumed.
+    Halted,
 }
 
 /// Why the loop stopped.
@@ -100,6 +104,8 @@ pub struct Controller {
     ee_measured: nalgebra::Vector3<f64>,
     /// Paused by the operator (after a fault): subgoals are ignored, the robot holds.
     paused: bool,
+    /// The operator's safety inputs (e-stop, heartbeat, arm fault, pause/resume).
+    pub operator: OperatorGate,
 }
 
 impl Controller {
@@ -149,7 +155,20 @@ impl Controller {
             governor,
             ee_measured: nalgebra::Vector3::zeros(),
             paused: false,
+            operator: OperatorGate::new(None),
         }
+    }
+
+    /// The same controller, requiring an operator heartbeat at least every
+    /// `heartbeat_timeout_s` (`hal.toml` `[operator]`; `None` = not required).
+    pub fn with_heartbeat(mut self, heartbeat_timeout_s: Option<f64>) -> Self {
+        self.operator = OperatorGate::new(heartbeat_timeout_s);
+        self
+    }
+
+    /// Why an operator input halted the controller, if it is halted.
+    pub fn halted(&self) -> Option<HaltCause> {
+        self.operator.halted()
     }
 
     /// The same controller, its commands kept inside `limits` (the drivers'; see
@@ -217,6 +236,9 @@ impl Controller {
     pub fn handle(&mut self, now: Time, input: Input) {
         match input {
             Input::Subgoal(_) if self.paused => self.stats.paused_subgoals += 1,
+            Input::Subgoal(_) if self.operator.halted().is_some() => {
+                self.operator.halted_subgoals += 1
+            }
             Input::Subgoal(s) => match check_subgoal(&s, now, self.last_seq, &self.input_limits) {
                 Ok(()) => {
                     self.last_seq = Some(s.seq);
@@ -229,6 +251,17 @@ impl Controller {
                 _ => self.stats.rejected_inputs += 1,
             },
             Input::Stop => self.begin_stop(StopReason::Requested),
+            Input::Operator { at, command } => {
+                let accel: [f64; ROBOT_DOF] = (*self.model.acceleration_limit()).into();
+                let cmd: [f64; ROBOT_DOF] = self.cmd.into();
+                if self.operator.apply(at, command, &cmd, &accel) {
+                    // A resume also ends a pause after a fault (the operator has looked).
+                    self.paused = false;
+                }
+                if self.operator.halted().is_some() {
+                    self.subgoal = None;
+                }
+            }
         }
     }
 
@@ -283,7 +316,10 @@ impl Controller {
                 return self.cmd.into();
             }
             Mode::Stopping => return self.decelerate(),
-            Mode::Running | Mode::Holding => {}
+            Mode::Running | Mode::Holding | Mode::Halted => {}
+        }
+        if let Some(cmd) = self.operator_halt(now) {
+            return cmd;
         }
         let Ok(s) = state else {
             return self.decelerate();
@@ -387,6 +423,22 @@ impl Controller {
                 self.cmd.into()
             }
         }
+    }
+
+    /// An operator halt: the ramp to zero at the acceleration limits (as the loop's
+    /// stop), then zero; `None` when not halted.
+    fn operator_halt(&mut self, now: Time) -> Option<[f64; ROBOT_DOF]> {
+        let accel: [f64; ROBOT_DOF] = (*self.model.acceleration_limit()).into();
+        let cmd: [f64; ROBOT_DOF] = self.cmd.into();
+        self.operator.check(now, &cmd, &accel);
+        self.operator.halted()?;
+        self.mode = Mode::Halted;
+        self.subgoal = None;
+        self.governor.reset();
+        self.cmd = fabrics::decelerate(&self.model, &self.cmd, self.period_s());
+        let out: [f64; ROBOT_DOF] = self.cmd.into();
+        self.operator.after_command(now, &out);
+        Some(out)
     }
 
     /// Ages the obstacle sources and merges the fresh ones into the fabric's set, nearest

@@ -70,6 +70,13 @@ pub enum Input {
     Obstacles(ObstacleSet),
     /// Stop: controlled deceleration, then leave the loop.
     Stop,
+    /// An operator safety input, received (by the bridge) at `at` on the loop clock.
+    Operator {
+        /// When it was received.
+        at: Time,
+        /// What.
+        command: super::operator::OperatorCommand,
+    },
 }
 
 /// Why an input was refused.

@@ -9,6 +9,7 @@ pub mod controller;
 pub mod governor;
 pub mod input;
 pub mod limits;
+pub mod operator;
 pub mod run;
 pub mod sources;
 pub mod stats;
@@ -16,5 +17,8 @@ pub mod stats;
 pub use controller::{Controller, Mode, StopReason};
 pub use input::{Input, ObstacleSet, Subgoal};
 pub use limits::CommandLimits;
-pub use run::{loop_body, run_loop, BodyOutcome, LoopReport, RunOptions, Telemetry};
+pub use operator::{HaltCause, HaltRecord, OperatorCommand, OperatorGate};
+pub use run::{
+    loop_body, run_loop, BodyOutcome, LoopReport, OperatorReport, RunOptions, Telemetry,
+};
 pub use sources::{ObstacleSources, Source, MAX_PEERS};

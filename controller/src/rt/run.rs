@@ -4,6 +4,7 @@
 
 use super::controller::{Controller, Mode, StopReason};
 use super::input::Input;
+use super::operator::{HaltCause, HaltRecord};
 use heapless::spsc::{Consumer, Producer};
 use rgf_hal::error::Error as _;
 use rgf_hal::{Clock, ErrorKind, Robot, RobotState, Time, ROBOT_DOF};
@@ -27,6 +28,24 @@ pub struct Telemetry {
     pub min_clearance: f64,
     /// Mode.
     pub mode: Mode,
+    /// Why halted by an operator input, if halted.
+    pub halt: Option<HaltCause>,
+}
+
+/// The operator inputs' part of the report.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct OperatorReport {
+    /// Every operator stop (the first 16): cause, input, time from assertion to a zero
+    /// command against the acceleration-limited ramp, resume.
+    pub stops: Vec<HaltRecord>,
+    /// Stops beyond the recorded ones.
+    pub unrecorded_stops: u64,
+    /// Resume requests refused (an input still asserted).
+    pub resumes_refused: u64,
+    /// Subgoals dropped while halted.
+    pub halted_subgoals: u64,
+    /// Halted at the end, and why.
+    pub halted_at_end: Option<HaltCause>,
 }
 
 /// What a finished loop reports.
@@ -73,6 +92,8 @@ pub struct LoopReport {
     pub write_errors: u64,
     /// Simulated (true) or wall-clock time.
     pub sim_time: bool,
+    /// Operator stops (e-stop, heartbeat, arm fault, pause) and resumes.
+    pub operator: OperatorReport,
 }
 
 /// Options of one loop run.
@@ -179,6 +200,7 @@ pub fn run_loop<R: Robot, C: Clock>(
                 ee: [ee.x, ee.y, ee.z],
                 min_clearance: ctrl.data.min_clearance,
                 mode: ctrl.mode(),
+                halt: ctrl.halted(),
             };
             if tx.enqueue(sample).is_err() {
                 ctrl.stats.telemetry_dropped += 1;
@@ -232,5 +254,12 @@ pub fn run_loop<R: Robot, C: Clock>(
         step_errors: s.step_errors,
         write_errors,
         sim_time: opts.sim_time,
+        operator: OperatorReport {
+            stops: ctrl.operator.records().to_vec(),
+            unrecorded_stops: ctrl.operator.unrecorded,
+            resumes_refused: ctrl.operator.resumes_refused,
+            halted_subgoals: ctrl.operator.halted_subgoals,
+            halted_at_end: ctrl.halted(),
+        },
     }
 }
