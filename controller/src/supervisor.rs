@@ -196,7 +196,10 @@ fn watch(notifier: Option<Notifier>) {
         if RESUME_REQUEST.swap(false, Ordering::SeqCst) {
             if let Some(m) = &s.fault_marker {
                 match m.clear() {
-                    Ok(_) => eprintln!("resumed by the operator; {} removed", m.path().display()),
+                    Ok(true) => {
+                        eprintln!("resumed by the operator; {} removed", m.path().display())
+                    }
+                    Ok(false) => eprintln!("resumed by the operator"),
                     Err(e) => eprintln!("error: {e}"),
                 }
             }

@@ -134,7 +134,10 @@ impl RosNode {
                 None => Name::new("/", abs),
             }
         } else {
-            Name::new(&self.namespace, topic)
+            match topic.rsplit_once('/') {
+                Some((ns, base)) => Name::new(&format!("{}/{ns}", self.namespace), base),
+                None => Name::new(&self.namespace, topic),
+            }
         };
         r.map_err(|e| format!("topic name {topic}: {e:?}"))
     }

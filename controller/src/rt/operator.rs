@@ -95,7 +95,6 @@ pub struct OperatorGate {
     arm_fault: bool,
     heartbeat_lost: bool,
     last_heartbeat: Option<Time>,
-    started: Option<Time>,
     /// The active halt (index into `records`, or the unrecorded one).
     halt: Option<(HaltCause, Time)>,
     current: Option<usize>,
@@ -117,7 +116,6 @@ impl OperatorGate {
             arm_fault: false,
             heartbeat_lost: false,
             last_heartbeat: None,
-            started: None,
             halt: None,
             current: None,
             records: heapless::Vec::new(),
@@ -127,9 +125,16 @@ impl OperatorGate {
         }
     }
 
-    /// Why halted, if halted.
+    /// Why halted, if halted. With a heartbeat required, the controller also waits for
+    /// the first one (not a stop: nothing moved yet, so it is not recorded, and the first
+    /// heartbeat ends the wait without a resume).
     pub fn halted(&self) -> Option<HaltCause> {
-        self.halt.map(|(c, _)| c)
+        self.halt.map(|(c, _)| c).or(self.waiting_for_heartbeat())
+    }
+
+    fn waiting_for_heartbeat(&self) -> Option<HaltCause> {
+        (self.heartbeat_timeout_s.is_some() && self.last_heartbeat.is_none())
+            .then_some(HaltCause::HeartbeatLost)
     }
 
     /// Whether an input is asserted now (a resume would be refused).
@@ -141,7 +146,7 @@ impl OperatorGate {
         } else if self.heartbeat_lost {
             Some(HaltCause::HeartbeatLost)
         } else {
-            None
+            self.waiting_for_heartbeat()
         }
     }
 
@@ -195,11 +200,9 @@ impl OperatorGate {
 
     /// Per tick, before the command: the heartbeat's age.
     pub fn check(&mut self, now: Time, cmd: &[f64; ROBOT_DOF], accel: &[f64; ROBOT_DOF]) {
-        let started = *self.started.get_or_insert(now);
-        let Some(timeout) = self.heartbeat_timeout_s else {
+        let (Some(timeout), Some(last)) = (self.heartbeat_timeout_s, self.last_heartbeat) else {
             return;
         };
-        let last = self.last_heartbeat.unwrap_or(started);
         if !self.heartbeat_lost && now.secs_since(last) > timeout {
             self.heartbeat_lost = true;
             self.trigger(HaltCause::HeartbeatLost, now, cmd, accel);
@@ -304,12 +307,17 @@ mod tests {
     }
 
     #[test]
-    fn no_heartbeat_at_all_is_a_loss() {
+    fn before_the_first_heartbeat_the_robot_waits_without_a_stop_record() {
         let mut g = OperatorGate::new(Some(0.5));
         let z = [0.0; ROBOT_DOF];
         g.check(t(10.0), &z, &A);
-        g.check(t(10.6), &z, &A);
         assert_eq!(g.halted(), Some(HaltCause::HeartbeatLost));
+        assert!(!g.apply(t(10.1), OperatorCommand::Resume, &z, &A));
+        g.apply(t(10.2), OperatorCommand::Heartbeat, &z, &A);
+        g.check(t(10.3), &z, &A);
+        assert_eq!(g.halted(), None);
+        assert!(g.records().is_empty());
+        assert_eq!(OperatorGate::new(None).halted(), None);
     }
 
     #[test]
