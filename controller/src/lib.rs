@@ -9,6 +9,7 @@ pub mod app;
 pub mod config;
 pub mod fabrics;
 pub mod fault_marker;
+pub mod fuzzing;
 pub mod golden;
 pub mod kinematics;
 pub mod model;

@@ -39,6 +39,7 @@ pub mod cmd_vel;
 pub mod config;
 pub mod dingo;
 pub mod error;
+pub mod fuzzing;
 pub mod kinova;
 pub mod mecanum;
 pub mod mock;

@@ -82,7 +82,8 @@ fn box_grid(h: &Vector3<f64>, r: f64) -> [usize; 3] {
     for k in 0..3 {
         let e = (h[k] - r).max(0.0);
         if e > 0.0 {
-            n[k] = (2.0 * e / r).ceil() as usize + 1;
+            // Capped before the cast: a huge box (1e300 m) must not overflow the count.
+            n[k] = (2.0 * e / r).ceil().min(MAX_BOX_SPHERES as f64) as usize + 1;
         }
     }
     while n.iter().product::<usize>() > MAX_BOX_SPHERES {
@@ -228,6 +229,23 @@ mod tests {
         // The shipped scenes' 1.2 x 0.7 x 0.42 m table: 12 spheres of 0.21 m spaced
         // 0.26 x 0.14 m; at a cell's middle r - sqrt(r^2 - 0.13^2 - 0.07^2) = 6.06 cm.
         check_box([0.6, 0.35, 0.21], 0.0607);
+    }
+
+    #[test]
+    fn a_huge_box_gets_its_capped_spheres_without_overflow() {
+        // Found by fuzzing: half extents of 1e300 m overflowed the grid count.
+        let o = Obstacle::fixed(Shape::Box {
+            center: Vector3::zeros(),
+            rotation: nalgebra::Matrix3::identity(),
+            half_extents: Vector3::new(1e300, 1.0, 1.0),
+        });
+        let mut out = Vec::new();
+        spheres_of(&o, 2.0, Vector3::zeros(), &mut out).unwrap();
+        assert!(
+            !out.is_empty() && out.len() <= MAX_BOX_SPHERES,
+            "{}",
+            out.len()
+        );
     }
 
     #[test]

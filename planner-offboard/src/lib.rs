@@ -14,6 +14,7 @@ pub mod bench;
 pub mod config;
 pub mod controller_kin;
 pub mod cycle;
+pub mod fuzzing;
 pub mod guess;
 pub mod intake;
 pub mod kin;

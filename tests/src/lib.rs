@@ -1,6 +1,8 @@
 //! Shared helpers for the system tests: repository paths, the deploy setup, and a HAL
 //! wrapper that injects faults and records commands.
 
+pub mod fuzz;
+
 use rgf_controller::app::Setup;
 use rgf_hal::mock::{Fault, MockRobot};
 use rgf_hal::{Clock, ErrorType, Lifecycle, LifecycleState, Robot, RobotState, Time, ROBOT_DOF};

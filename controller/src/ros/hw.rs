@@ -201,10 +201,14 @@ pub fn odometry(m: &Odometry, yaw: &mut YawUnwrap) -> Option<([f64; 3], BodyTwis
         t.angular.z,
     ];
     let n2 = o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w;
-    if !v.iter().all(|x| x.is_finite()) || n2 < 1e-6 {
+    // n2 finite too: components of 1e200 are finite but their squares are not (NaN yaw).
+    if !v.iter().all(|x| x.is_finite()) || !(n2.is_finite() && n2 >= 1e-6) {
         return None;
     }
     let psi = (2.0 * (o.w * o.z + o.x * o.y)).atan2(n2 - 2.0 * (o.y * o.y + o.z * o.z));
+    if !psi.is_finite() {
+        return None;
+    }
     Some((
         [p.position.x, p.position.y, yaw.unwrap(psi)],
         BodyTwist {
@@ -513,6 +517,15 @@ mod tests {
         assert!(odometry(&m, &mut u).is_none());
         m.pose.pose.orientation = yaw_quaternion(0.0);
         m.twist.twist.linear.x = f64::NAN;
+        assert!(odometry(&m, &mut u).is_none());
+        // Found by fuzzing: finite components whose squares are not gave a NaN yaw.
+        m.twist.twist.linear.x = 0.0;
+        m.pose.pose.orientation = geometry_msgs::Quaternion {
+            x: 1e200,
+            y: 0.0,
+            z: 1e200,
+            w: 1.0,
+        };
         assert!(odometry(&m, &mut u).is_none());
     }
 

@@ -712,6 +712,15 @@ pub fn to_cdr<T: Serialize>(m: &T) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// A little-endian CDR body (no encapsulation header) decoded as ros2-client decodes it;
+/// `None` when it does not decode.
+pub fn from_cdr_le<T: serde::de::DeserializeOwned>(body: &[u8]) -> Option<T> {
+    use ros2_client::dds::rustdds::cdr_encoding;
+    cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(body)
+        .ok()
+        .map(|(m, _)| m)
+}
+
 /// `.msg` definitions in the `ros2msg` schema encoding (the type's fields, then each
 /// dependency after a line of `=` and `MSG: pkg/Name`), for MCAP recordings that Foxglove
 /// decodes. They list exactly the fields of the structs above, in the same order (with
