@@ -5,15 +5,20 @@
 
 use rgf_system_tests::fuzz::{run, targets, Budget};
 
-/// Inputs per target: about half a minute for all seven targets on one core of this machine
-/// (figures in the README's CI section).
-const INPUTS: u64 = 40_000;
+/// Inputs per target: the text loaders cost 0.3–0.5 ms an input, the binary decoders
+/// 2–25 µs, so these get ten times more; about 50 s in all on this machine.
+fn inputs(target: &str) -> u64 {
+    match target {
+        "puma_decode" | "controller_cdr" | "planner_cdr" => 400_000,
+        _ => 40_000,
+    }
+}
 
 #[test]
 fn no_decoder_or_loader_panics_or_hangs_on_mutated_input() {
     let mut failed = Vec::new();
     for t in targets() {
-        let st = run(&t, 1, Budget::Inputs(INPUTS));
+        let st = run(&t, 1, Budget::Inputs(inputs(t.name)));
         eprintln!(
             "{}: {} inputs in {:.1} s, slowest {:.3} s, {} findings",
             t.name,

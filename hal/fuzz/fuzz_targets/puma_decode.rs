@@ -1,27 +1,7 @@
-//! Fuzz the Puma frame decoder.
-//! Input: 4 bytes id, 1 byte flags (bit0 extended, bit1 rtr), 1 byte len (any value, also
-//! > 8), up to 8 data bytes, repeated. Decoding must never panic, and every frame that decodes
-//! must re-encode to the same id and payload.
+//! Fuzz the Puma frame decoder: the body is `rgf_hal::fuzzing::puma_decode` (also run on
+//! stable in `cargo test`).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use rgf_hal::can::CanFrame;
-use rgf_hal::puma::codec;
 
-fuzz_target!(|data: &[u8]| {
-    for chunk in data.chunks(14) {
-        if chunk.len() < 6 {
-            break;
-        }
-        let id = u32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]);
-        let mut d = [0u8; 8];
-        let n = (chunk.len() - 6).min(8);
-        d[..n].copy_from_slice(&chunk[6..6 + n]);
-        let f = CanFrame { id, extended: chunk[4] & 1 != 0, rtr: chunk[4] & 2 != 0, len: chunk[5], data: d };
-        if let Ok(p) = codec::decode(&f) {
-            let back = codec::encode(p.device, p.msg, p.value).expect("decoded frame re-encodes");
-            assert_eq!(back.id, f.id & 0x1FFF_FFFF);
-            assert_eq!(back.payload(), f.payload());
-        }
-    }
-});
+fuzz_target!(|data: &[u8]| rgf_hal::fuzzing::puma_decode(data));
