@@ -31,6 +31,8 @@ const PERIOD_S: f64 = 0.04;
 const FAR: &str = "4.0,3.0,0.6";
 /// "Moving": some DoF faster than this (rad/s or m/s) in the joint states.
 const MOVING: f64 = 0.15;
+/// "At speed", for the e-stop: the base cruises at up to 1.3 m/s.
+const FAST: f64 = 0.5;
 /// "At rest": every DoF slower than this (the mock's measurement noise is ~0.002).
 const AT_REST: f64 = 0.02;
 
@@ -280,7 +282,19 @@ impl Operator {
 
 /// Asserts an input while moving; returns the measured time to rest (s).
 fn stop_measured(op: &mut Operator, what: &str, assert: impl FnOnce(&mut Operator)) -> f64 {
-    op.moving();
+    stop_measured_at(op, what, MOVING, assert)
+}
+
+/// As [`stop_measured`], once some DoF moves faster than `speed`.
+fn stop_measured_at(
+    op: &mut Operator,
+    what: &str,
+    speed: f64,
+    assert: impl FnOnce(&mut Operator),
+) -> f64 {
+    op.until("moving fast enough", Duration::from_secs(20), |o| {
+        o.speed.is_some_and(|s| s > speed)
+    });
     let v = op.speed.unwrap();
     assert(op);
     let t = op.to_rest();
@@ -326,7 +340,8 @@ fn estop_pause_and_arm_fault_each_stop_within_the_ramp_and_resume() {
     let mut measured = Vec::new();
 
     // E-stop (latched Bool): stop, resume refused while asserted, released + resume moves.
-    measured.push(stop_measured(&mut op, "e-stop", |o| o.estop(true)));
+    // At speed: the e-stop is measured where the ramp is longest.
+    measured.push(stop_measured_at(&mut op, "e-stop", FAST, |o| o.estop(true)));
     assert_eq!(op.halt_cause.as_deref(), Some("e-stop"));
     assert!(
         !op.call("resume").success,
