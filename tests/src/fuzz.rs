@@ -24,6 +24,9 @@ pub const SLOW_INPUT: Duration = Duration::from_secs(2);
 /// Inputs are kept at most this long.
 const MAX_LEN: usize = 1 << 16;
 
+/// A body with its state (e.g. a live controller).
+pub type Body = Box<dyn FnMut(&[u8])>;
+
 /// One fuzz target: its name, its corpus, its dictionary and how to build its body.
 pub struct Target {
     /// Name (as the cargo-fuzz target).
@@ -35,7 +38,7 @@ pub struct Target {
     /// Tokens the mutator inserts.
     pub dictionary: &'static [&'static str],
     /// Builds the body (its state, e.g. a live controller); rebuilt after a panic.
-    pub body: fn() -> Box<dyn FnMut(&[u8])>,
+    pub body: fn() -> Body,
 }
 
 impl std::fmt::Debug for Target {

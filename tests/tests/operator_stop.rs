@@ -238,7 +238,7 @@ impl Operator {
     }
 
     /// Spins until at rest; the time it took (s), measured in the joint states.
-    fn to_rest(&mut self) -> f64 {
+    fn wait_at_rest(&mut self) -> f64 {
         self.until("at rest", Duration::from_secs(5), |o| {
             o.speed.is_some_and(|s| s < AT_REST)
         })
@@ -297,7 +297,7 @@ fn stop_measured_at(
     });
     let v = op.speed.unwrap();
     assert(op);
-    let t = op.to_rest();
+    let t = op.wait_at_rest();
     eprintln!("{what}: at rest {t:.3} s after the assertion (moving at {v:.3} when asserted)");
     op.until("halt in diagnostics", Duration::from_secs(2), |o| {
         o.halt_cause.is_some()

@@ -202,7 +202,7 @@ pub fn odometry(m: &Odometry, yaw: &mut YawUnwrap) -> Option<([f64; 3], BodyTwis
     ];
     let n2 = o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w;
     // n2 finite too: components of 1e200 are finite but their squares are not (NaN yaw).
-    if !v.iter().all(|x| x.is_finite()) || !(n2.is_finite() && n2 >= 1e-6) {
+    if !v.iter().all(|x| x.is_finite()) || !n2.is_finite() || n2 < 1e-6 {
         return None;
     }
     let psi = (2.0 * (o.w * o.z + o.x * o.y)).atan2(n2 - 2.0 * (o.y * o.y + o.z * o.z));

@@ -37,7 +37,7 @@ fn main() -> ExitCode {
             }
             _ => false,
         };
-        if !ok || !(seconds.is_finite() && seconds > 0.0) {
+        if !ok || !seconds.is_finite() || seconds <= 0.0 {
             eprintln!(
                 "usage: rgf-fuzz [--seconds S] [--seed N] [--target NAME] [--out DIR] (bad {a:?})"
             );
