@@ -7,6 +7,9 @@
 
 use serde::Deserialize;
 
+mod operator;
+pub use operator::OperatorConfig;
+
 /// Error loading or validating the configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -265,6 +268,8 @@ pub struct HalConfig {
     pub kinova: KinovaConfig,
     /// Mock HAL.
     pub mock: MockConfig,
+    /// The operator's safety inputs (e-stop, heartbeat, arm fault, services).
+    pub operator: OperatorConfig,
 }
 
 fn check(e: &mut Vec<ConfigError>, ok: bool, field: &'static str, reason: impl Into<String>) {
@@ -676,6 +681,7 @@ impl HalConfig {
             "must be > 0",
         );
         self.physical_ranges(e);
+        self.operator.check(e);
         errs
     }
 

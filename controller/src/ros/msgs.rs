@@ -35,6 +35,9 @@ macro_rules! ros_type {
     };
 }
 
+mod safety;
+pub use safety::{example_interfaces, std_srvs};
+
 /// `builtin_interfaces/Time` and `Duration`.
 pub mod builtin {
     use super::*;
@@ -105,6 +108,7 @@ pub mod builtin {
 
 /// `std_msgs`.
 pub mod std_msgs {
+    pub use super::safety::StdBool as Bool;
     use super::*;
 
     /// `std_msgs/Header`.
@@ -706,6 +710,15 @@ pub fn to_cdr<T: Serialize>(m: &T) -> Result<Vec<u8>, String> {
     out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
     out.extend_from_slice(&body);
     Ok(out)
+}
+
+/// A little-endian CDR body (no encapsulation header) decoded as ros2-client decodes it;
+/// `None` when it does not decode.
+pub fn from_cdr_le<T: serde::de::DeserializeOwned>(body: &[u8]) -> Option<T> {
+    use ros2_client::dds::rustdds::cdr_encoding;
+    cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(body)
+        .ok()
+        .map(|(m, _)| m)
 }
 
 /// `.msg` definitions in the `ros2msg` schema encoding (the type's fields, then each
