@@ -215,6 +215,49 @@ pub trait Arm: Lifecycle {
     fn write(&mut self, now: Time, cmd: &ArmCommand) -> Result<(), Self::Error>;
 }
 
+/// A gripper command. Positions are the fraction of the stroke, `0` = open … `1` = closed:
+/// the Kortex API's own gripper convention (`GRIPPER_POSITION`, finger value 0..1), which
+/// the Gen3 Lite's ros2_kortex driver scales to its finger joint's angle
+/// (`gripper.closed_position_rad` in hal.toml). Not metres of finger gap: the gap depends on
+/// the finger geometry and is the simulator's business ([`crate::mock::gripper`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GripperCommand {
+    /// Target position, 0 (open) ..= 1 (closed).
+    pub position: f64,
+    /// Largest effort, 0 ..= 1 of the gripper's rated effort.
+    pub max_effort: f64,
+}
+
+/// What a gripper reports each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GripperState {
+    /// Measured position, 0 (open) ..= 1 (closed).
+    pub position: f64,
+    /// The position last commanded (the measured one before the first command).
+    pub target: f64,
+    /// True while a command is being executed (sent and not finished).
+    pub moving: bool,
+    /// True while the fingers hold an object: they stalled closing, short of the target.
+    pub held: bool,
+    /// Time of the newest position measurement.
+    pub stamp: Time,
+}
+
+/// A gripper: position and effort in, position and "holding an object" out.
+///
+/// `command` starts a motion and returns at once (never blocks); repeating the current
+/// command is a no-op, so it may be called every tick. `read` reports the state, or the
+/// latched fault (a goal the device aborted or refused, a device that stopped answering):
+/// after a fault `held` is false (what the hand held must be treated as dropped) until
+/// the driver is deactivated and activated again.
+pub trait Gripper: Lifecycle {
+    /// Read the newest state (never blocks).
+    fn read(&mut self, now: Time) -> Result<GripperState, Self::Error>;
+    /// Command a position with a largest effort. Non-finite or out-of-range values are
+    /// errors, and nothing is sent.
+    fn command(&mut self, now: Time, cmd: GripperCommand) -> Result<(), Self::Error>;
+}
+
 /// The controller's 9-DoF state, in the order base_x, base_y, base_yaw, joint_1..joint_6.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobotState {
