@@ -4,6 +4,9 @@
 
 use serde::Deserialize;
 
+mod gripper;
+pub use gripper::{GripperConfig, GripperDriver, MockGripperConfig};
+
 /// Error loading or validating the configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -217,6 +220,8 @@ pub struct MockConfig {
     pub base: MockBaseConfig,
     /// Arm simulation.
     pub arm: MockArmConfig,
+    /// Gripper simulation.
+    pub gripper: MockGripperConfig,
     /// Faults the mock injects by itself, for fault drills of the whole process (e.g.
     /// `faults = [{ at_s = 1.0, kind = "panic" }]`); none by default.
     #[serde(default)]
@@ -260,6 +265,8 @@ pub struct HalConfig {
     pub dingo: DingoConfig,
     /// Kinova arm.
     pub kinova: KinovaConfig,
+    /// The gripper.
+    pub gripper: GripperConfig,
     /// Mock HAL.
     pub mock: MockConfig,
 }
@@ -673,6 +680,7 @@ impl HalConfig {
             "must be > 0",
         );
         self.physical_ranges(e);
+        self.gripper_errors(e);
         errs
     }
 

@@ -19,6 +19,8 @@
 //!   controller's non-RT ROS 2 thread, which publishes and subscribes).
 //! * [`kinova`]: the Gen3 Lite through ros2_kortex's `joint_trajectory_controller`
 //!   (lock-free hand-over; trajectory generation from the velocity command).
+//! * [`gripper`]: the Gen3 Lite's gripper through ros2_kortex's `GripperCommand` action
+//!   (lock-free hand-over; goal → state, held detection, timeouts, faults).
 //! * [`mock`]: a simulated Dingo + Gen3 Lite built from the real drivers over simulated
 //!   devices, with lag, acceleration limits, noise, latency and fault injection.
 //! * [`config`]: the `hal.toml` schema (`deploy/dinova/hal.toml`).
@@ -39,6 +41,7 @@ pub mod cmd_vel;
 pub mod config;
 pub mod dingo;
 pub mod error;
+pub mod gripper;
 pub mod kinova;
 pub mod mecanum;
 pub mod mock;
@@ -51,5 +54,6 @@ pub use error::{Error, ErrorKind};
 pub use time::{Clock, SimClock, Time, WallClock};
 pub use traits::{
     world_to_body, Arm, ArmCommand, ArmState, Base, BaseArm, BaseState, BodyTwist, ErrorType,
-    Lifecycle, LifecycleState, Robot, RobotError, RobotState, ARM_DOF, ROBOT_DOF,
+    Gripper, GripperCommand, GripperState, Lifecycle, LifecycleState, Robot, RobotError,
+    RobotState, ARM_DOF, ROBOT_DOF,
 };

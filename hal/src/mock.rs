@@ -6,6 +6,9 @@
 //! * Arm: [`KinovaArm`] whose non-RT end is a [`SimArm`], a simulated
 //!   joint_trajectory_controller + arm (trajectory tracking with a position gain, first-order
 //!   velocity lag, acceleration limit, measurement noise, latency both ways).
+//! * Gripper: [`gripper::MockGripper`], the real [`crate::gripper::KortexGripper`] over a
+//!   simulated `GripperActionController` and fingers that close on an object of a given width
+//!   (`[mock.gripper]`).
 //!
 //! Time is simulated: pass any monotonic `now` (and a [`crate::SimClock`] to the lifecycle
 //! calls); nothing sleeps. Everything random is seeded from `mock.seed`.
@@ -27,6 +30,8 @@
 //! }
 //! robot.deactivate(&mut clock).unwrap();
 //! ```
+
+pub mod gripper;
 
 use core::time::Duration;
 
