@@ -18,10 +18,12 @@
 //! from `hal.toml`): the arm's `sensor_msgs/JointState` in (best effort) and
 //! `trajectory_msgs/JointTrajectory` or `std_msgs/Float64MultiArray` out (reliable), and
 //! with `base.driver = "cmd_vel"` `geometry_msgs/Twist` out (reliable) and
-//! `nav_msgs/Odometry` in (best effort).
+//! `nav_msgs/Odometry` in (best effort). The gripper's `control_msgs/action/GripperCommand`
+//! client is [`gripper`] (hal.toml `[gripper]`; not yet served by the bridge thread).
 
 pub mod bridge;
 pub mod convert;
+pub mod gripper;
 pub mod hw;
 pub mod msgs;
 pub mod node;

@@ -126,7 +126,8 @@ impl RosNode {
         })
     }
 
-    fn name(&self, topic: &str) -> Result<Name, String> {
+    /// The ROS 2 name of a topic or action (relative to the namespace unless absolute).
+    pub fn name(&self, topic: &str) -> Result<Name, String> {
         let r = if let Some(abs) = topic.strip_prefix('/') {
             match abs.rsplit_once('/') {
                 Some((ns, base)) => Name::new(&format!("/{ns}"), base),
