@@ -289,6 +289,9 @@ pub struct GripperStats {
     pub slips: u64,
     /// Events received.
     pub events: u64,
+    /// Cancel requests the full request queue had no room for (the ROS 2 side is behind;
+    /// the server's own stall detection or the next goal then ends the goal).
+    pub cancels_dropped: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -375,13 +378,7 @@ impl KortexGripper {
             self.latched = Some(e);
         }
         self.held_at = None;
-        if let Some(g) = self.goal.take() {
-            if g.phase != Phase::Done {
-                // Full queue: the ROS 2 side is behind; the goal times out at the server's
-                // stall detection anyway, and the fault is latched here.
-                let _ = self.requests.enqueue(GripperRequest::Cancel { id: g.id });
-            }
-        }
+        self.cancel_goal();
     }
 
     fn current(&self, id: u32) -> bool {
@@ -508,10 +505,16 @@ impl KortexGripper {
         }
     }
 
+    /// Forget the goal, cancelling it at the server if it is still running.
     fn cancel_goal(&mut self) {
         if let Some(g) = self.goal.take() {
-            if g.phase != Phase::Done {
-                let _ = self.requests.enqueue(GripperRequest::Cancel { id: g.id });
+            if g.phase != Phase::Done
+                && self
+                    .requests
+                    .enqueue(GripperRequest::Cancel { id: g.id })
+                    .is_err()
+            {
+                self.stats.cancels_dropped += 1;
             }
         }
     }

@@ -7,10 +7,13 @@ use rgf_hal::alloc_count::{count_this_thread as allocs, CountingAlloc};
 use rgf_hal::can::CanFrame;
 use rgf_hal::config::HalConfig;
 use rgf_hal::mecanum::Mecanum;
+use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::{Fault, MockRobot};
 use rgf_hal::puma::codec::{self, mode, Faults};
 use rgf_hal::traits::{Base, ROBOT_DOF};
-use rgf_hal::{Clock, Error, ErrorKind, Lifecycle, LifecycleState, Robot, SimClock};
+use rgf_hal::{
+    Clock, Error, ErrorKind, Gripper, GripperCommand, Lifecycle, LifecycleState, Robot, SimClock,
+};
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
@@ -475,6 +478,39 @@ fn sixty_seconds_of_25hz_ticks_allocate_nothing() {
     assert_eq!(n, 0, "allocations in the cyclic path");
     assert_eq!(ticks, 1500);
     assert!(r.base().stats().decode_errors == 0);
+}
+
+#[test]
+fn sixty_seconds_of_gripper_picks_allocate_nothing() {
+    let mut g = MockGripper::from_config(&cfg());
+    let mut c = SimClock::default();
+    g.configure(&mut c).unwrap();
+    g.activate(&mut c).unwrap();
+    g.set_object(Some(0.04));
+    let before = allocs();
+    let (mut grasps, mut held_before) = (0, false);
+    for i in 0..1500 {
+        c.advance(TICK);
+        let s = g.read(c.now()).unwrap();
+        grasps += usize::from(s.held && !held_before);
+        held_before = s.held;
+        // Close for 3 s, open for 3 s, commanded every tick.
+        let position = if (i / 75) % 2 == 0 { 1.0 } else { 0.0 };
+        g.command(
+            c.now(),
+            GripperCommand {
+                position,
+                max_effort: 0.5,
+            },
+        )
+        .unwrap();
+    }
+    assert_eq!(
+        allocs() - before,
+        0,
+        "allocations in the gripper's cyclic path"
+    );
+    assert_eq!(grasps, 10, "one grasp per close");
 }
 
 #[test]
