@@ -114,7 +114,7 @@ impl Setup {
             "robot: {} DoF ({}), {} frames, {} collision spheres, {} self-collision sphere pairs, end effector {}\n\
              limits: position {:?}..{:?}; velocity {:?}; acceleration {:?}\n\
              loop: {} Hz, subgoal timeout {} s, state timeout {} s, SCHED_FIFO {} (priority {}), mlockall {}\n\
-             hal: base driver {:?} (CAN interface {}, Pumas {:?}), arm command mode {:?}\n\
+             hal: base driver {:?} (CAN interface {}, Pumas {:?}), arm command mode {:?}, gripper {:?} (action {}, joint {})\n\
              driver topics (--hal dingo-kinova): joint states {}, trajectory {}, velocity {}, cmd_vel {}, odometry {}\n\
              ros: namespace /{}, domain {}\n\
              fabric: forcing {:?}, distance {:?}, attractor gain {}",
@@ -143,6 +143,9 @@ impl Setup {
                 self.hal.dingo.rear_right.device
             ],
             self.hal.kinova.command_mode,
+            self.hal.gripper.driver,
+            self.hal.gripper.action,
+            self.hal.gripper.joint,
             self.hal.kinova.joint_state_topic,
             self.hal.kinova.trajectory_topic,
             self.hal.kinova.velocity_topic,

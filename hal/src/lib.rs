@@ -4,7 +4,8 @@
 //!
 //! * [`traits`]: the [`Lifecycle`] (configure → activate → cyclic read/write → deactivate →
 //!   shutdown, ros2_control style), [`Base`] (body twist in, odometry out), [`Arm`] (six joint
-//!   velocities in, joint positions/velocities out) and [`Robot`] (the 9-DoF composite the
+//!   velocities in, joint positions/velocities out), [`Gripper`] (stroke fraction and effort
+//!   in, position and "holding an object" out) and [`Robot`] (the 9-DoF composite the
 //!   controller uses, joint order `base_x, base_y, base_yaw, joint_1..joint_6`).
 //! * [`error`]: every driver has its own error type; all map to the shared, non-exhaustive
 //!   [`ErrorKind`].
