@@ -11,8 +11,11 @@
 //! into the result by the position variant. The goal ends with `reached_goal` (within the
 //! controller's `goal_tolerance`, 0.01 rad) or, when the fingers stop moving for
 //! `stall_timeout` (1 s) short of it, `stalled` — which `allow_stalling` makes a *success*,
-//! not an abort: that is what closing on an object looks like. The controller publishes no
-//! feedback in the versions read; the finger position comes from `/joint_states`.
+//! not an abort: that is what closing on an object looks like (with `allow_stalling: false`
+//! a stall aborts, which this driver reports as a fault: keep ros2_kortex's setting). The
+//! Jazzy controller publishes no feedback (ros2_controllers `jazzy`,
+//! `gripper_action_controller_impl.hpp`); the finger position comes from `/joint_states`,
+//! and feedback, where a server sends it, only updates the position.
 //!
 //! # Threads
 //!

@@ -6,8 +6,9 @@
 //! ros2_kortex's `allow_stalling: true`: it accepts every goal (preempting, i.e. canceling,
 //! the running one), moves the finger joint at a finite speed (0.6 rad/s, the URDF's limit),
 //! succeeds `reached_goal` within 0.01 rad of the goal, or `stalled` once the fingers have
-//! not moved for 1 s short of it (an object between them), publishes position feedback and
-//! goal statuses, and publishes the finger joint in `/joint_states` beside the arm's six.
+//! not moved for 1 s short of it (an object between them), publishes goal statuses and the
+//! finger joint in `/joint_states` beside the arm's six. It also publishes position feedback,
+//! which the Jazzy controller does not (the driver does not need it; it is counted here).
 //! Names (action, joint, topic) come from the deploy hal.toml.
 //!
 //! - Closing on an "object" (the fingers stop at 0.4 rad): the driver reports it held, at
