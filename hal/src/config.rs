@@ -9,6 +9,8 @@ use serde::Deserialize;
 
 mod operator;
 pub use operator::OperatorConfig;
+mod gripper;
+pub use gripper::{GripperConfig, GripperDriver, MockGripperConfig};
 
 /// Error loading or validating the configuration.
 #[derive(Debug, thiserror::Error)]
@@ -223,6 +225,8 @@ pub struct MockConfig {
     pub base: MockBaseConfig,
     /// Arm simulation.
     pub arm: MockArmConfig,
+    /// Gripper simulation.
+    pub gripper: MockGripperConfig,
     /// Faults the mock injects by itself, for fault drills of the whole process (e.g.
     /// `faults = [{ at_s = 1.0, kind = "panic" }]`); none by default.
     #[serde(default)]
@@ -266,6 +270,8 @@ pub struct HalConfig {
     pub dingo: DingoConfig,
     /// Kinova arm.
     pub kinova: KinovaConfig,
+    /// The gripper.
+    pub gripper: GripperConfig,
     /// Mock HAL.
     pub mock: MockConfig,
     /// The operator's safety inputs (e-stop, heartbeat, arm fault, services).
@@ -682,6 +688,7 @@ impl HalConfig {
         );
         self.physical_ranges(e);
         self.operator.check(e);
+        self.gripper_errors(e);
         errs
     }
 

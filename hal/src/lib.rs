@@ -4,7 +4,8 @@
 //!
 //! * [`traits`]: the [`Lifecycle`] (configure → activate → cyclic read/write → deactivate →
 //!   shutdown, ros2_control style), [`Base`] (body twist in, odometry out), [`Arm`] (six joint
-//!   velocities in, joint positions/velocities out) and [`Robot`] (the 9-DoF composite the
+//!   velocities in, joint positions/velocities out), [`Gripper`] (stroke fraction and effort
+//!   in, position and "holding an object" out) and [`Robot`] (the 9-DoF composite the
 //!   controller uses, joint order `base_x, base_y, base_yaw, joint_1..joint_6`).
 //! * [`error`]: every driver has its own error type; all map to the shared, non-exhaustive
 //!   [`ErrorKind`].
@@ -19,6 +20,8 @@
 //!   controller's non-RT ROS 2 thread, which publishes and subscribes).
 //! * [`kinova`]: the Gen3 Lite through ros2_kortex's `joint_trajectory_controller`
 //!   (lock-free hand-over; trajectory generation from the velocity command).
+//! * [`gripper`]: the Gen3 Lite's gripper through ros2_kortex's `GripperCommand` action
+//!   (lock-free hand-over; goal → state, held detection, timeouts, faults).
 //! * [`mock`]: a simulated Dingo + Gen3 Lite built from the real drivers over simulated
 //!   devices, with lag, acceleration limits, noise, latency and fault injection.
 //! * [`config`]: the `hal.toml` schema (`deploy/dinova/hal.toml`).
@@ -40,6 +43,7 @@ pub mod config;
 pub mod dingo;
 pub mod error;
 pub mod fuzzing;
+pub mod gripper;
 pub mod kinova;
 pub mod mecanum;
 pub mod mock;
@@ -52,5 +56,6 @@ pub use error::{Error, ErrorKind};
 pub use time::{Clock, SimClock, Time, WallClock};
 pub use traits::{
     world_to_body, Arm, ArmCommand, ArmState, Base, BaseArm, BaseState, BodyTwist, ErrorType,
-    Lifecycle, LifecycleState, Robot, RobotError, RobotState, ARM_DOF, ROBOT_DOF,
+    Gripper, GripperCommand, GripperState, Lifecycle, LifecycleState, Robot, RobotError,
+    RobotState, ARM_DOF, ROBOT_DOF,
 };
