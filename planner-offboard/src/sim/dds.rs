@@ -14,7 +14,7 @@
 //!   vanilla mode does;
 //! * it subscribes every `/<ns>/joint_states` (and, with a planner, `/<ns>/subgoal`, to know
 //!   what the controller was sent) and scores the run from them with the simulator's own
-//!   ground truth ([`super::score`]: forward kinematics of the full model against the exact
+//!   ground truth (`sim::score`: forward kinematics of the full model against the exact
 //!   shapes, not the proxies the robots exchange);
 //! * the run ends as in process (all grasped, everyone stalled, or the scene's duration);
 //!   then every child gets SIGTERM (SIGKILL after a grace time; a child is never left
