@@ -95,10 +95,11 @@ pub struct GovernorConfig {
 /// One braking path: joint positions at the sample points.
 #[derive(Debug, Clone, Copy)]
 struct Path {
-    /// Per DoF, the middle of the tube at each sample.
+    /// Joint positions at the sample points, the measured motion trailing the reference
+    /// by `lag_s` (the slowest to stop).
     q: [V; SAMPLES + 1],
-    /// Per DoF, the tube's width at each sample (the lag unknown in [0, `lag_s`]).
-    spread: [V; SAMPLES + 1],
+    /// The same path without the lag, at the same times (it stops sooner, and turns less).
+    fast: [V; SAMPLES + 1],
     /// Duration of the path (s).
     t_end: f64,
 }
@@ -201,16 +202,11 @@ impl Governor {
     /// current yaw, as the driver gets it), then every DoF ramping to rest at its own
     /// limit. The base's body-frame travel is turned into the world along the path's own
     /// yaw (a turning chassis drives a curve). The measured motion trails the reference by
-    /// an unknown lag in [0, `lag_s`]: the path is a tube between the two (per DoF, the
-    /// middle and the width at each sample).
+    /// an unknown lag in [0, `lag_s`]: both extremes are kept (a path that lags less turns
+    /// less and can reach points the slow one does not).
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
-        let slow = self.path_with_lag(q, r, c, self.cfg.lag_s, None);
-        let fast = self.path_with_lag(q, r, c, 0.0, Some(slow.t_end));
-        let mut p = slow;
-        for m in 1..=SAMPLES {
-            p.q[m] = (slow.q[m] + fast.q[m]) * 0.5;
-            p.spread[m] = (slow.q[m] - fast.q[m]).abs();
-        }
+        let mut p = self.path_with_lag(q, r, c, self.cfg.lag_s, None);
+        p.fast = self.path_with_lag(q, r, c, 0.0, Some(p.t_end)).q;
         p
     }
 
@@ -242,7 +238,7 @@ impl Governor {
         };
         let mut p = Path {
             q: [*q; SAMPLES + 1],
-            spread: [V::zeros(); SAMPLES + 1],
+            fast: [*q; SAMPLES + 1],
             t_end: total,
         };
         let (mut x, mut y) = (q[0], q[1]);
@@ -292,15 +288,12 @@ impl Governor {
                 *b = f64::INFINITY;
             }
         }
-        for m in 1..=SAMPLES {
+        for (lane, m) in (0..2).flat_map(|l| (1..=SAMPLES).map(move |m| (l, m))) {
+            let qs = if lane == 0 { &path.q } else { &path.fast };
             let t = path.t_end * m as f64 / SAMPLES as f64;
-            kinematics::forward(model, &mut self.kin, &path.q[m], &zero);
-            let before = path.q[m] - path.q[m - 1];
-            let after = if m < SAMPLES {
-                path.q[m + 1] - path.q[m]
-            } else {
-                zero
-            };
+            kinematics::forward(model, &mut self.kin, &qs[m], &zero);
+            let before = qs[m] - qs[m - 1];
+            let after = if m < SAMPLES { qs[m + 1] - qs[m] } else { zero };
             for (n, &(i, k)) in self.pairs.iter().enumerate() {
                 let (i, k) = (usize::from(i), usize::from(k));
                 let sp = &model.spheres()[i];
@@ -313,10 +306,8 @@ impl Governor {
                 if o.velocity != Vector3::zeros() {
                     x = x.min(o.shape.translated(&(o.velocity * t)).distance(&p).surface());
                 }
-                // Half the sphere's travel to the neighbouring samples (the path between
-                // them) and half the tube's width (the lag unknown).
-                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after))
-                    + 0.5 * self.travel(i, &path.spread[m]);
+                // Half the sphere's travel to the neighbouring samples (the path between).
+                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
                 let c = x - sp.radius - self.cfg.margin_m - allowance;
                 match floor {
                     None => self.baseline[n] = self.baseline[n].min(c),
@@ -404,7 +395,7 @@ impl Governor {
         let reach = V::from_fn(|j, _| {
             (1..=SAMPLES)
                 .map(|m| {
-                    let far = |p: &Path| (p.q[m][j] - q[j]).abs() + 0.5 * p.spread[m][j];
+                    let far = |p: &Path| (p.q[m][j] - q[j]).abs().max((p.fast[m][j] - q[j]).abs());
                     far(&p1).max(far(&p0))
                 })
                 .fold(0.0, f64::max)
