@@ -1,11 +1,9 @@
 //! rgf-sim system test on issue #14's two scenes, vanilla and RGF: a person standing before
 //! the table beside the robot's approach (`person-before-table`), and a grasp pose that
 //! needs a link through the table top (`link-through-box`). No collision sphere of the
-//! robot may touch anything in any run (clearance ≥ 0, `success` ≠ −1). That holds for
-//! both scenes with vanilla fabrics and for link-through-box with RGF; person-before-table
-//! with RGF still collides in 1 of 4 seeds (−1.4 cm): that test is ignored with the reason
-//! until fixed (issue #14). The last test is what makes the others able to fail: the same
-//! runs with the braking governor off.
+//! robot may touch anything in any run (clearance ≥ 0, `success` ≠ −1), in both modes.
+//! The last test is what makes the others able to fail: the same runs with the braking
+//! governor off.
 
 use rgf_controller::app::Setup;
 use rgf_planner::config::NodeConfig;
@@ -50,7 +48,6 @@ fn person_before_table_is_never_touched_by_vanilla_fabrics() {
 }
 
 #[test]
-#[ignore = "known failure (issue #14): RGF drives 1.4 cm into the person in 1 of 4 seeds"]
 fn person_before_table_is_never_touched_with_rgf() {
     check("person-before-table", &[Mode::Rgf]);
 }
