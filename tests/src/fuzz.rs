@@ -11,15 +11,16 @@
 //! limits, huge lengths). Unlike libFuzzer this is not coverage-guided: it is a regression
 //! net that CI can afford, not a replacement for `cargo fuzz run` (same bodies).
 //!
-//! A finding is a panic in a body (its message and input are kept) or an input slower than
-//! [`SLOW_INPUT`] (a would-be hang).
+//! A finding is a panic in a body (its message and input are kept) or an input taking more
+//! than [`SLOW_INPUT`] of the thread's CPU time (a would-be hang; CPU time, not wall time,
+//! so that a loaded machine does not make findings).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::cell::Cell;
 use std::time::{Duration, Instant};
 
-/// An input taking longer than this is a finding (a would-be hang).
+/// An input taking more CPU time than this is a finding (a would-be hang).
 pub const SLOW_INPUT: Duration = Duration::from_secs(2);
 /// Inputs are kept at most this long.
 const MAX_LEN: usize = 1 << 16;
@@ -68,7 +69,7 @@ pub struct Stats {
     pub inputs: u64,
     /// Wall time (s).
     pub seconds: f64,
-    /// Slowest input (s).
+    /// Slowest input (s of CPU time).
     pub slowest_s: f64,
     /// Findings.
     pub findings: Vec<Finding>,
@@ -428,6 +429,20 @@ fn install_quiet_hook() {
     });
 }
 
+/// This thread's CPU time.
+fn thread_cpu() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec we own.
+    let r = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if r != 0 {
+        return Duration::ZERO;
+    }
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
 fn message(p: &(dyn std::any::Any + Send)) -> String {
     p.downcast_ref::<&str>()
         .map(|s| s.to_string())
@@ -459,11 +474,11 @@ pub fn run(t: &Target, seed: u64, budget: Budget) -> Stats {
             }
         };
         i += 1;
-        let s = Instant::now();
+        let s = thread_cpu();
         QUIET.with(|q| q.set(true));
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| body(&input)));
         QUIET.with(|q| q.set(false));
-        let took = s.elapsed();
+        let took = thread_cpu().saturating_sub(s);
         st.slowest_s = st.slowest_s.max(took.as_secs_f64());
         match r {
             Err(p) => {
@@ -476,7 +491,7 @@ pub fn run(t: &Target, seed: u64, budget: Budget) -> Stats {
             }
             Ok(()) if took > SLOW_INPUT => st.findings.push(Finding {
                 target: t.name,
-                message: format!("slow: {:.1} s", took.as_secs_f64()),
+                message: format!("slow: {:.1} s of CPU time", took.as_secs_f64()),
                 input,
             }),
             Ok(()) => {}

@@ -1,7 +1,8 @@
 //! The fuzz bodies of every decoder and loader, run on the stable toolchain in `cargo test`
 //! (`rgf_system_tests::fuzz`): the corpus, then a fixed number of seeded mutations per
-//! target, so a run repeats exactly. Any panic or an input slower than 2 s fails the test,
-//! naming the target, the message and the input. Longer runs: `rgf-fuzz --seconds 600`.
+//! target, so a run repeats exactly. Any panic, or an input taking more than 2 s of CPU
+//! time, fails the test, naming the target, the message and the input. Longer runs:
+//! `rgf-fuzz --seconds 600`.
 
 use rgf_system_tests::fuzz::{run, targets, Budget};
 
@@ -20,7 +21,7 @@ fn no_decoder_or_loader_panics_or_hangs_on_mutated_input() {
     for t in targets() {
         let st = run(&t, 1, Budget::Inputs(inputs(t.name)));
         eprintln!(
-            "{}: {} inputs in {:.1} s, slowest {:.3} s, {} findings",
+            "{}: {} inputs in {:.1} s, slowest {:.3} s (CPU), {} findings",
             t.name,
             st.inputs,
             st.seconds,

@@ -79,7 +79,7 @@ fn main() -> ExitCode {
     {
         let st = run(t, seed, Budget::Time(Duration::from_secs_f64(seconds)));
         println!(
-            "{}: {} inputs in {:.0} s ({:.0}/s), slowest {:.3} s, {} findings — {}",
+            "{}: {} inputs in {:.0} s ({:.0}/s), slowest {:.3} s (CPU), {} findings — {}",
             t.name,
             st.inputs,
             st.seconds,
