@@ -3,7 +3,7 @@
 
 use crate::fabrics::Fabric;
 use crate::model::Model;
-use crate::rt::config::{ControllerConfig, LoadedConfig};
+use crate::rt::config::{ControllerConfig, LoadedConfig, LoopConfig};
 use crate::rt::input::InputLimits;
 use crate::rt::{CommandLimits, Controller};
 use rgf_hal::config::HalConfig;
@@ -76,11 +76,18 @@ impl Setup {
     /// A controller built from this setup, its commands kept inside the drivers' limits
     /// (the strictest of the URDF and `hal.toml`, each in the frame its driver checks).
     pub fn controller(&self) -> Controller {
+        self.controller_with(self.loaded.config.rt)
+    }
+
+    /// [`Setup::controller`] with the loop's switches and parameters `rt` in place of
+    /// `[loop]`'s (the safety benchmark turns the box-goal hold or the governor off); the
+    /// model, fabric, inputs and command limits are the deployed ones.
+    pub fn controller_with(&self, rt: LoopConfig) -> Controller {
         let c = &self.loaded.config;
         Controller::new(
             self.model.clone(),
             Fabric::new(c.fabrics).expect("validated at load"),
-            c.rt,
+            rt,
             c.input,
         )
         .with_command_limits(self.command_limits())

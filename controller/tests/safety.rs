@@ -19,7 +19,7 @@ fn batch(mode: GoalMode, first: u64, episodes: u64, governor: bool) -> Report {
         seed: 1,
         mode,
         box_hold: false,
-        limits: Limits::Effective,
+        limits: Limits::Deployed,
         governor,
     };
     let r = run_batch(&setup, &o, &mut |_, _| {});

@@ -96,8 +96,9 @@ enum Cmd {
         /// Switch off the controller's hold on subgoals inside a box.
         #[arg(long)]
         no_box_hold: bool,
-        /// Velocity limits of the controller's model.
-        #[arg(long, value_enum, default_value_t = Limits::Effective)]
+        /// Command limits: the deployed ones, or only the URDF's (drivers refuse faster
+        /// arm commands).
+        #[arg(long, value_enum, default_value_t = Limits::Deployed)]
         limits: Limits,
         /// Switch off the braking governor.
         #[arg(long)]

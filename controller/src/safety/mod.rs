@@ -11,7 +11,7 @@ pub mod score;
 pub mod world;
 
 use crate::app::Setup;
-use crate::rt::Controller;
+use crate::rt::{CommandLimits, Controller};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use score::Contact;
@@ -31,37 +31,23 @@ pub struct BatchOptions {
     pub mode: GoalMode,
     /// Whether the controller holds subgoals inside a box (the deployed behaviour).
     pub box_hold: bool,
-    /// Velocity limits the fabric clamps to.
+    /// Command limits the controller keeps to.
     pub limits: Limits,
     /// Whether the braking governor is on (the deployed behaviour).
     pub governor: bool,
 }
 
-/// Which velocity limits the controller's model carries.
+/// Which command limits the controller keeps to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Limits {
-    /// The URDF's, as deployed: commands beyond hal.toml's stricter driver limits are
-    /// refused by the driver (`hal: out of range`) and end the episode.
+    /// As deployed ([`Setup::controller`]): every command kept inside the strictest of the
+    /// URDF's and hal.toml's limits, each in the frame its driver checks.
+    Deployed,
+    /// Only the URDF's (the model's own) limits: the negative case. The Kinova driver
+    /// refuses arm commands above hal.toml's 0.5 rad/s (`hal: out of range`), which ends
+    /// the episode.
     Urdf,
-    /// A stand-in for the effective-limit stage (not in this crate yet): the model's
-    /// velocity limits lowered to hal.toml's (arm joints; base x and y to the body limit
-    /// /√2 so that any world direction fits the body-frame box; yaw).
-    Effective,
-}
-
-/// The model's velocity limits tightened to hal.toml's driver limits (see
-/// [`Limits::Effective`]).
-pub fn effective_model(setup: &Setup) -> crate::model::Model<9> {
-    let d = &setup.hal.dingo.max_velocity;
-    let k = &setup.hal.kinova.max_velocity;
-    let xy = d[0].min(d[1]) / std::f64::consts::SQRT_2;
-    let v = nalgebra::SVector::<f64, 9>::from_fn(|i, _| match i {
-        0 | 1 => xy,
-        2 => d[2],
-        _ => k[i - 3],
-    });
-    setup.model.with_stricter_velocity(&v)
 }
 
 /// Per goal kind: how many, reached, stalled.
@@ -98,7 +84,7 @@ pub struct Report {
     pub mode: GoalMode,
     /// Whether the box-goal hold was on.
     pub box_hold: bool,
-    /// Velocity limits of the controller's model.
+    /// Command limits the controller kept to.
     pub limits: Limits,
     /// Whether the braking governor was on.
     pub governor: bool,
@@ -154,22 +140,17 @@ pub struct Report {
     pub step_us_p50: f64,
 }
 
-/// The controller for a batch: the deployed one, with the box hold and limits as asked.
+/// The controller for a batch: the deployed one ([`Setup::controller_with`]), with the
+/// box hold, the governor and the command limits as asked.
 pub fn controller(setup: &Setup, o: &BatchOptions) -> Controller {
-    let c = &setup.loaded.config;
-    let mut rt = c.rt;
+    let mut rt = setup.loaded.config.rt;
     rt.hold_goal_inside_box = o.box_hold;
     rt.braking_governor &= o.governor;
-    let model = match o.limits {
-        Limits::Urdf => setup.model.clone(),
-        Limits::Effective => effective_model(setup),
-    };
-    Controller::new(
-        model,
-        crate::fabrics::Fabric::new(c.fabrics).expect("validated at load"),
-        rt,
-        c.input,
-    )
+    let c = setup.controller_with(rt);
+    match o.limits {
+        Limits::Deployed => c,
+        Limits::Urdf => c.with_command_limits(CommandLimits::of_model(&setup.model)),
+    }
 }
 
 /// Draws and runs episode `i` of `seed`.
