@@ -47,6 +47,32 @@ pub enum Cause {
     Unforeseen,
 }
 
+/// The class of a contact at its first sample (the rule of the module documentation), the
+/// one definition the safety benchmark and the simulator's scenes share. `moving`: whether
+/// the obstacle moves at all; `own_in`, `obstacle_in`: the sphere's and the obstacle's
+/// speeds toward each other at that sample (m/s); `change`: if the obstacle's motion
+/// changed (set off, turned, stopped), the time from that change to the contact and the
+/// robot's stopping time at the change (s). A caller that cannot tell when an obstacle last
+/// changed its motion passes `None`, which never gives [`Cause::Unforeseen`]: the stricter
+/// verdict.
+pub fn onset_cause(
+    moving: bool,
+    own_in: f64,
+    obstacle_in: f64,
+    change: Option<(f64, f64)>,
+) -> Cause {
+    if !moving {
+        return Cause::Robot;
+    }
+    if !(own_in > OWN_SPEED_EPS && own_in >= obstacle_in) {
+        return Cause::Obstacle;
+    }
+    match change {
+        Some((since_s, stopping_s)) if since_s < stopping_s => Cause::Unforeseen,
+        _ => Cause::Robot,
+    }
+}
+
 /// One penetration sample.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Contact {
@@ -253,28 +279,19 @@ impl<'a> Scorer<'a> {
 
     /// The class of a contact starting at `t` (module documentation).
     fn cause(&self, motion: Motion, t: f64, own_in: f64, obst_in: f64) -> Cause {
-        if matches!(motion, Motion::Still) {
-            return Cause::Robot;
-        }
-        if !(own_in > OWN_SPEED_EPS && own_in >= obst_in) {
-            return Cause::Obstacle;
-        }
-        let Some(tc) = motion.last_change(t) else {
-            return Cause::Robot;
-        };
-        // The measured velocities at the change (the last tick at or before it).
-        let at = self.history.iter().rev().find(|(ts, _)| *ts <= tc);
-        let brake = at.map_or(0.0, |(_, qd)| {
-            let a = self.model.acceleration_limit();
-            // The base brakes along its body axes: its planar speed at the slower one.
-            let base = qd[0].hypot(qd[1]) / a[0].min(a[1]);
-            (2..9).map(|j| qd[j].abs() / a[j]).fold(base, f64::max)
+        let moving = !matches!(motion, Motion::Still);
+        let change = motion.last_change(t).map(|tc| {
+            // The measured velocities at the change (the last tick at or before it).
+            let at = self.history.iter().rev().find(|(ts, _)| *ts <= tc);
+            let brake = at.map_or(0.0, |(_, qd)| {
+                let a = self.model.acceleration_limit();
+                // The base brakes along its body axes: its planar speed at the slower one.
+                let base = qd[0].hypot(qd[1]) / a[0].min(a[1]);
+                (2..9).map(|j| qd[j].abs() / a[j]).fold(base, f64::max)
+            });
+            (t - tc, self.reaction_s + brake)
         });
-        if t - tc < self.reaction_s + brake {
-            Cause::Unforeseen
-        } else {
-            Cause::Robot
-        }
+        onset_cause(moving, own_in, obst_in, change)
     }
 
     fn track_goal(&mut self, t: f64, qd: &SVector<f64, 9>) {
@@ -387,5 +404,29 @@ mod tests {
         let early = drive_into(&m, creeping(0.0), stop);
         assert_eq!(early.unforeseen_contacts, 0, "{:?}", early.onsets);
         assert!(early.robot_caused_contacts > 0);
+    }
+
+    /// The onset rule case by case: a still obstacle is always the robot's; a moving one
+    /// is the robot's only if the sphere came in on its own at least as fast, and then
+    /// unforeseen only if the obstacle changed its motion within the stopping time.
+    #[test]
+    fn onset_rule() {
+        use Cause::*;
+        let cases = [
+            ((false, 0.0, 0.0, None), Robot),
+            ((false, -1.0, 0.0, Some((0.0, 1.0))), Robot),
+            ((true, 0.004, 0.0, None), Obstacle),
+            ((true, 0.3, 1.0, None), Obstacle),
+            ((true, 0.3, 0.3, None), Robot),
+            ((true, 0.3, -0.2, Some((2.0, 1.0))), Robot),
+            ((true, 0.3, -0.2, Some((0.5, 1.0))), Unforeseen),
+        ];
+        for ((moving, own, obst, change), want) in cases {
+            assert_eq!(
+                onset_cause(moving, own, obst, change),
+                want,
+                "{moving} {own} {obst} {change:?}"
+            );
+        }
     }
 }

@@ -93,6 +93,10 @@ pub struct Summary {
     pub any_pose_success_rate: f64,
     /// Runs in which some robot's clearance went below 0.
     pub collision_runs: usize,
+    /// Runs in which some robot caused a contact (`RobotResult::robot_caused_contacts`):
+    /// the collision guarantee's measure; the rest of `collision_runs` are contacts a
+    /// person or another robot drove into.
+    pub robot_caused_runs: usize,
     /// Runs without collision in which some robot did not grasp.
     pub deadlock_runs: usize,
     /// Runs without collision in which some robot's loop was stopped by a HAL fault (the
@@ -216,6 +220,10 @@ pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall
             0.0
         },
         collision_runs: coll,
+        robot_caused_runs: runs
+            .iter()
+            .filter(|r| r.robots.iter().any(|x| x.robot_caused_contacts > 0))
+            .count(),
         deadlock_runs: dead,
         hal_fault_runs: fault,
         limited_ticks: robots.iter().map(|r| r.controller_limited_ticks).sum(),

@@ -52,6 +52,12 @@ pub struct RobotResult {
     pub min_clearance_robots_m: f64,
     /// … to people and static spheres.
     pub min_clearance_obstacles_m: f64,
+    /// Contacts this robot caused, by the safety benchmark's rule
+    /// (`rgf_controller::safety::score::onset_cause`: any contact with a table or a static
+    /// sphere; with a person or another robot, when this robot's sphere came in on its own
+    /// at least as fast as the other). The simulator does not judge a person's last change
+    /// of motion, so what the benchmark would call unforeseen counts here.
+    pub robot_caused_contacts: u64,
     /// Tool-frame path length (m).
     pub ee_path_length_m: f64,
     /// Base path length (m).

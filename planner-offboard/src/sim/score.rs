@@ -6,7 +6,9 @@
 //!
 //! Clearances use every collision sphere of the full robot model (not the inflated proxies
 //! the robots publish to each other) against the exact shapes of the world — tables,
-//! people, static spheres — and every sphere of every other robot.
+//! people, static spheres — and every sphere of every other robot. Each contact is also
+//! classed once, at its first sample, by the safety benchmark's rule
+//! ([`onset_cause`]): whether the robot caused it.
 
 use super::result::{Hold, RobotResult, RunResult, Sample};
 use super::run::Mode;
@@ -15,6 +17,7 @@ use super::world::World;
 use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
+use rgf_controller::safety::score::{onset_cause, Cause};
 use std::time::Instant;
 
 /// One robot's ground truth over a run.
@@ -39,6 +42,11 @@ pub(crate) struct Track {
     pub trace: Vec<Sample>,
     /// Smallest clearance to tables, other robots, other obstacles (m).
     pub min_c: [f64; 3],
+    /// Contacts the robot caused ([`onset_cause`], counted once per contact).
+    pub robot_caused: u64,
+    /// Per sphere–obstacle pair (`world.obstacles()` order), then per sphere pair with
+    /// every other robot: whether the pair is in contact.
+    in_contact: Vec<bool>,
     ee_len: f64,
     base_len: f64,
     last_ee: Option<Vector3<f64>>,
@@ -60,6 +68,8 @@ impl Track {
             any_pose: Hold::default(),
             trace: Vec::new(),
             min_c: [f64::INFINITY; 3],
+            robot_caused: 0,
+            in_contact: Vec::new(),
             ee_len: 0.0,
             base_len: 0.0,
             last_ee: None,
@@ -95,15 +105,28 @@ pub(crate) fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>, col: usize) -> f
     a.column(col).dot(&b.column(col)).clamp(-1.0, 1.0).acos()
 }
 
-fn sphere_centers(model: &Model<9>, kin: &Data<9>) -> Vec<Vector3<f64>> {
+/// Every collision sphere's centre and world velocity.
+fn sphere_motion(model: &Model<9>, kin: &Data<9>) -> Vec<(Vector3<f64>, Vector3<f64>)> {
     model
         .spheres()
         .iter()
         .map(|s| {
             let f = kin.frame(s.frame);
-            f.position + f.rotation * s.center
+            let r = f.rotation * s.center;
+            (f.position + r, f.velocity + f.omega.cross(&r))
         })
         .collect()
+}
+
+impl Track {
+    /// Records the state of contact `pair` this tick; at a contact's first sample, counts it
+    /// if the robot caused it.
+    fn contact(&mut self, pair: usize, inside: bool, cause: impl FnOnce() -> Cause) {
+        let was = std::mem::replace(&mut self.in_contact[pair], inside);
+        if inside && !was && cause() == Cause::Robot {
+            self.robot_caused += 1;
+        }
+    }
 }
 
 /// Ground truth of one tick at `t` (s): clearances, the grasp check, paths, the trace.
@@ -118,17 +141,29 @@ pub(crate) fn score_tick(
     let succ = &scene.success;
     let ee_frame = model.ee_frame();
     let mut clear: Vec<f64> = vec![f64::INFINITY; tracks.len()];
-    let centers: Vec<Vec<Vector3<f64>>> = tracks
+    let motion: Vec<Vec<(Vector3<f64>, Vector3<f64>)>> = tracks
         .iter()
-        .map(|b| sphere_centers(model, &b.kin))
+        .map(|b| sphere_motion(model, &b.kin))
         .collect();
     let radii: Vec<f64> = model.spheres().iter().map(|s| s.radius).collect();
-    for i in 0..tracks.len() {
-        for j in i + 1..tracks.len() {
+    let (n_s, n_o, n_r) = (radii.len(), world.obstacles().count(), tracks.len());
+    for b in tracks.iter_mut() {
+        b.in_contact.resize(n_s * (n_o + n_r * n_s), false);
+    }
+    for i in 0..n_r {
+        for j in i + 1..n_r {
             let mut m = f64::INFINITY;
-            for (a, ra) in centers[i].iter().zip(&radii) {
-                for (bb, rb) in centers[j].iter().zip(&radii) {
-                    m = m.min((a - bb).norm() - ra - rb);
+            for (ka, ((pa, va), ra)) in motion[i].iter().zip(&radii).enumerate() {
+                for (kb, ((pb, vb), rb)) in motion[j].iter().zip(&radii).enumerate() {
+                    let gap = (pa - pb).norm() - ra - rb;
+                    m = m.min(gap);
+                    // Each robot judged with the other as the moving obstacle; n from b to a.
+                    let n = (pa - pb).try_normalize(1e-12).unwrap_or_else(Vector3::z);
+                    let (a_in, b_in) = (-n.dot(va), n.dot(vb));
+                    let pair_i = n_s * n_o + (j * n_s + ka) * n_s + kb;
+                    let pair_j = n_s * n_o + (i * n_s + kb) * n_s + ka;
+                    tracks[i].contact(pair_i, gap < 0.0, || onset_cause(true, a_in, b_in, None));
+                    tracks[j].contact(pair_j, gap < 0.0, || onset_cause(true, b_in, a_in, None));
                 }
             }
             tracks[i].min_c[1] = tracks[i].min_c[1].min(m);
@@ -141,17 +176,21 @@ pub(crate) fn score_tick(
     for (i, b) in tracks.iter_mut().enumerate() {
         let (mut c_t, mut c_o) = (f64::INFINITY, f64::INFINITY);
         for (k, s) in model.spheres().iter().enumerate() {
-            let gap = |o: &rgf_controller::fabrics::Obstacle| {
-                let d = o.shape.distance(&centers[i][k]);
-                d.core - d.core_radius - s.radius
-            };
-            c_t = world.tables.iter().map(gap).fold(c_t, f64::min);
-            c_o = world
-                .spheres
-                .iter()
-                .chain(world.people.iter().flatten())
-                .map(gap)
-                .fold(c_o, f64::min);
+            let (p, v) = motion[i][k];
+            for (o_i, o) in world.obstacles().enumerate() {
+                let d = o.shape.distance(&p);
+                let gap = d.core - d.core_radius - s.radius;
+                if o_i < world.tables.len() {
+                    c_t = c_t.min(gap);
+                } else {
+                    c_o = c_o.min(gap);
+                }
+                let moving = o_i >= world.tables.len() + world.spheres.len();
+                let (own_in, obst_in) = (-d.normal.dot(&v), d.normal.dot(&o.velocity));
+                b.contact(k * n_o + o_i, gap < 0.0, || {
+                    onset_cause(moving, own_in, obst_in, None)
+                });
+            }
         }
         b.min_c[0] = b.min_c[0].min(c_t);
         b.min_c[2] = b.min_c[2].min(c_o);
@@ -242,6 +281,7 @@ pub(crate) fn robot_result(
         min_clearance_table_m: b.min_c[0],
         min_clearance_robots_m: b.min_c[1],
         min_clearance_obstacles_m: b.min_c[2],
+        robot_caused_contacts: b.robot_caused,
         ee_path_length_m: b.ee_len,
         base_path_length_m: b.base_len,
         final_position_error_m: (b.kin.frame_position(ee_frame) - obj.position).norm(),
@@ -357,5 +397,57 @@ mod tests {
             clear.min_c[0]
         );
         assert_eq!(robot_result(model, &scene, "r", &clear).success, -2);
+    }
+
+    /// Who caused a contact: a robot driving into another at rest caused it, the one at
+    /// rest did not; both are collisions. A robot inside the (static) table caused it.
+    #[test]
+    fn the_robot_that_drives_in_caused_the_contact() {
+        let setup = Setup::load(&repo("deploy/dinova/controller.toml")).unwrap();
+        let model = &setup.model;
+        let sc = Scenario::load(&repo("deploy/scenarios/table-far-side.toml")).unwrap();
+        let scene = sc.instantiate(1);
+        let world = World::at(&scene, 0.0);
+        let table = &scene.tables[0];
+        let mut q = [0.0; 9];
+        (q[0], q[1]) = (table.center.x + 5.0, table.center.y);
+        let mut at_rest = Track::new(model, 0);
+        at_rest.observe(model, q, [0.0; 9]);
+        let (mut q_in, mut qd_in) = (q, [0.0; 9]);
+        q_in[0] -= 0.3; // chassis spheres overlap
+        qd_in[0] = 0.5; // driving toward the one at rest
+        let mut driving = Track::new(model, 0);
+        driving.observe(model, q_in, qd_in);
+        for t in [0.0, 0.04] {
+            score_tick(
+                model,
+                &scene,
+                &world,
+                &mut [&mut at_rest, &mut driving],
+                false,
+                t,
+            );
+        }
+        assert!(at_rest.min_c[1] < 0.0 && driving.min_c[1] < 0.0);
+        assert_eq!(at_rest.robot_caused, 0);
+        assert!(driving.robot_caused > 0, "{}", driving.robot_caused);
+        // Counted once per contact, not per tick: a third tick adds nothing.
+        let n = driving.robot_caused;
+        score_tick(
+            model,
+            &scene,
+            &world,
+            &mut [&mut at_rest, &mut driving],
+            false,
+            0.08,
+        );
+        assert_eq!(driving.robot_caused, n);
+
+        let mut under = q;
+        (under[0], under[1]) = (table.center.x, table.center.y);
+        let mut inside = Track::new(model, 0);
+        inside.observe(model, under, [0.0; 9]);
+        score_tick(model, &scene, &world, &mut [&mut inside], false, 0.0);
+        assert!(inside.robot_caused > 0);
     }
 }
