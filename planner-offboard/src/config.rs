@@ -4,6 +4,7 @@
 
 use crate::problem::{AxisName, CollisionLink};
 use crate::receding::PlannerConfig;
+use crate::recovery::RecoveryConfig;
 use crate::separation::SafetyConfig;
 use crate::sqp::SqpSettings;
 use serde::Deserialize;
@@ -28,6 +29,9 @@ pub struct NodeConfig {
     /// `[safety]`.
     #[serde(default)]
     pub safety: SafetyConfig,
+    /// `[recovery]`; absent: none (an infeasible cycle sends nothing).
+    #[serde(default)]
+    pub recovery: Option<RecoveryConfig>,
 }
 
 /// `[cycle]`.
@@ -292,6 +296,9 @@ impl NodeConfig {
         }
         if let Err(m) = self.safety.validate() {
             e.push(m);
+        }
+        if let Some(r) = &self.recovery {
+            r.errors(&mut e);
         }
         let token = |t: &str| {
             !t.is_empty()

@@ -22,8 +22,11 @@
 //! nearest (surface to surface) to any of the planner's collision links at the current state
 //! — the wrist near a table top counts as much as the chassis — ties in input order.
 //!
-//! **No plan, no subgoal.** An `Err` means nothing is sent this cycle; the controller's
-//! subgoal expires and it holds.
+//! **No plan, no subgoal — for a while.** An `Err` means nothing is sent this cycle; the
+//! controller's subgoal expires and it holds. With `[recovery]` configured,
+//! [`PlannerCycle::step`] ends a long run of failed cycles with a recovery subgoal (the
+//! candidate for the fabric alone, or backing off for a peer that outranks this robot:
+//! [`crate::recovery`]).
 
 use crate::config::NodeConfig;
 use crate::controller_kin::ControllerKin;
@@ -32,6 +35,7 @@ use crate::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
 use crate::problem::AxisName;
 use crate::problem::Obstacle as Sphere;
 use crate::receding::{Approach, GraspCandidate, PlanError, RecedingPlanner, RobotState, Subgoal};
+use crate::recovery::{Mode as RecoveryMode, Recovery, Seen};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rgf_controller::ros::convert;
 use rgf_controller::ros::msgs::builtin;
@@ -167,6 +171,10 @@ pub struct CycleStats {
 
 type Source = Option<(f64, Vec<Sphere>)>;
 
+/// An obstacle faster than this (m/s) is moving: the planner plans around its protective
+/// radius, and recovery does not override the hold it causes.
+const MOVING_SPEED: f64 = 0.05;
+
 /// The planner cycle of one robot.
 #[derive(Debug)]
 pub struct PlannerCycle {
@@ -179,8 +187,42 @@ pub struct PlannerCycle {
     perception: Source,
     peers: Vec<Source>,
     selected: Vec<Sphere>,
+    /// Per peer: whether it outranks this robot (its namespace sorts first).
+    outranks: Vec<bool>,
+    /// Whether a peer that outranks this robot was within `recovery.peer_gap_m` at the last
+    /// selection.
+    outranked_nearby: bool,
+    /// Whether a moving obstacle's protective sphere was within `recovery.peer_gap_m` at
+    /// the last selection: the robot holds for it by design (speed and separation).
+    moving_nearby: bool,
+    /// The protective spheres of the moving obstacles in `perception`.
+    perception_moving: Vec<Sphere>,
+    /// `recovery.peer_gap_m`.
+    peer_gap_m: Option<f64>,
+    ee_frame: usize,
+    orientation_constrained: bool,
+    recovery: Option<Recovery>,
     /// Counters.
     pub stats: CycleStats,
+}
+
+/// What a cycle of [`PlannerCycle::step`] sends.
+#[derive(Debug, Clone)]
+pub enum Decision {
+    /// The NLP's plan.
+    Plan(Subgoal),
+    /// A recovery subgoal for the tool ([`crate::recovery`]).
+    Recover {
+        /// Relaxed or yielding.
+        mode: RecoveryMode,
+        /// Tool position (world, m).
+        position: Vector3<f64>,
+        /// Tool rotation.
+        rotation: Matrix3<f64>,
+        /// Whether the controller tracks the rotation too (relaxed: as `cycle.orientation_constrained`;
+        /// not when backing off).
+        orientation_constrained: bool,
+    },
 }
 
 fn world_frame(f: &str) -> Result<(), InputError> {
@@ -192,8 +234,9 @@ fn world_frame(f: &str) -> Result<(), InputError> {
 }
 
 impl PlannerCycle {
-    /// A cycle configured by `planner.toml` for `peers` peer robots.
-    pub fn new(cfg: &NodeConfig, peers: usize) -> Result<Self, String> {
+    /// A cycle configured by `planner.toml` for the robot `own` among `peers` (namespaces;
+    /// peer `i` of [`Self::take_peer`] is `peers[i]`; the names rank robots for recovery).
+    pub fn new(cfg: &NodeConfig, own: &str, peers: &[String]) -> Result<Self, String> {
         let planner = RecedingPlanner::dinova(cfg.planner()).map_err(|e| e.to_string())?;
         let kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
         let links = cfg
@@ -208,6 +251,9 @@ impl PlannerCycle {
                     })
             })
             .collect::<Result<_, _>>()?;
+        let ee_frame = kin
+            .frame_index(&cfg.nlp.ee_frame)
+            .ok_or_else(|| format!("nlp.ee_frame: no frame `{}` in the model", cfg.nlp.ee_frame))?;
         Ok(Self {
             planner,
             kin,
@@ -216,8 +262,16 @@ impl PlannerCycle {
             max_age_s: cfg.cycle.obstacle_timeout_s,
             max_obstacles: cfg.nlp.max_obstacles,
             perception: None,
-            peers: vec![None; peers],
+            peers: vec![None; peers.len()],
             selected: Vec::new(),
+            outranks: peers.iter().map(|p| p.as_str() < own).collect(),
+            outranked_nearby: false,
+            moving_nearby: false,
+            perception_moving: Vec::new(),
+            peer_gap_m: cfg.recovery.as_ref().map(|r| r.peer_gap_m),
+            ee_frame,
+            orientation_constrained: cfg.cycle.orientation_constrained,
+            recovery: cfg.recovery.clone().map(Recovery::new),
             stats: CycleStats::default(),
         })
     }
@@ -233,11 +287,17 @@ impl PlannerCycle {
     ) -> Result<(), InputError> {
         world_frame(&m.header.frame_id)?;
         let mut out = Vec::new();
+        let mut moving = Vec::new();
         let mut planes = 0;
         for (index, o) in m.obstacles.iter().enumerate() {
             let why = |e: String| InputError::Obstacle { index, why: e };
             let ob = convert::obstacle(o).map_err(|e| why(format!("{e:?}")))?;
-            match intake::spheres_of(&ob, self.horizon_s, base, &mut out) {
+            let before = out.len();
+            let res = intake::spheres_of(&ob, self.horizon_s, base, &mut out);
+            if ob.velocity.norm() > MOVING_SPEED {
+                moving.extend_from_slice(&out[before..]);
+            }
+            match res {
                 Ok(Intake::LeftToFabric) => planes += 1,
                 Ok(Intake::Spheres(_)) => {}
                 Err(e) => return Err(why(e.to_string())),
@@ -245,6 +305,7 @@ impl PlannerCycle {
         }
         self.stats.planes_left_to_fabric += planes;
         self.perception = Some((now_s, out));
+        self.perception_moving = moving;
         Ok(())
     }
 
@@ -318,6 +379,15 @@ impl PlannerCycle {
                 .map(|(p, r)| (Vector3::from(o.center) - p).norm() - r - o.radius)
                 .fold(f64::INFINITY, f64::min)
         };
+        if let Some(near) = self.peer_gap_m {
+            self.outranked_nearby = self.peers.iter().zip(&self.outranks).any(|(p, &o)| {
+                o && p
+                    .as_ref()
+                    .is_some_and(|(_, v)| v.iter().any(|s| gap(s) <= near))
+            });
+            self.moving_nearby =
+                self.perception.is_some() && self.perception_moving.iter().any(|s| gap(s) <= near);
+        }
         let mut all: Vec<(f64, Sphere)> = std::iter::once(&self.perception)
             .chain(self.peers.iter())
             .flatten()
@@ -342,6 +412,65 @@ impl PlannerCycle {
         self.select(now_s, q);
         self.planner
             .update(&RobotState { q: *q }, candidate, &self.selected)
+    }
+
+    /// One cycle with recovery: [`Self::plan`], and after a long run of failures a recovery
+    /// subgoal instead of nothing ([`crate::recovery`]). `Err`: no plan and no recovery yet,
+    /// send nothing. Without `[recovery]` it is [`Self::plan`].
+    pub fn step(
+        &mut self,
+        now_s: f64,
+        q: &Config,
+        candidate: &GraspCandidate,
+    ) -> Result<Decision, PlanError> {
+        let Some(mut rec) = self.recovery.take() else {
+            return self.plan(now_s, q, candidate).map(Decision::Plan);
+        };
+        let res = if rec.wants_plan(now_s) {
+            Some(self.plan(now_s, q, candidate))
+        } else {
+            self.select(now_s, q);
+            None
+        };
+        let (mut p, mut j) = (Vector3::zeros(), Jac3::zeros());
+        self.kin.point(self.ee_frame, &mut p, &mut j);
+        let seen = Seen {
+            outranked_nearby: self.outranked_nearby,
+            moving_nearby: self.moving_nearby,
+            tool: p.into(),
+            object: candidate.position,
+        };
+        let planned = matches!(res, Some(Ok(_)));
+        let mode = rec.after_cycle(now_s, planned, &seen);
+        let tool_rotation = self.kin.rotation(self.ee_frame);
+        self.recovery = Some(rec);
+        let (position, rotation, orientation_constrained) = match (mode, res) {
+            (RecoveryMode::Planning, Some(r)) => return r.map(Decision::Plan),
+            // (Planning without a solve does not occur: only a yield skips the planner.)
+            (RecoveryMode::Relaxed, _) | (RecoveryMode::Planning, None) => {
+                let [x, y, z, w] = candidate.orientation;
+                let o = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                (
+                    Vector3::from(candidate.position),
+                    o.to_rotation_matrix().into_inner(),
+                    self.orientation_constrained,
+                )
+            }
+            (RecoveryMode::Yielding { target, .. }, _) => {
+                (Vector3::from(target), tool_rotation, false)
+            }
+        };
+        Ok(Decision::Recover {
+            mode,
+            position,
+            rotation,
+            orientation_constrained,
+        })
+    }
+
+    /// Recovery counters (zero without `[recovery]`).
+    pub fn recovery_stats(&self) -> crate::recovery::RecoveryStats {
+        self.recovery.as_ref().map(|r| r.stats).unwrap_or_default()
     }
 }
 
@@ -377,5 +506,126 @@ pub fn subgoal_msg(
         orientation_constrained,
         joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
         q_final: q_final.to_vec(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn config(recovery: bool) -> NodeConfig {
+        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/planner.toml");
+        let mut c = NodeConfig::load(Path::new(p)).unwrap();
+        assert!(
+            c.recovery.is_some(),
+            "the deployed file configures recovery"
+        );
+        if !recovery {
+            c.recovery = None;
+        }
+        c
+    }
+
+    /// A grasp 5 m above the floor: no plan exists.
+    fn out_of_reach() -> GraspCandidate {
+        GraspCandidate {
+            position: [1.0, 0.0, 5.0],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            approach: None,
+        }
+    }
+
+    /// A peer's sphere 0.3 m in front of the chassis.
+    fn peer_beside() -> CollisionSpheres {
+        CollisionSpheres {
+            header: Header::new(builtin::Time::from_nanos(0), "world"),
+            robot: "peer".into(),
+            centers: vec![Point {
+                x: 0.9,
+                y: 0.0,
+                z: 0.3,
+            }],
+            radii: vec![0.25],
+            velocities: Vec::new(),
+        }
+    }
+
+    /// Steps at 10 Hz for 3 s (the peer, if any, re-published each cycle); the decisions.
+    fn run(cycle: &mut PlannerCycle, peer: bool) -> Vec<Result<Decision, PlanError>> {
+        (0..30)
+            .map(|k| {
+                let t = 0.1 * k as f64;
+                if peer {
+                    cycle.take_peer(0, t, &peer_beside()).unwrap();
+                }
+                cycle.step(t, &[0.0; 9], &out_of_reach())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn without_recovery_no_plan_sends_nothing() {
+        let mut c = PlannerCycle::new(&config(false), "robot0", &[]).unwrap();
+        assert!(run(&mut c, false).iter().all(|d| d.is_err()));
+        assert_eq!(c.recovery_stats(), Default::default());
+    }
+
+    /// Negative case first: the first after_s of cycles send nothing; then the candidate
+    /// itself goes to the fabric.
+    #[test]
+    fn no_plan_for_after_s_goes_relaxed_toward_the_candidate() {
+        let mut c = PlannerCycle::new(&config(true), "robot0", &[]).unwrap();
+        let d = run(&mut c, false);
+        let first = d.iter().position(|d| d.is_ok()).expect("a recovery");
+        assert!(
+            (19..=21).contains(&first),
+            "after_s = 2 s at 10 Hz: {first}"
+        );
+        assert!(d[..first].iter().all(|d| d.is_err()));
+        for x in &d[first..] {
+            let Ok(Decision::Recover { mode, position, .. }) = x else {
+                panic!("{x:?}");
+            };
+            assert_eq!(*mode, RecoveryMode::Relaxed);
+            assert_eq!(position.as_slice(), &out_of_reach().position);
+        }
+        assert_eq!(c.recovery_stats().relaxed, 1);
+    }
+
+    /// Two robots that block each other: the one the peer outranks backs off (away from
+    /// the object, orientation free); the one that outranks goes relaxed.
+    #[test]
+    fn the_outranked_robot_yields_the_other_goes_relaxed() {
+        let mut low = PlannerCycle::new(&config(true), "robot1", &["robot0".into()]).unwrap();
+        let last = run(&mut low, true).pop().unwrap();
+        let Ok(Decision::Recover {
+            mode: RecoveryMode::Yielding { .. },
+            position,
+            orientation_constrained: false,
+            ..
+        }) = last
+        else {
+            panic!("{last:?}");
+        };
+        // The tool backs off from the object at x = 1: toward -x.
+        low.kin.update(&[0.0; 9]);
+        let (mut tool, mut j) = (Vector3::zeros(), Jac3::zeros());
+        low.kin.point(low.ee_frame, &mut tool, &mut j);
+        assert!(position.x < tool.x - 0.4, "{position} from {tool}");
+        assert_eq!(low.recovery_stats().yields, 1);
+
+        let mut high = PlannerCycle::new(&config(true), "robot0", &["robot1".into()]).unwrap();
+        let last = run(&mut high, true).pop().unwrap();
+        assert!(
+            matches!(
+                last,
+                Ok(Decision::Recover {
+                    mode: RecoveryMode::Relaxed,
+                    ..
+                })
+            ),
+            "{last:?}"
+        );
     }
 }

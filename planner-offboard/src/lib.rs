@@ -22,6 +22,7 @@ pub mod nlp;
 pub mod problem;
 pub mod qp;
 pub mod receding;
+pub mod recovery;
 pub mod separation;
 pub mod sim;
 pub mod sqp;

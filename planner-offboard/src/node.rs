@@ -3,35 +3,37 @@
 //! Subscribes the robot's joint states, the grasp candidate (`rgf_msgs/GraspCandidate` with
 //! the object's approach interval, or a bare `PoseStamped` with the configured one), the
 //! obstacles and the other robots' collision spheres; at `cycle.rate_hz` runs the
-//! [`PlannerCycle`] (the simulator's too) from the latest state (warm-started) and publishes the end-effector subgoal (`rgf_msgs/Subgoal` for the
+//! [`PlannerCycle`] (the simulator's too) from the latest state (warm-started) and publishes
+//! the end-effector subgoal (or, after a long run without a plan, a recovery subgoal) (`rgf_msgs/Subgoal` for the
 //! controller, `geometry_msgs/PoseStamped` for everyone), the waypoints
 //! (`trajectory_msgs/JointTrajectory`), RViz markers and diagnostics. Topic names and QoS
 //! are in `deploy/dinova/planner.toml` and the README.
 
+mod markers;
+
+use markers::markers;
 use nalgebra::Vector3;
 use rgf_controller::ros::mio::{Events, Interest, Poll, Token};
+use rgf_controller::ros::msgs::builtin::Duration as RosDuration;
 use rgf_controller::ros::msgs::builtin::{self, system_now_ns};
 use rgf_controller::ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
+use rgf_controller::ros::msgs::geometry_msgs::{Pose, PoseStamped};
 use rgf_controller::ros::msgs::rgf::{
     CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal,
 };
 use rgf_controller::ros::msgs::sensor_msgs::JointState;
-use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
+use rgf_controller::ros::msgs::std_msgs::Header;
 use rgf_controller::ros::msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
-use rgf_controller::ros::msgs::visualization_msgs::{Marker, MarkerArray};
-use rgf_controller::ros::msgs::{
-    builtin::Duration as RosDuration, geometry_msgs::Vector3 as V3Msg,
-};
+use rgf_controller::ros::msgs::visualization_msgs::MarkerArray;
 use rgf_controller::ros::node::{domain_id, qos, RosNode};
 use rgf_planner::config::NodeConfig;
 use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::cycle::{
-    candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, PlannerCycle,
+    candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, Decision, PlannerCycle,
 };
-use rgf_planner::kin::{Config, Jac3, Kinematics, JOINTS};
-use rgf_planner::problem::Obstacle;
+use rgf_planner::kin::{Config, Kinematics, JOINTS};
 use rgf_planner::receding::GraspCandidate;
+use rgf_planner::recovery::RecoveryStats;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -87,18 +89,8 @@ pub struct NodeReport {
     pub last_seq: u64,
     /// Publications DDS refused (subgoal, pose, trajectory, markers, diagnostics).
     pub publish_errors: u64,
-}
-
-fn color(r: f32, g: f32, b: f32, a: f32) -> ColorRGBA {
-    ColorRGBA { r, g, b, a }
-}
-
-fn pt(v: &Vector3<f64>) -> Point {
-    Point {
-        x: v.x,
-        y: v.y,
-        z: v.z,
-    }
+    /// Recoveries after long runs without a plan (`[recovery]`).
+    pub recovery: RecoveryStats,
 }
 
 fn kv(k: &str, v: impl ToString) -> KeyValue {
@@ -124,7 +116,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let mut peers = cfg.ros.peers.clone();
     peers.extend(args.peers.iter().cloned());
     let domain = domain_id(cfg.ros.domain_id)?;
-    let mut cycle = PlannerCycle::new(&cfg, peers.len())?;
+    let mut cycle = PlannerCycle::new(&cfg, &ns, &peers)?;
     let mut kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
     let ee = kin
         .frame_index(&cfg.nlp.ee_frame)
@@ -291,8 +283,41 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             continue;
         };
         let t0 = Instant::now();
-        match cycle.plan(secs(t0), &q, &c) {
-            Ok(sg) => {
+        match cycle.step(secs(t0), &q, &c) {
+            Ok(Decision::Recover {
+                mode,
+                position,
+                rotation,
+                orientation_constrained,
+            }) => {
+                rep.failures += 1;
+                seq += 1;
+                let validity = cfg.cycle.subgoal_validity_s;
+                let msg = subgoal_msg(
+                    seq,
+                    builtin::Time::now(),
+                    validity,
+                    &position,
+                    &rotation,
+                    orientation_constrained,
+                    &q,
+                );
+                send_subgoal(&sub_pub, msg, &mut rep);
+                rep.recovery = cycle.recovery_stats();
+                let status = format!("no plan, recovering: {mode:?}");
+                if status != last_status {
+                    eprintln!("rgf-planner {ns}: {status}");
+                }
+                last_status = status;
+                publish_diag(
+                    &diag_pub,
+                    &ns,
+                    DiagnosticStatus::WARN,
+                    &last_status,
+                    &mut rep,
+                );
+            }
+            Ok(Decision::Plan(sg)) => {
                 solve_ms.push(t0.elapsed().as_secs_f64() * 1e3);
                 seq += 1;
                 let stamp = builtin::Time::now();
@@ -306,12 +331,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                     &sg.q_final,
                 );
                 let pose = msg.pose;
-                if sub_pub.publish(msg).is_ok() {
-                    rep.subgoals += 1;
-                    rep.last_seq = seq;
-                } else {
-                    rep.publish_errors += 1;
-                }
+                send_subgoal(&sub_pub, msg, &mut rep);
                 let ee_sent = ee_pub.publish(PoseStamped {
                     header: Header::new(stamp, "world"),
                     pose,
@@ -377,6 +397,21 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     Ok(rep)
 }
 
+/// Publishes a subgoal and counts it, or the refusal.
+fn send_subgoal(
+    p: &rgf_controller::ros::node::Publisher<Subgoal>,
+    msg: Subgoal,
+    r: &mut NodeReport,
+) {
+    let seq = msg.seq;
+    if p.publish(msg).is_ok() {
+        r.subgoals += 1;
+        r.last_seq = seq;
+    } else {
+        r.publish_errors += 1;
+    }
+}
+
 fn quantile(v: &[f64], p: f64) -> f64 {
     if v.is_empty() {
         return 0.0;
@@ -410,145 +445,12 @@ fn publish_diag(
                 kv("solve_ms_p50", r.solve_ms_p50),
                 kv("solve_ms_max", r.solve_ms_max),
                 kv("last_seq", r.last_seq),
+                kv("relaxed", r.recovery.relaxed),
+                kv("yields", r.recovery.yields),
             ],
         }],
     });
     r.publish_errors += u64::from(sent.is_err());
-}
-
-#[allow(clippy::too_many_arguments)]
-fn markers(
-    kin: &mut ControllerKin,
-    ee: usize,
-    links: &[(usize, f64)],
-    waypoints: &[Config],
-    cand: &Pose,
-    goal: &Pose,
-    obs: &[Obstacle],
-    stamp: builtin::Time,
-) -> MarkerArray {
-    let header = Header::new(stamp, "world");
-    let base = Marker {
-        header: header.clone(),
-        ns: "rgf".into(),
-        action: Marker::ADD,
-        pose: Pose::default(),
-        ..Default::default()
-    };
-    let (mut p, mut j) = (Vector3::zeros(), Jac3::zeros());
-    let mut path = Vec::new();
-    for w in waypoints {
-        kin.update(w);
-        kin.point(ee, &mut p, &mut j);
-        path.push(pt(&p));
-    }
-    let mut spheres = Vec::new();
-    let mut radii = Vec::new();
-    if let Some(q0) = waypoints.first() {
-        kin.update(q0);
-        for (f, r) in links {
-            kin.point(*f, &mut p, &mut j);
-            spheres.push(pt(&p));
-            radii.push(*r);
-        }
-    }
-    let mut m = vec![
-        Marker {
-            ns: "candidate".into(),
-            id: 0,
-            type_: Marker::ARROW,
-            pose: *cand,
-            scale: V3Msg {
-                x: 0.15,
-                y: 0.02,
-                z: 0.02,
-            },
-            color: color(1.0, 0.6, 0.0, 1.0),
-            ..base.clone()
-        },
-        Marker {
-            ns: "grasp".into(),
-            id: 0,
-            type_: Marker::ARROW,
-            pose: *goal,
-            scale: V3Msg {
-                x: 0.15,
-                y: 0.02,
-                z: 0.02,
-            },
-            color: color(0.0, 0.8, 0.2, 1.0),
-            ..base.clone()
-        },
-        Marker {
-            ns: "waypoints".into(),
-            id: 0,
-            type_: Marker::LINE_STRIP,
-            scale: V3Msg {
-                x: 0.01,
-                y: 0.0,
-                z: 0.0,
-            },
-            color: color(0.2, 0.4, 1.0, 1.0),
-            points: path.clone(),
-            ..base.clone()
-        },
-        Marker {
-            ns: "waypoints".into(),
-            id: 1,
-            type_: Marker::SPHERE_LIST,
-            scale: V3Msg {
-                x: 0.04,
-                y: 0.04,
-                z: 0.04,
-            },
-            color: color(0.2, 0.4, 1.0, 1.0),
-            points: path,
-            ..base.clone()
-        },
-    ];
-    for (i, (c, r)) in spheres.iter().zip(&radii).enumerate() {
-        m.push(Marker {
-            ns: "collision_spheres".into(),
-            id: i as i32,
-            type_: Marker::SPHERE,
-            pose: Pose {
-                position: *c,
-                orientation: Quaternion::default(),
-            },
-            scale: V3Msg {
-                x: 2.0 * r,
-                y: 2.0 * r,
-                z: 2.0 * r,
-            },
-            color: color(0.5, 0.5, 0.5, 0.3),
-            ..base.clone()
-        });
-    }
-    for (i, o) in obs.iter().enumerate() {
-        m.push(Marker {
-            ns: "obstacles".into(),
-            id: i as i32,
-            type_: Marker::SPHERE,
-            pose: Pose {
-                position: o.center.into(),
-                orientation: Quaternion::default(),
-            },
-            scale: V3Msg {
-                x: 2.0 * o.radius,
-                y: 2.0 * o.radius,
-                z: 2.0 * o.radius,
-            },
-            color: color(1.0, 0.0, 0.0, 0.4),
-            ..base.clone()
-        });
-    }
-    // Clear markers of earlier cycles first (obstacle count changes).
-    let mut all = vec![Marker {
-        action: Marker::DELETEALL,
-        ..base
-    }];
-    all.extend(m);
-    MarkerArray { markers: all }
 }
 
 /// `rgf-planner node`: runs until `--duration` or SIGINT/SIGTERM (the controller's

@@ -309,7 +309,8 @@ pub fn targets() -> Vec<Target> {
                 let cfg: rgf_planner::config::NodeConfig =
                     toml::from_str(&text).expect("deployed planner.toml");
                 let mut cycle =
-                    rgf_planner::cycle::PlannerCycle::new(&cfg, 1).expect("planner cycle");
+                    rgf_planner::cycle::PlannerCycle::new(&cfg, "robot0", &["robot1".into()])
+                        .expect("planner cycle");
                 Box::new(move |d| rgf_planner::fuzzing::planner_inputs(&mut cycle, d))
             },
         },

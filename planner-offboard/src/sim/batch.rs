@@ -73,6 +73,12 @@ fn median(v: &mut [f64]) -> Option<f64> {
     })
 }
 
+/// A robot that sent no subgoal for this long at the end of its run is counted as frozen
+/// (s): longer than the deployed `recovery.after_s` (2 s) and a cycle, shorter than the
+/// simulator's stall window (`[success] stall_s`, 4 s in the shipped scenes), after which a
+/// run where nothing moves ends.
+pub const HELD_AT_END_S: f64 = 3.0;
+
 /// The batch summary.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -99,6 +105,13 @@ pub struct Summary {
     pub robot_caused_runs: usize,
     /// Runs without collision in which some robot did not grasp.
     pub deadlock_runs: usize,
+    /// Runs in which some robot that did not grasp had sent no subgoal for its last
+    /// [`HELD_AT_END_S`] (`RobotResult::final_hold_s`): frozen for lack of a plan.
+    pub held_at_end_runs: usize,
+    /// Recoveries over all robots and runs (`[recovery]`): times relaxed, yields.
+    pub recoveries_relaxed: u64,
+    /// …
+    pub recoveries_yields: u64,
     /// Runs without collision in which some robot's loop was stopped by a HAL fault (the
     /// drivers refused a command or failed): on the robot the controller would have ended.
     pub hal_fault_runs: usize,
@@ -225,6 +238,16 @@ pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall
             .filter(|r| r.robots.iter().any(|x| x.robot_caused_contacts > 0))
             .count(),
         deadlock_runs: dead,
+        held_at_end_runs: runs
+            .iter()
+            .filter(|r| {
+                r.robots
+                    .iter()
+                    .any(|x| x.final_hold_s.is_some_and(|h| h >= HELD_AT_END_S))
+            })
+            .count(),
+        recoveries_relaxed: robots.iter().map(|r| r.recovery.relaxed).sum(),
+        recoveries_yields: robots.iter().map(|r| r.recovery.yields).sum(),
         hal_fault_runs: fault,
         limited_ticks: robots.iter().map(|r| r.controller_limited_ticks).sum(),
         obstacles_dropped: robots.iter().map(|r| r.controller_obstacles_dropped).sum(),

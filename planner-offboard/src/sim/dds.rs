@@ -472,6 +472,11 @@ fn result_of(setup: &Setup, scene: &Scene, r: &Robot, procs: &[ProcessReport]) -
     if let Some(p) = plan {
         res.planner_cycles = count(p, &["cycles"]) as usize;
         res.planner_failures = count(p, &["failures"]) as usize;
+        res.recovery = crate::recovery::RecoveryStats {
+            relaxed: count(p, &["recovery", "relaxed"]),
+            yields: count(p, &["recovery", "yields"]),
+            recovery_cycles: count(p, &["recovery", "recovery_cycles"]),
+        };
         res.planner_rejected_inputs = count(p, &["rejected_inputs"]) as usize;
         res.planner_solve_ms_p50 = number(p, "solve_ms_p50");
         res.planner_solve_ms_max = number(p, "solve_ms_max");

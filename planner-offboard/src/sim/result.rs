@@ -68,8 +68,14 @@ pub struct RobotResult {
     pub final_tool_angle_rad: f64,
     /// Planner cycles run.
     pub planner_cycles: usize,
-    /// Cycles without a solution (the previous subgoal was kept).
+    /// Cycles without a solution (nothing sent, or a recovery subgoal).
     pub planner_failures: usize,
+    /// A robot that did not grasp (and had no fault): how long before the end of the run
+    /// its planner last sent a subgoal (s) — how long it had been holding for lack of a
+    /// plan. `None` for the others.
+    pub final_hold_s: Option<f64>,
+    /// Recoveries (`[recovery]` of `planner.toml`): times relaxed, yields, cycles spent.
+    pub recovery: crate::recovery::RecoveryStats,
     /// Planner solve wall time, median (ms).
     pub planner_solve_ms_p50: Option<f64>,
     /// … 95th percentile (ms).

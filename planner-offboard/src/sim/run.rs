@@ -27,7 +27,8 @@ use super::scenario::Scene;
 use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
-use crate::cycle::{candidate_from_msg, subgoal_msg, PlannerCycle};
+use crate::cycle::{candidate_from_msg, subgoal_msg, Decision, PlannerCycle};
+use crate::recovery::Mode as RecoveryMode;
 use nalgebra::{SVector, Vector3};
 use rgf_controller::app::Setup;
 use rgf_controller::kinematics::{self, Data};
@@ -117,6 +118,8 @@ struct Bot {
     over_budget: usize,
     planner_rejected: usize,
     last_plan_error: Option<String>,
+    /// When the planner last sent a subgoal (s).
+    last_sent_s: Option<f64>,
     angles: Vec<(f64, f64)>,
 }
 
@@ -151,7 +154,13 @@ fn make_bots(
         let cycle = match mode {
             Mode::Vanilla => None,
             Mode::Rgf | Mode::RgfWaypoints => {
-                Some(PlannerCycle::new(&node, scene.robots.len() - 1)?)
+                let peers: Vec<String> = scene
+                    .robots
+                    .iter()
+                    .filter(|p| p.namespace != r.namespace)
+                    .map(|p| p.namespace.clone())
+                    .collect();
+                Some(PlannerCycle::new(&node, &r.namespace, &peers)?)
             }
         };
         bots.push(Bot {
@@ -172,6 +181,7 @@ fn make_bots(
             over_budget: 0,
             planner_rejected: 0,
             last_plan_error: None,
+            last_sent_s: None,
             angles: Vec::new(),
         });
     }
@@ -241,13 +251,44 @@ fn plan_cycle(
         }
     };
     let w0 = Instant::now();
-    let res = cycle.plan(t, &q, &cand);
+    let res = cycle.step(t, &q, &cand);
     let ms = w0.elapsed().as_secs_f64() * 1e3;
-    b.solve_ms.push(ms);
-    b.over_budget += usize::from(ms > cfg.node.solver.time_budget_ms as f64);
+    // A yield skips the solver: no solve time to count.
+    let yielding = matches!(
+        res,
+        Ok(Decision::Recover {
+            mode: RecoveryMode::Yielding { .. },
+            ..
+        })
+    );
+    if !yielding {
+        b.solve_ms.push(ms);
+        b.over_budget += usize::from(ms > cfg.node.solver.time_budget_ms as f64);
+    }
     b.cycles += 1;
     let sub = match res {
-        Ok(sub) => sub,
+        Ok(Decision::Plan(sub)) => sub,
+        Ok(Decision::Recover {
+            position,
+            rotation,
+            orientation_constrained,
+            ..
+        }) => {
+            // As the node: the recovery subgoal.
+            b.failures += 1;
+            b.seq += 1;
+            let m = subgoal_msg(
+                b.seq,
+                stamp,
+                validity,
+                &position,
+                &rotation,
+                orientation_constrained,
+                &q,
+            );
+            b.pending = Some(m);
+            return;
+        }
         Err(e) => {
             // As the node: no subgoal this cycle; the last one expires and the controller
             // holds.
@@ -367,6 +408,9 @@ pub fn run(
             for i in 0..bots.len() {
                 if bots[i].track.grasp.at.is_none() && bots[i].track.fault.is_none() {
                     plan_cycle(model, cfg, scene, &world, &mut bots, i, mode, t, now);
+                    if bots[i].pending.is_some() {
+                        bots[i].last_sent_s = Some(t);
+                    }
                 }
             }
         }
@@ -439,9 +483,16 @@ fn finish(
             RobotResult {
                 planner_cycles: b.cycles,
                 planner_failures: b.failures,
+                recovery: b
+                    .cycle
+                    .as_ref()
+                    .map(|c| c.recovery_stats())
+                    .unwrap_or_default(),
                 planner_over_budget: b.over_budget,
                 planner_rejected_inputs: b.planner_rejected,
                 planner_last_error: b.last_plan_error.clone(),
+                final_hold_s: (b.track.grasp.at.is_none() && b.track.fault.is_none())
+                    .then(|| end_t - b.last_sent_s.unwrap_or(0.0)),
                 planner_solve_ms_p50: percentile(&b.solve_ms, 0.5),
                 planner_solve_ms_p95: percentile(&b.solve_ms, 0.95),
                 planner_solve_ms_max: percentile(&b.solve_ms, 1.0),
