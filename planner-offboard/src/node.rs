@@ -305,17 +305,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 send_subgoal(&sub_pub, msg, &mut rep);
                 rep.recovery = cycle.recovery_stats();
                 let status = format!("no plan, recovering: {mode:?}");
-                if status != last_status {
-                    eprintln!("rgf-planner {ns}: {status}");
-                }
-                last_status = status;
-                publish_diag(
-                    &diag_pub,
-                    &ns,
-                    DiagnosticStatus::WARN,
-                    &last_status,
-                    &mut rep,
-                );
+                warn(status, "", &mut last_status, &ns, &diag_pub, &mut rep);
             }
             Ok(Decision::Plan(sg)) => {
                 solve_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -376,25 +366,30 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             Err(e) => {
                 rep.failures += 1;
                 let status = format!("no plan: {e}");
-                if status != last_status {
-                    eprintln!(
-                        "rgf-planner {ns}: {status} ({:.0} ms)",
-                        t0.elapsed().as_secs_f64() * 1e3
-                    );
-                }
-                last_status = status;
-                publish_diag(
-                    &diag_pub,
-                    &ns,
-                    DiagnosticStatus::WARN,
-                    &last_status,
-                    &mut rep,
-                );
+                let took = format!(" ({:.0} ms)", t0.elapsed().as_secs_f64() * 1e3);
+                warn(status, &took, &mut last_status, &ns, &diag_pub, &mut rep);
             }
         }
     }
     rep.solve_ms_p50 = quantile(&solve_ms, 0.5);
     Ok(rep)
+}
+
+/// A warning status: logged (with `detail`) when it differs from the last one, kept as
+/// the last one, and published as a WARN diagnostic.
+fn warn(
+    status: String,
+    detail: &str,
+    last: &mut String,
+    ns: &str,
+    diag: &rgf_controller::ros::node::Publisher<DiagnosticArray>,
+    r: &mut NodeReport,
+) {
+    if status != *last {
+        eprintln!("rgf-planner {ns}: {status}{detail}");
+    }
+    *last = status;
+    publish_diag(diag, ns, DiagnosticStatus::WARN, last, r);
 }
 
 /// Publishes a subgoal and counts it, or the refusal.

@@ -61,6 +61,10 @@ pub struct Faulty {
     pub faults: Vec<(Time, Fault)>,
     /// Every write: (time, command).
     pub writes: Vec<(Time, [f64; ROBOT_DOF])>,
+    /// The base's measured yaw (rad) at each write: the controller turns the world-frame
+    /// base command into the body frame at it, where the Dingo driver ramps.
+    pub write_yaws: Vec<f64>,
+    yaw: f64,
 }
 
 impl Faulty {
@@ -70,6 +74,8 @@ impl Faulty {
             inner: MockRobot::from_config(&setup.hal),
             faults,
             writes: Vec::with_capacity(10_000),
+            write_yaws: Vec::with_capacity(10_000),
+            yaw: 0.0,
         }
     }
 }
@@ -108,10 +114,13 @@ impl Robot for Faulty {
         for f in due {
             self.inner.inject(f);
         }
-        self.inner.read(now)
+        let state = self.inner.read(now)?;
+        self.yaw = state.q[2];
+        Ok(state)
     }
     fn write(&mut self, now: Time, qd: &[f64; ROBOT_DOF]) -> Result<(), Self::Error> {
         self.writes.push((now, *qd));
+        self.write_yaws.push(self.yaw);
         self.inner.write(now, qd)
     }
 }

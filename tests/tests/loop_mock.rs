@@ -73,8 +73,11 @@ fn sixty_seconds_at_25_hz_reaches_the_goal_without_overruns() {
     }
 }
 
-/// From the last normal command on, every joint's command shrinks to zero by at most its
-/// acceleration limit per tick. `modes[k]` is the mode before tick k.
+/// From the last normal command on, every drive's command shrinks to zero by at most its
+/// acceleration limit per tick, in the drive's own frame: the base's x and y in its body
+/// frame at the yaw of each write (where the Dingo driver ramps; in the world frame a
+/// turning chassis rotates the command), the arm per joint. `modes[k]` is the mode before
+/// tick k.
 fn assert_ramped_down(robot: &Faulty, modes: &[Mode]) {
     let s = setup();
     let a = s.model.acceleration_limit();
@@ -83,9 +86,19 @@ fn assert_ramped_down(robot: &Faulty, modes: &[Mode]) {
         .iter()
         .position(|m| matches!(m, Mode::Stopping | Mode::Stopped))
         .expect("never stopped");
-    let after = &robot.writes[first_stop.saturating_sub(2)..];
+    let from = first_stop.saturating_sub(2);
+    let after = &robot.writes[from..];
     assert!(after.len() >= 2, "no commands after the fault");
-    for w in after.windows(2) {
+    let drive: Vec<(Time, [f64; 9])> = after
+        .iter()
+        .zip(&robot.write_yaws[from..])
+        .map(|(&(t, mut v), &yaw)| {
+            let (sn, cs) = yaw.sin_cos();
+            (v[0], v[1]) = (cs * v[0] + sn * v[1], -sn * v[0] + cs * v[1]);
+            (t, v)
+        })
+        .collect();
+    for w in drive.windows(2) {
         for i in 0..9 {
             let (v0, v1) = (w[0].1[i], w[1].1[i]);
             assert!(
