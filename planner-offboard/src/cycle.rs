@@ -197,8 +197,6 @@ pub struct PlannerCycle {
     moving_nearby: bool,
     /// The protective spheres of the moving obstacles in `perception`.
     perception_moving: Vec<Sphere>,
-    /// `recovery.peer_gap_m`.
-    peer_gap_m: Option<f64>,
     ee_frame: usize,
     orientation_constrained: bool,
     recovery: Option<Recovery>,
@@ -268,7 +266,6 @@ impl PlannerCycle {
             outranked_nearby: false,
             moving_nearby: false,
             perception_moving: Vec::new(),
-            peer_gap_m: cfg.recovery.as_ref().map(|r| r.peer_gap_m),
             ee_frame,
             orientation_constrained: cfg.cycle.orientation_constrained,
             recovery: cfg.recovery.clone().map(Recovery::new),
@@ -379,7 +376,7 @@ impl PlannerCycle {
                 .map(|(p, r)| (Vector3::from(o.center) - p).norm() - r - o.radius)
                 .fold(f64::INFINITY, f64::min)
         };
-        if let Some(near) = self.peer_gap_m {
+        if let Some(near) = self.recovery.as_ref().map(|r| r.config().peer_gap_m) {
             self.outranked_nearby = self.peers.iter().zip(&self.outranks).any(|(p, &o)| {
                 o && p
                     .as_ref()
@@ -423,49 +420,51 @@ impl PlannerCycle {
         q: &Config,
         candidate: &GraspCandidate,
     ) -> Result<Decision, PlanError> {
-        let Some(mut rec) = self.recovery.take() else {
-            return self.plan(now_s, q, candidate).map(Decision::Plan);
-        };
-        let res = if rec.wants_plan(now_s) {
-            Some(self.plan(now_s, q, candidate))
-        } else {
+        let yielding = self
+            .recovery
+            .as_mut()
+            .and_then(|r| r.yielding(now_s).map(|target| (target, r.mode())));
+        if let Some((target, mode)) = yielding {
             self.select(now_s, q);
-            None
-        };
-        let (mut p, mut j) = (Vector3::zeros(), Jac3::zeros());
-        self.kin.point(self.ee_frame, &mut p, &mut j);
+            return Ok(self.backing_off(target, mode));
+        }
+        let res = self.plan(now_s, q, candidate);
+        let (mut tool, mut j) = (Vector3::zeros(), Jac3::zeros());
+        self.kin.point(self.ee_frame, &mut tool, &mut j);
         let seen = Seen {
             outranked_nearby: self.outranked_nearby,
             moving_nearby: self.moving_nearby,
-            tool: p.into(),
+            tool: tool.into(),
             object: candidate.position,
         };
-        let planned = matches!(res, Some(Ok(_)));
-        let mode = rec.after_cycle(now_s, planned, &seen);
-        let tool_rotation = self.kin.rotation(self.ee_frame);
-        self.recovery = Some(rec);
-        let (position, rotation, orientation_constrained) = match (mode, res) {
-            (RecoveryMode::Planning, Some(r)) => return r.map(Decision::Plan),
-            // (Planning without a solve does not occur: only a yield skips the planner.)
-            (RecoveryMode::Relaxed, _) | (RecoveryMode::Planning, None) => {
+        let mode = self.recovery.as_mut().map_or(RecoveryMode::Planning, |r| {
+            r.after_cycle(now_s, res.is_ok(), &seen)
+        });
+        match mode {
+            RecoveryMode::Planning => res.map(Decision::Plan),
+            RecoveryMode::Relaxed => {
                 let [x, y, z, w] = candidate.orientation;
                 let o = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-                (
-                    Vector3::from(candidate.position),
-                    o.to_rotation_matrix().into_inner(),
-                    self.orientation_constrained,
-                )
+                Ok(Decision::Recover {
+                    mode,
+                    position: Vector3::from(candidate.position),
+                    rotation: o.to_rotation_matrix().into_inner(),
+                    orientation_constrained: self.orientation_constrained,
+                })
             }
-            (RecoveryMode::Yielding { target, .. }, _) => {
-                (Vector3::from(target), tool_rotation, false)
-            }
-        };
-        Ok(Decision::Recover {
+            RecoveryMode::Yielding { target, .. } => Ok(self.backing_off(target, mode)),
+        }
+    }
+
+    /// The yield's subgoal (`mode`): the tool toward `target`, in its rotation at the last
+    /// selection, orientation free.
+    fn backing_off(&self, target: [f64; 3], mode: RecoveryMode) -> Decision {
+        Decision::Recover {
             mode,
-            position,
-            rotation,
-            orientation_constrained,
-        })
+            position: Vector3::from(target),
+            rotation: self.kin.rotation(self.ee_frame),
+            orientation_constrained: false,
+        }
     }
 
     /// Recovery counters (zero without `[recovery]`).

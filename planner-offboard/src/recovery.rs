@@ -31,7 +31,8 @@
 //!   two robots that block each other, the one a nearby peer outranks yields and the other
 //!   goes relaxed, so one of them gets through. A robot blocked by no peer never yields.
 //!
-//! The machine is plain data advanced by [`Recovery::after_cycle`]; the planner cycle
+//! The machine is plain data advanced by [`Recovery::yielding`] (before the planner runs)
+//! and [`Recovery::after_cycle`] (after it); the planner cycle
 //! ([`crate::cycle::PlannerCycle::step`]) feeds it and turns its decision into a subgoal.
 
 use serde::Deserialize;
@@ -128,26 +129,36 @@ impl Recovery {
         }
     }
 
-    /// Whether the planner should run this cycle at `now_s` (not while yielding); ends a
-    /// yield whose time is over.
-    pub fn wants_plan(&mut self, now_s: f64) -> bool {
-        if let Mode::Yielding { until_s, .. } = self.mode {
-            if now_s < until_s {
-                return false;
-            }
-            self.mode = Mode::Planning;
-            self.failing_since = Some(now_s);
-        }
-        true
+    /// The config.
+    pub fn config(&self) -> &RecoveryConfig {
+        &self.cfg
     }
 
-    /// Advances the machine after a cycle at `now_s` that found a plan or not; returns the
-    /// mode for this cycle.
-    pub fn after_cycle(&mut self, now_s: f64, planned: bool, seen: &Seen) -> Mode {
-        if matches!(self.mode, Mode::Yielding { .. }) {
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// While a yield lasts at `now_s`: its back-off target (the cycle counts as a recovery
+    /// cycle, and the planner does not run). Ends a yield whose time is over (planning
+    /// again, the clock of "no plan" restarted) and then returns `None`, as when not
+    /// yielding.
+    pub fn yielding(&mut self, now_s: f64) -> Option<[f64; 3]> {
+        let Mode::Yielding { until_s, target } = self.mode else {
+            return None;
+        };
+        if now_s < until_s {
             self.stats.recovery_cycles += 1;
-            return self.mode;
+            return Some(target);
         }
+        self.mode = Mode::Planning;
+        self.failing_since = Some(now_s);
+        None
+    }
+
+    /// Advances the machine after a cycle at `now_s` in which the planner ran (found a
+    /// plan or not); returns the mode for this cycle.
+    pub fn after_cycle(&mut self, now_s: f64, planned: bool, seen: &Seen) -> Mode {
         if planned || seen.moving_nearby {
             self.mode = Mode::Planning;
             self.failing_since = None;
@@ -213,10 +224,10 @@ mod tests {
         (0..n)
             .map(|k| {
                 let t = t0 + 0.1 * k as f64;
-                if r.wants_plan(t) {
-                    r.after_cycle(t, planned, s)
+                if r.yielding(t).is_some() {
+                    r.mode()
                 } else {
-                    r.after_cycle(t, false, s)
+                    r.after_cycle(t, planned, s)
                 }
             })
             .collect()
@@ -250,8 +261,8 @@ mod tests {
         assert!((until_s - 5.0).abs() < 0.15, "{until_s}");
         // Away from the object (at x = 2), by back_off_m.
         assert!((target[0] - 0.6).abs() < 1e-12 && target[1] == 0.0 && target[2] == 0.8);
-        assert!(!r.wants_plan(4.9));
-        assert!(r.wants_plan(until_s));
+        assert_eq!(r.yielding(4.9), Some(target));
+        assert_eq!(r.yielding(until_s), None);
         // Planning again with a fresh clock: holds before it recovers again.
         assert_eq!(r.after_cycle(until_s, false, &seen(true)), Mode::Planning);
         assert_eq!(r.stats.yields, 1);
@@ -264,7 +275,7 @@ mod tests {
             let t = 0.1 * k as f64;
             // Fails 15 of every 20 cycles (1.5 s runs), never for after_s.
             let planned = k % 20 >= 15;
-            assert!(r.wants_plan(t));
+            assert_eq!(r.yielding(t), None);
             assert_eq!(r.after_cycle(t, planned, &seen(true)), Mode::Planning);
         }
         assert_eq!(r.stats, RecoveryStats::default());

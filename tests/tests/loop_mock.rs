@@ -8,7 +8,7 @@ use rgf_controller::rt::{
 };
 use rgf_hal::can::CanFrame;
 use rgf_hal::mock::Fault;
-use rgf_hal::{Clock, Lifecycle, SimClock, Time};
+use rgf_hal::{world_to_body, Clock, Lifecycle, SimClock, Time};
 use rgf_system_tests::{setup, Faulty};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -93,8 +93,8 @@ fn assert_ramped_down(robot: &Faulty, modes: &[Mode]) {
         .iter()
         .zip(&robot.write_yaws[from..])
         .map(|(&(t, mut v), &yaw)| {
-            let (sn, cs) = yaw.sin_cos();
-            (v[0], v[1]) = (cs * v[0] + sn * v[1], -sn * v[0] + cs * v[1]);
+            let body = world_to_body([v[0], v[1], v[2]], yaw);
+            (v[0], v[1]) = (body.vx, body.vy);
             (t, v)
         })
         .collect();

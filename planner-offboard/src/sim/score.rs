@@ -112,8 +112,8 @@ fn sphere_motion(model: &Model<9>, kin: &Data<9>) -> Vec<(Vector3<f64>, Vector3<
         .iter()
         .map(|s| {
             let f = kin.frame(s.frame);
-            let r = f.rotation * s.center;
-            (f.position + r, f.velocity + f.omega.cross(&r))
+            let v = kinematics::point_velocity(kin, s.frame, &s.center);
+            (f.position + f.rotation * s.center, v)
         })
         .collect()
 }
@@ -347,15 +347,20 @@ mod tests {
             .join(p)
     }
 
+    /// The deployed setup and seed 1 of `table-far-side`: one table, one robot.
+    fn table_scene() -> (Setup, Scene) {
+        let setup = Setup::load(&repo("deploy/dinova/controller.toml")).unwrap();
+        let sc = Scenario::load(&repo("deploy/scenarios/table-far-side.toml")).unwrap();
+        (setup, sc.instantiate(1))
+    }
+
     /// A robot placed so one of its model spheres overlaps the table is scored as a
     /// collision; moved clear, it is not. The clearance is checked against an independent
     /// computation: the distance from every sphere centre to the table box, by clamping.
     #[test]
     fn clearance_against_the_exact_table() {
-        let setup = Setup::load(&repo("deploy/dinova/controller.toml")).unwrap();
+        let (setup, scene) = table_scene();
         let model = &setup.model;
-        let sc = Scenario::load(&repo("deploy/scenarios/table-far-side.toml")).unwrap();
-        let scene = sc.instantiate(1);
         let world = World::at(&scene, 0.0);
         let table = &scene.tables[0];
         let mut q = [0.0; 9];
@@ -403,10 +408,8 @@ mod tests {
     /// rest did not; both are collisions. A robot inside the (static) table caused it.
     #[test]
     fn the_robot_that_drives_in_caused_the_contact() {
-        let setup = Setup::load(&repo("deploy/dinova/controller.toml")).unwrap();
+        let (setup, scene) = table_scene();
         let model = &setup.model;
-        let sc = Scenario::load(&repo("deploy/scenarios/table-far-side.toml")).unwrap();
-        let scene = sc.instantiate(1);
         let world = World::at(&scene, 0.0);
         let table = &scene.tables[0];
         let mut q = [0.0; 9];
@@ -418,30 +421,17 @@ mod tests {
         qd_in[0] = 0.5; // driving toward the one at rest
         let mut driving = Track::new(model, 0);
         driving.observe(model, q_in, qd_in);
-        for t in [0.0, 0.04] {
-            score_tick(
-                model,
-                &scene,
-                &world,
-                &mut [&mut at_rest, &mut driving],
-                false,
-                t,
-            );
+        let mut caused = Vec::new();
+        for t in [0.0, 0.04, 0.08] {
+            let mut both = [&mut at_rest, &mut driving];
+            score_tick(model, &scene, &world, &mut both, false, t);
+            caused.push(driving.robot_caused);
         }
         assert!(at_rest.min_c[1] < 0.0 && driving.min_c[1] < 0.0);
         assert_eq!(at_rest.robot_caused, 0);
-        assert!(driving.robot_caused > 0, "{}", driving.robot_caused);
-        // Counted once per contact, not per tick: a third tick adds nothing.
-        let n = driving.robot_caused;
-        score_tick(
-            model,
-            &scene,
-            &world,
-            &mut [&mut at_rest, &mut driving],
-            false,
-            0.08,
-        );
-        assert_eq!(driving.robot_caused, n);
+        assert!(caused[1] > 0, "{caused:?}");
+        // Counted once per contact, not per tick: the third tick adds nothing.
+        assert_eq!(caused[2], caused[1]);
 
         let mut under = q;
         (under[0], under[1]) = (table.center.x, table.center.y);
