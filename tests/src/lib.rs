@@ -129,29 +129,68 @@ impl Robot for Faulty {
 /// --bin name`, a no-op when fresh) in the profile this test was built in, so a test never
 /// runs a stale binary.
 pub fn workspace_bin(name: &str, package: &str) -> PathBuf {
-    use std::collections::HashSet;
-    use std::sync::Mutex;
-    static BUILT: Mutex<Option<HashSet<String>>> = Mutex::new(None);
     let exe = std::env::current_exe().expect("test executable path");
     let dir = exe
         .parent()
         .and_then(|d| d.parent())
         .expect("target/<profile>/deps")
         .to_path_buf();
+    let release = dir.file_name().is_some_and(|n| n == "release");
+    build_once(name, package, if release { "release" } else { "dev" });
+    dir.join(name)
+}
+
+/// A binary of this workspace built with the release profile's optimisation (the workspace's
+/// `deployed-test` profile: release without link-time optimisation or debug info, so it
+/// builds in minutes), for tests that run the deployed processes against the wall clock
+/// with the shipped configs: a debug build solves the planner's problems some hundred
+/// times slower and misses the shipped 80 ms budget on a loaded machine.
+pub fn deployed_bin(name: &str, package: &str) -> PathBuf {
+    build_once(name, package, "deployed-test");
+    target_dir().join("deployed-test").join(name)
+}
+
+/// The target directory this test runs from (`target/` above `target/<profile>/deps`).
+fn target_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.ancestors()
+        .nth(3)
+        .expect("target/<profile>/deps/<test>")
+        .to_path_buf()
+}
+
+/// `cargo build -q -p package --bin name --profile profile`, once per test process.
+fn build_once(name: &str, package: &str, profile: &str) {
+    use std::collections::HashSet;
+    use std::sync::Mutex;
+    static BUILT: Mutex<Option<HashSet<(String, String)>>> = Mutex::new(None);
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
     let set = built.get_or_insert_with(HashSet::new);
-    if !set.contains(name) {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut c = std::process::Command::new(cargo);
-        c.args(["build", "-q", "-p", package, "--bin", name]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            c.arg("--release");
-        }
-        let st = c.current_dir(repo("")).status().expect("run cargo build");
-        assert!(st.success(), "cargo build -p {package} --bin {name} failed");
-        set.insert(name.to_owned());
+    let key = (name.to_owned(), profile.to_owned());
+    if set.contains(&key) {
+        return;
     }
-    dir.join(name)
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = std::process::Command::new(cargo)
+        .args([
+            "build",
+            "-q",
+            "-p",
+            package,
+            "--bin",
+            name,
+            "--profile",
+            profile,
+        ])
+        .env("CARGO_TARGET_DIR", target_dir())
+        .current_dir(repo(""))
+        .status()
+        .expect("run cargo build");
+    assert!(
+        st.success(),
+        "cargo build -p {package} --bin {name} --profile {profile} failed"
+    );
+    set.insert(key);
 }
 
 /// A private copy of `deploy/dinova/` (controller, robot, HAL configs and the URDF) to

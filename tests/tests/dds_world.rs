@@ -5,27 +5,28 @@
 //! Property: on deadlock-2, deadlock-3 and table-far-side (RGF, seeds 1 and 2), over DDS,
 //! no run has a collision, a HAL fault, or an input refused or dropped by any controller or
 //! planner, and every process ends cleanly on the world's SIGTERM with its report; every
-//! robot grasps in at least 5 of the 6 runs (the runs are real time on a loaded CI machine
-//! with debug builds, so one stall is tolerated and printed; the release figures over 10
-//! seeds are in docs/one-system.md).
+//! robot grasps in at least 5 of the 6 runs (the runs are real time on a loaded CI machine,
+//! so one stall is tolerated and printed; the figures over 10 seeds are in
+//! docs/one-system.md).
 //!
 //! Negative cases, so the scoring cannot pass everything: vanilla fabrics on the far side of
 //! the table (sent the candidate as the subgoal by the world, as in process) never grasps;
 //! and a controller whose mock bus goes off mid-run ends its loop (`hal: …`), which the
 //! world reports as that robot's outcome −3.
 //!
-//! Debug builds solve slower than the deployed release build, so the planner here runs a
-//! 400 ms wall budget (the shipped 80 ms is for release; the README's DDS figures are from
-//! release builds with the shipped config).
+//! The processes are the shipped ones with the shipped configs (the planner's 80 ms wall
+//! budget included), built with release's optimisation (`deployed_bin`) whatever profile
+//! this test is built in: a debug planner solves some hundred times slower than release
+//! and, on a loaded two-core machine, ran out of budget in 62 of 68 cycles of deadlock-3.
 
-use rgf_system_tests::{repo, workspace_bin, ScratchDeploy};
+use rgf_system_tests::{deployed_bin, repo, ScratchDeploy};
 use serde_json::Value;
 use std::process::Command;
 
 fn binaries() -> std::path::PathBuf {
-    workspace_bin("rgf-controller", "rgf-controller");
-    workspace_bin("rgf-planner", "rgf-planner");
-    workspace_bin("rgf-sim", "rgf-planner")
+    deployed_bin("rgf-controller", "rgf-controller");
+    deployed_bin("rgf-planner", "rgf-planner");
+    deployed_bin("rgf-sim", "rgf-planner")
 }
 
 /// One run at a time: each is a handful of real-time processes, and the tests are about
@@ -35,19 +36,6 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// One run over DDS on `domain`; the whole JSON result with the processes' reports.
 fn run(scratch: &ScratchDeploy, domain: u16, scene: &str, mode: &str, seed: u64) -> Value {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let budget = if cfg!(debug_assertions) { 400 } else { 80 };
-    let planner = scratch.path("planner.toml");
-    let text = std::fs::read_to_string(&planner).unwrap();
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("time_budget_ms"))
-        .expect("planner.toml has time_budget_ms")
-        .to_string();
-    std::fs::write(
-        &planner,
-        text.replace(&line, &format!("time_budget_ms = {budget}")),
-    )
-    .unwrap();
     let out = Command::new(binaries())
         .current_dir(repo(""))
         .env("ROS_DOMAIN_ID", domain.to_string())
@@ -58,7 +46,7 @@ fn run(scratch: &ScratchDeploy, domain: u16, scene: &str, mode: &str, seed: u64)
         .arg("--config")
         .arg(scratch.path("controller.toml"))
         .arg("--planner-config")
-        .arg(&planner)
+        .arg(scratch.path("planner.toml"))
         .output()
         .expect("run rgf-sim");
     let stdout = String::from_utf8_lossy(&out.stdout);
