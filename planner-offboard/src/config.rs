@@ -2,19 +2,24 @@
 //! naming). One loader for every reader: the ROS 2 node and `rgf-sim` (which takes its
 //! `[safety]`).
 
+use crate::controller_kin::ControllerKin;
 use crate::problem::{AxisName, CollisionLink};
 use crate::receding::PlannerConfig;
 use crate::recovery::RecoveryConfig;
 use crate::separation::SafetyConfig;
 use crate::sqp::SqpSettings;
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// `planner.toml`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeConfig {
+    /// `robot`: the robot config (robot.toml, naming its URDF) the planner plans with,
+    /// relative to this file as read; [`NodeConfig::load`] resolves it. The controller's
+    /// `controller.toml` names the same file, so an edited model reaches both.
+    pub robot: PathBuf,
     /// `[cycle]`.
     pub cycle: CycleConfig,
     /// `[nlp]`.
@@ -147,6 +152,21 @@ impl Default for Topics {
 }
 
 impl NodeConfig {
+    /// Parses `text`, read from `path` (for its errors and for `robot`, which is resolved
+    /// against the file's folder); no range checks ([`NodeConfig::errors`] has them).
+    pub fn parse(text: &str, path: &Path) -> Result<Self, String> {
+        let mut c: Self = toml::from_str(text).map_err(|e| format!("{}: {e}", path.display()))?;
+        c.robot = path.parent().unwrap_or(Path::new("")).join(&c.robot);
+        Ok(c)
+    }
+
+    /// The robot model `robot` names (loaded from disk: the deploy files this config points
+    /// at, never a model built into the binary).
+    pub fn model(&self) -> Result<ControllerKin, String> {
+        ControllerKin::load(&self.robot)
+            .map_err(|e| format!("robot = {}: {e}", self.robot.display()))
+    }
+
     /// Reads and checks a file (every problem, one per line, each `file: field ...`).
     pub fn load(path: &Path) -> Result<Self, String> {
         Self::load_all(path).map_err(|e| e.join("\n"))
@@ -156,7 +176,7 @@ impl NodeConfig {
     pub fn load_all(path: &Path) -> Result<Self, Vec<String>> {
         let file = path.display();
         let text = std::fs::read_to_string(path).map_err(|e| vec![format!("{file}: {e}")])?;
-        let c: Self = toml::from_str(&text).map_err(|e| vec![format!("{file}: {e}")])?;
+        let c = Self::parse(&text, path).map_err(|e| vec![e])?;
         let errors: Vec<String> = c
             .errors()
             .into_iter()

@@ -235,8 +235,8 @@ impl PlannerCycle {
     /// A cycle configured by `planner.toml` for the robot `own` among `peers` (namespaces;
     /// peer `i` of [`Self::take_peer`] is `peers[i]`; the names rank robots for recovery).
     pub fn new(cfg: &NodeConfig, own: &str, peers: &[String]) -> Result<Self, String> {
-        let planner = RecedingPlanner::dinova(cfg.planner()).map_err(|e| e.to_string())?;
-        let kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
+        let kin = cfg.model()?;
+        let planner = RecedingPlanner::new(kin.clone(), cfg.planner());
         let links = cfg
             .nlp
             .collision_links

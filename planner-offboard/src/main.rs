@@ -42,8 +42,8 @@ enum Cmd {
     CheckConfig {
         /// The planner config (planner.toml).
         file: PathBuf,
-        /// Robot config (robot.toml naming its URDF); default: the embedded deploy/dinova
-        /// model, the one `rgf-planner node` uses.
+        /// Robot config (robot.toml naming its URDF); default: the one planner.toml's `robot`
+        /// names, the one `rgf-planner node` uses.
         #[arg(long)]
         robot: Option<PathBuf>,
     },
@@ -252,17 +252,18 @@ fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
             // Range errors do not hide the model checks: parse again without them.
             std::fs::read_to_string(file)
                 .ok()
-                .and_then(|t| toml::from_str::<rgf_planner::config::NodeConfig>(&t).ok())
+                .and_then(|t| rgf_planner::config::NodeConfig::parse(&t, file).ok())
         }
     };
-    let (kin, model_file) = match robot {
-        Some(p) => (ControllerKin::load(p), p.display().to_string()),
-        None => (
-            ControllerKin::dinova(),
-            "deploy/dinova/robot.toml (embedded)".into(),
-        ),
+    // The model planner.toml's `robot` names, unless --robot overrides it.
+    let Some(model_path) = robot
+        .map(Path::to_path_buf)
+        .or_else(|| cfg.as_ref().map(|c| c.robot.clone()))
+    else {
+        return report_errors(file, &errors);
     };
-    match &kin {
+    let model_file = model_path.display().to_string();
+    match &ControllerKin::load(&model_path) {
         Ok(k) => {
             if let Some(c) = &cfg {
                 errors.extend(
@@ -289,14 +290,19 @@ fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
         );
         ExitCode::SUCCESS
     } else {
-        for e in &errors {
-            eprintln!("error: {e}");
-        }
-        eprintln!(
-            "{}: {} error(s); the planner will not start",
-            file.display(),
-            errors.len()
-        );
-        ExitCode::from(2)
+        report_errors(file, &errors)
     }
+}
+
+/// Prints every error of `file` and says the planner will not start (exit 2).
+fn report_errors(file: &Path, errors: &[String]) -> ExitCode {
+    for e in errors {
+        eprintln!("error: {e}");
+    }
+    eprintln!(
+        "{}: {} error(s); the planner will not start",
+        file.display(),
+        errors.len()
+    );
+    ExitCode::from(2)
 }

@@ -27,7 +27,6 @@ use rgf_controller::ros::msgs::trajectory_msgs::{JointTrajectory, JointTrajector
 use rgf_controller::ros::msgs::visualization_msgs::MarkerArray;
 use rgf_controller::ros::node::{domain_id, qos, RosNode};
 use rgf_planner::config::NodeConfig;
-use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::cycle::{
     candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, Decision, PlannerCycle,
 };
@@ -117,7 +116,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     peers.extend(args.peers.iter().cloned());
     let domain = domain_id(cfg.ros.domain_id)?;
     let mut cycle = PlannerCycle::new(&cfg, &ns, &peers)?;
-    let mut kin = ControllerKin::dinova().map_err(|e| e.to_string())?;
+    let mut kin = cfg.model()?;
     let ee = kin
         .frame_index(&cfg.nlp.ee_frame)
         .ok_or_else(|| format!("no frame {}", cfg.nlp.ee_frame))?;

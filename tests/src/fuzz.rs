@@ -304,10 +304,10 @@ pub fn targets() -> Vec<Target> {
             corpus: rgf_planner::fuzzing::planner_seeds(),
             dictionary: &[],
             body: || {
-                let text = std::fs::read_to_string(crate::repo("deploy/dinova/planner.toml"))
-                    .expect("planner.toml");
-                let cfg: rgf_planner::config::NodeConfig =
-                    toml::from_str(&text).expect("deployed planner.toml");
+                let cfg = rgf_planner::config::NodeConfig::load(&crate::repo(
+                    "deploy/dinova/planner.toml",
+                ))
+                .expect("deployed planner.toml");
                 let mut cycle =
                     rgf_planner::cycle::PlannerCycle::new(&cfg, "robot0", &["robot1".into()])
                         .expect("planner cycle");

@@ -212,6 +212,24 @@ fn a_continuous_joint_under_finite_hal_limits_is_refused() {
     );
 }
 
+/// The planner plans with the robot model planner.toml's `robot` names, read from disk (it
+/// was once built into the binary, so an edited model reached the controller and not the
+/// planner): a broken sphere in the scratch robot.toml is reported by the planner, and a
+/// `robot` naming no file is refused naming the key.
+#[test]
+fn the_planner_reads_the_model_planner_toml_names() {
+    let s = ScratchDeploy::new("planner-model");
+    s.edit("robot.toml", "radius = 0.1725", "radius = 1e6");
+    planner_refuses(&s, &["robot.toml", "sphere[0].radius"]);
+    let s = ScratchDeploy::new("planner-no-model");
+    s.edit(
+        "planner.toml",
+        "robot = \"robot.toml\"",
+        "robot = \"gone.toml\"",
+    );
+    planner_refuses(&s, &["gone.toml"]);
+}
+
 #[test]
 fn every_bad_planner_value_is_refused() {
     for (from, to, field) in [
