@@ -13,6 +13,7 @@ pub mod fuzzing;
 pub mod golden;
 pub mod kinematics;
 pub mod model;
+pub mod progress;
 pub mod proxies;
 #[cfg(feature = "ros2")]
 pub mod ros;

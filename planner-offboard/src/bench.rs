@@ -220,7 +220,9 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
         out: Vec::new(),
     };
     let mut recs = Vec::new();
+    let bar = rgf_controller::progress::bar("rgf-planner bench", files.len() as u64, "files");
     for f in &files {
+        bar.inc(1);
         let name = f.file_name().expect("file").to_string_lossy().into_owned();
         let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
         let (probs, seq) = parse_problems(&text).map_err(|e| format!("{name}: {e}"))?;
@@ -246,6 +248,7 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
             }
         }
     }
+    bar.finish_and_clear();
     if let Some(o) = &opt.out {
         std::fs::write(o, r.out.join("\n") + "\n").map_err(|e| format!("{}: {e}", o.display()))?;
     }

@@ -27,7 +27,7 @@ fn runs(recovery: bool) -> Vec<RunResult> {
     }
     let mut cfg = SimConfig::new(node);
     cfg.trace = false;
-    batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 1, SEEDS, 2).unwrap()
+    batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 1, SEEDS, 2, &|| {}).unwrap()
 }
 
 #[test]

@@ -21,7 +21,7 @@ fn runs(scene: &str, mode: Mode, governor: bool) -> Vec<RunResult> {
     let node = NodeConfig::load(&root.join("deploy/dinova/planner.toml")).unwrap();
     let mut cfg = SimConfig::new(node);
     cfg.trace = false;
-    batch::run_batch(&setup, &cfg, &sc, mode, 1, SEEDS as usize, 2).unwrap()
+    batch::run_batch(&setup, &cfg, &sc, mode, 1, SEEDS as usize, 2, &|| {}).unwrap()
 }
 
 fn min_clearance(r: &[RunResult]) -> f64 {

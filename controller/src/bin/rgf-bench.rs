@@ -15,7 +15,6 @@ use rgf_controller::model::Model;
 use rgf_controller::safety::{self, world::GoalMode, BatchOptions, Limits};
 use rgf_controller::scenario;
 use rgf_hal::alloc_count::{count, CountingAlloc};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -220,16 +219,10 @@ fn main() -> ExitCode {
                 println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
                 return ExitCode::SUCCESS;
             }
-            let tty = std::io::stderr().is_terminal();
-            let mut progress = |done: u64, total: u64| {
-                if tty {
-                    eprint!("\rsafety: {done}/{total} episodes");
-                    if done == total {
-                        eprintln!();
-                    }
-                }
-            };
+            let bar = rgf_controller::progress::bar("safety", o.episodes, "episodes");
+            let mut progress = |done: u64, _total: u64| bar.set_position(done);
             let rep = safety::run_batch(&setup, &o, &mut progress);
+            bar.finish_and_clear();
             let out = if json {
                 serde_json::to_string(&rep)
             } else {

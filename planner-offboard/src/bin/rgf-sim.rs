@@ -188,7 +188,12 @@ fn in_process(
     match a.batch {
         Some(n) => {
             cfg.trace = a.plot.is_some() || a.record.is_some();
-            batch::run_batch(setup, cfg, scenario, a.mode, a.seed, n, a.threads)
+            let bar = rgf_controller::progress::bar("rgf-sim", n as u64, "runs");
+            let r = batch::run_batch(setup, cfg, scenario, a.mode, a.seed, n, a.threads, &|| {
+                bar.inc(1)
+            });
+            bar.finish_and_clear();
+            r
         }
         None => {
             let proxies = proxy_spheres(&setup.model);
@@ -214,7 +219,12 @@ fn over_dds(
         domain_id: rgf_controller::ros::node::domain_id(cfg.node.ros.domain_id)?,
     };
     let n = a.batch.unwrap_or(1);
-    let runs = dds::run_batch(setup, cfg, &opts, scenario, a.mode, a.seed, n)?;
+    let bar = rgf_controller::progress::bar("rgf-sim over DDS", n as u64, "runs");
+    let runs = dds::run_batch(setup, cfg, &opts, scenario, a.mode, a.seed, n, &|| {
+        bar.inc(1)
+    });
+    bar.finish_and_clear();
+    let runs = runs?;
     Ok(runs.into_iter().map(|r| (r.result, r.processes)).unzip())
 }
 

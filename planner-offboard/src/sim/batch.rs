@@ -10,7 +10,8 @@ use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-/// Runs `n` seeds from `seed` on `threads` workers.
+/// Runs `n` seeds from `seed` on `threads` workers; `done()` after each run (a progress bar).
+#[allow(clippy::too_many_arguments)]
 pub fn run_batch(
     setup: &Setup,
     cfg: &SimConfig,
@@ -19,6 +20,7 @@ pub fn run_batch(
     seed: u64,
     n: usize,
     threads: usize,
+    done: &(dyn Fn() + Sync),
 ) -> Result<Vec<RunResult>, String> {
     let proxies: Vec<Proxy> = proxy_spheres(&setup.model);
     let next = AtomicUsize::new(0);
@@ -36,6 +38,7 @@ pub fn run_batch(
                 if let Ok(mut o) = out.lock() {
                     o[k] = Some(r);
                 }
+                done();
             });
         }
     });

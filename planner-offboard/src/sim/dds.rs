@@ -651,7 +651,9 @@ fn drive(
     })
 }
 
-/// Runs seeds `seed..seed + n` of `scenario` one after the other on one participant.
+/// Runs seeds `seed..seed + n` of `scenario` one after the other on one participant;
+/// `done()` after each run (a progress bar).
+#[allow(clippy::too_many_arguments)]
 pub fn run_batch(
     setup: &Setup,
     cfg: &SimConfig,
@@ -660,12 +662,15 @@ pub fn run_batch(
     mode: Mode,
     seed: u64,
     n: usize,
+    done: &dyn Fn(),
 ) -> Result<Vec<DdsRun>, String> {
     let mut node = RosNode::new("", "rgf_world", opts.domain_id)?;
     (0..n)
         .map(|k| {
             let scene = scenario.instantiate(seed + k as u64);
-            run(&mut node, setup, cfg, opts, &scene, mode)
+            let r = run(&mut node, setup, cfg, opts, &scene, mode);
+            done();
+            r
         })
         .collect()
 }
