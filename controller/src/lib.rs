@@ -12,6 +12,7 @@ pub mod fault_marker;
 pub mod fuzzing;
 pub mod golden;
 pub mod kinematics;
+pub mod logging;
 pub mod model;
 pub mod progress;
 pub mod proxies;

@@ -80,7 +80,7 @@ pub fn install(settings: Settings) -> Result<(), String> {
         default(info);
         if first {
             let s = SETTINGS.get();
-            eprintln!(
+            tracing::error!(
                 "fault: panic; stopping the drivers, the process ends within {:.1} s",
                 s.map_or(0.0, |s| s.panic_exit.as_secs_f64())
             );
@@ -109,8 +109,8 @@ pub fn install(settings: Settings) -> Result<(), String> {
 pub fn record_fault(reason: &str) {
     if let Some(m) = SETTINGS.get().and_then(|s| s.fault_marker.as_ref()) {
         match m.record(reason) {
-            Ok(()) => eprintln!("fault recorded in {}", m.path().display()),
-            Err(e) => eprintln!("error: {e}"),
+            Ok(()) => tracing::info!("fault recorded in {}", m.path().display()),
+            Err(e) => tracing::error!("{e}"),
         }
     }
 }
@@ -155,7 +155,7 @@ fn notify(n: Option<&Notifier>, msg: &str, failed: &mut bool) {
     if let Some(n) = n {
         if let Err(e) = n.notify(msg) {
             if !*failed {
-                eprintln!("warning: {e} (systemd will not see {msg})");
+                tracing::warn!("{e} (systemd will not see {msg})");
             }
             *failed = true;
         }
@@ -197,10 +197,10 @@ fn watch(notifier: Option<Notifier>) {
             if let Some(m) = &s.fault_marker {
                 match m.clear() {
                     Ok(true) => {
-                        eprintln!("resumed by the operator; {} removed", m.path().display())
+                        tracing::info!("resumed by the operator; {} removed", m.path().display())
                     }
-                    Ok(false) => eprintln!("resumed by the operator"),
-                    Err(e) => eprintln!("error: {e}"),
+                    Ok(false) => tracing::info!("resumed by the operator"),
+                    Err(e) => tracing::error!("{e}"),
                 }
             }
             RESUMED.store(true, Ordering::Release);
@@ -208,7 +208,7 @@ fn watch(notifier: Option<Notifier>) {
         }
         let p = PANIC_AT_NS.load(Ordering::SeqCst);
         if p != 0 && now.saturating_sub(p) >= s.panic_exit.as_nanos() as u64 {
-            eprintln!(
+            tracing::error!(
                 "fatal: the process did not end within {:.1} s of a panic; exiting",
                 s.panic_exit.as_secs_f64()
             );
@@ -217,7 +217,7 @@ fn watch(notifier: Option<Notifier>) {
         }
         let t = STOP_AT_NS.load(Ordering::SeqCst);
         if t != 0 && now.saturating_sub(t) >= s.stop_grace.as_nanos() as u64 {
-            eprintln!(
+            tracing::error!(
                 "fatal: the controlled stop did not end within {:.1} s of the stop signal \
                  (wedged loop); exiting",
                 s.stop_grace.as_secs_f64()

@@ -197,7 +197,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         ) {
             // EINTR (a signal) is the normal way out; anything else is worth a line.
             if e.kind() != std::io::ErrorKind::Interrupted {
-                eprintln!("rgf-planner {ns}: poll: {e}");
+                tracing::warn!("{ns}: poll: {e}");
             }
         }
         while let Ok(Some((js, _))) = state_sub.take() {
@@ -385,7 +385,7 @@ fn warn(
     r: &mut NodeReport,
 ) {
     if status != *last {
-        eprintln!("rgf-planner {ns}: {status}{detail}");
+        tracing::warn!("{ns}: {status}{detail}");
     }
     *last = status;
     publish_diag(diag, ns, DiagnosticStatus::WARN, last, r);
@@ -452,6 +452,7 @@ fn publish_diag(
 /// [`STOP_GRACE`] after it, or after a panic, is ended by the supervisor thread); prints a
 /// summary.
 pub fn main(args: &NodeArgs) -> std::process::ExitCode {
+    rgf_controller::logging::init();
     use rgf_controller::supervisor;
     let installed = supervisor::install(supervisor::Settings {
         fault_marker: None,
@@ -460,7 +461,7 @@ pub fn main(args: &NodeArgs) -> std::process::ExitCode {
     })
     .and_then(|()| supervisor::spawn(None));
     if let Err(e) = installed {
-        eprintln!("error: {e}");
+        tracing::error!("{e}");
         return std::process::ExitCode::from(2);
     }
     match run(args, supervisor::stop_flag()) {
@@ -476,7 +477,7 @@ pub fn main(args: &NodeArgs) -> std::process::ExitCode {
             std::process::ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            tracing::error!("{e}");
             std::process::ExitCode::from(2)
         }
     }

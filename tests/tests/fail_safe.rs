@@ -251,6 +251,7 @@ fn panic_deadline_child() {
     if std::env::var_os("RGF_PANIC_DEADLINE_CHILD").is_none() {
         return;
     }
+    rgf_controller::logging::init();
     supervisor::install(supervisor::Settings {
         fault_marker: None,
         panic_exit: Duration::from_millis(600),

@@ -120,7 +120,10 @@ fn write_planner_config() -> PathBuf {
     let text: String = text
         .lines()
         .map(|l| {
-            if l.starts_with("time_budget_ms") {
+            if l.starts_with("robot =") {
+                // The copy lives in the temp folder: name the repository's model by path.
+                format!("robot = {:?}\n", repo("deploy/dinova/robot.toml"))
+            } else if l.starts_with("time_budget_ms") {
                 format!("time_budget_ms = {budget}\n")
             } else if l.starts_with("orientation_constrained") {
                 // Position tracking only: with the orientation tracked too, the mock arm

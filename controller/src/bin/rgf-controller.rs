@@ -158,6 +158,7 @@ fn parse_xyz(s: &str) -> Result<[f64; 3], String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    rgf_controller::logging::init();
     match cli.cmd {
         Some(Cmd::CheckConfig { file }) => check_config(&file),
         Some(Cmd::RecordFault { file }) => record_fault_after_exit(&file),
@@ -239,19 +240,19 @@ fn run(args: &RunArgs) -> ExitCode {
         Ok(s) => s,
         Err(errors) => {
             for e in &errors {
-                eprintln!("error: {e}");
+                tracing::error!("{e}");
             }
-            eprintln!("refusing to start on an invalid config");
+            tracing::error!("refusing to start on an invalid config");
             return ExitCode::from(2);
         }
     };
     if args.sim_time && args.hal != HalKind::Mock {
-        eprintln!("error: --sim-time needs --hal mock");
+        tracing::error!("--sim-time needs --hal mock");
         return ExitCode::from(2);
     }
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
-            eprintln!("error: --duration = {d} must be in (0, {MAX_DURATION_S:e}] s");
+            tracing::error!("--duration = {d} must be in (0, {MAX_DURATION_S:e}] s");
             return ExitCode::from(2);
         }
     }
@@ -260,18 +261,18 @@ fn run(args: &RunArgs) -> ExitCode {
             || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
             || n.starts_with(|c: char| c.is_ascii_digit())
         {
-            eprintln!("error: namespace {n:?} must be a ROS 2 name token (letters, digits, _)");
+            tracing::error!("namespace {n:?} must be a ROS 2 name token (letters, digits, _)");
             return ExitCode::from(2);
         }
     }
     let ros = !args.no_ros && cfg!(feature = "ros2");
     if ros && args.sim_time {
-        eprintln!("note: --sim-time runs without ROS 2 (simulated time has no ROS time)");
+        tracing::info!("--sim-time runs without ROS 2 (simulated time has no ROS time)");
     }
     let ros = ros && !args.sim_time;
     if args.hal == HalKind::DingoKinova && !ros {
-        eprintln!(
-            "error: --hal dingo-kinova needs ROS 2 (the arm is driven through ros2_kortex{}); \
+        tracing::error!(
+            "--hal dingo-kinova needs ROS 2 (the arm is driven through ros2_kortex{}); \
              drop --no-ros",
             if cfg!(feature = "ros2") {
                 ""
@@ -284,14 +285,14 @@ fn run(args: &RunArgs) -> ExitCode {
     let paused = match supervise(args, &setup) {
         Ok(p) => p,
         Err(e) => {
-            eprintln!("error: {e}");
+            tracing::error!("{e}");
             return ExitCode::from(2);
         }
     };
     let robot = match mock_robot(args, &setup) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("error: {e}");
+            tracing::error!("{e}");
             return ExitCode::from(2);
         }
     };
@@ -345,7 +346,7 @@ fn run(args: &RunArgs) -> ExitCode {
                 }
             }
             if let Some(e) = &r.finish_error {
-                eprintln!("error: {e}");
+                tracing::error!("{e}");
             }
             let clean = r.report.stop_reason == "duration" || r.report.stop_reason == "requested";
             if clean && r.finish_error.is_none() {
@@ -361,7 +362,7 @@ fn run(args: &RunArgs) -> ExitCode {
             }
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            tracing::error!("{e}");
             if !supervisor::panicked() {
                 supervisor::record_fault(&e);
             }
@@ -420,7 +421,7 @@ fn supervise(args: &RunArgs, setup: &Setup) -> Result<bool, String> {
     if let Some(m) = &marker {
         if args.resume {
             if m.clear()? {
-                eprintln!(
+                tracing::info!(
                     "resumed by the operator (--resume): {} removed",
                     m.path().display()
                 );
@@ -428,7 +429,7 @@ fn supervise(args: &RunArgs, setup: &Setup) -> Result<bool, String> {
         } else if let Some(fault) = m.read()? {
             if sup.start_paused_after_fault {
                 paused = true;
-                eprintln!(
+                tracing::warn!(
                     "PAUSED: the last run ended on a fault ({}: {}); holding, subgoals are \
                      ignored until an operator resumes (--resume, or SIGUSR1)",
                     m.path().display(),
@@ -445,7 +446,7 @@ fn supervise(args: &RunArgs, setup: &Setup) -> Result<bool, String> {
     let notifier = match rgf_controller::sd_notify::Notifier::from_env() {
         Ok(n) => n,
         Err(e) => {
-            eprintln!("warning: {e}; running without systemd notifications");
+            tracing::warn!("{e}; running without systemd notifications");
             None
         }
     };
@@ -478,7 +479,7 @@ fn guarded<R: Robot, C: Clock>(
                 Ok(()) => "deactivated (ramped to zero)".to_string(),
                 Err(e) => format!("deactivate failed: {e}"),
             };
-            eprintln!("fault: the loop panicked; drivers {stop}");
+            tracing::error!("fault: the loop panicked; drivers {stop}");
             Err(format!("the loop panicked; drivers {stop}"))
         }
     }
@@ -716,7 +717,7 @@ fn realtime(args: &RunArgs, setup: &Setup) {
     if !args.sim_time && cfg.realtime {
         let rt = setup_realtime(cfg.priority, cfg.lock_memory);
         for w in &rt.warnings {
-            eprintln!("warning: {w}");
+            tracing::warn!("{w}");
         }
     }
 }

@@ -147,7 +147,7 @@ pub fn run(
         }
         Err(e) => {
             if let Err(std::sync::mpsc::SendError(Err(e))) = ready.send(Err(e)) {
-                eprintln!("rgf-controller: ROS 2 bridge: {e} (and its starter has gone)");
+                tracing::error!("ROS 2 bridge: {e} (and its starter has gone)");
             }
             return BridgeReport::default();
         }
