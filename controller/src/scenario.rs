@@ -153,9 +153,9 @@ pub fn run<const N: usize>(
                 break;
             }
         }
-        if data.min_clearance < res.min_clearance {
-            res.min_clearance = data.min_clearance;
-            res.min_leaf = data.min_leaf;
+        if data.report.min_clearance < res.min_clearance {
+            res.min_clearance = data.report.min_clearance;
+            res.min_leaf = data.report.min_leaf;
         }
         let err = (data.kin.frame_position(model.ee_frame()) - goal_pos).norm();
         res.final_error = err;

@@ -135,7 +135,7 @@ fn run(
             .step(&f.model, &mut f.data, &st, goal, obstacles, DT)
             .expect("step succeeds");
         scenario::integrate(&mut st, &cmd, DT);
-        t.min_clearance = t.min_clearance.min(f.data.min_clearance);
+        t.min_clearance = t.min_clearance.min(f.data.report.min_clearance);
         // Error at the new state (the step's kinematics are of the old one).
         kinematics::forward(&f.model, &mut f.data.kin, &st.q, &st.qd);
         t.pos_err

@@ -367,9 +367,9 @@ fn bench_fabrics(
         if n >= warmup {
             times.push((t1 - t0).as_nanos() as u64);
             allocs += a1 - a0;
-            active += data.active_leaves;
-            active_self += data.active_self_pairs;
-            min_clearance = min_clearance.min(data.min_clearance);
+            active += data.report.active_leaves;
+            active_self += data.report.active_self_pairs;
+            min_clearance = min_clearance.min(data.report.min_clearance);
         }
         match r {
             Ok(c) => scenario::integrate(&mut st, &c, dt),

@@ -11,9 +11,9 @@
 //! Nothing here allocates, locks or panics on bad data: capacities are compile-time
 //! (`heapless`), non-finite inputs and singular metrics return a [`StepError`].
 //!
-//! Why over 600 lines: the whole fabric step (leaves, root, integration) is still one unit here;
-//! its split into named stages with a step report is planned (issue #16, crates by concern) once
-//! #14's changes to it have landed.
+//! The step itself is a pipeline of named stages in [`step`](self::step) (inputs checked,
+//! sphere motion, obstacle, self-collision and joint-limit leaves, forcing, root, command);
+//! this module holds the types and the numeric kernels they share.
 
 // Index loops read like the formulas in the dense 9×9 kernels.
 #![allow(clippy::needless_range_loop)]
@@ -21,12 +21,13 @@
 pub mod leaf;
 pub mod obstacle;
 pub mod params;
+mod step;
 
 pub use obstacle::{Obstacle, Shape};
 pub use params::{Attractor, Barrier, Damper, DistanceConvention, FabricParams, ForcingType};
 
-use crate::kinematics::{self, AxisKin, Data, PointKin};
-use crate::model::{JointMotion, Model, MAX_SELF_PAIRS, MAX_SPHERES};
+use crate::kinematics::{self, Data, PointKin};
+use crate::model::{Model, MAX_SPHERES};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Most obstacles one step accepts.
@@ -239,6 +240,31 @@ pub enum LeafId {
     SelfPair(u16),
 }
 
+/// What one step found, beside its command: the nearest leaf and how many leaves acted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Smallest metric clearance (m) between a robot sphere and an obstacle or another
+    /// sphere of a self-collision pair, over all leaves evaluated in the step.
+    pub min_clearance: f64,
+    /// The leaf with that clearance.
+    pub min_leaf: LeafId,
+    /// Number of collision / self-collision leaves that contributed.
+    pub active_leaves: usize,
+    /// How many of those were self-collision pairs.
+    pub active_self_pairs: usize,
+}
+
+impl Default for StepReport {
+    fn default() -> Self {
+        Self {
+            min_clearance: f64::INFINITY,
+            min_leaf: LeafId::None,
+            active_leaves: 0,
+            active_self_pairs: 0,
+        }
+    }
+}
+
 /// The preallocated fabrics workspace.
 #[derive(Debug, Clone)]
 pub struct FabricData<const N: usize> {
@@ -246,15 +272,8 @@ pub struct FabricData<const N: usize> {
     pub kin: Data<N>,
     /// Root quantities of the last step.
     pub root: Root<N>,
-    /// Smallest metric clearance (m) between a robot sphere and an obstacle or another
-    /// sphere of a self-collision pair, over all leaves evaluated in the last step.
-    pub min_clearance: f64,
-    /// The leaf with that clearance.
-    pub min_leaf: LeafId,
-    /// Number of collision / self-collision leaves that contributed in the last step.
-    pub active_leaves: usize,
-    /// How many of those were self-collision pairs.
-    pub active_self_pairs: usize,
+    /// What the last step found.
+    pub report: StepReport,
     ws: [SphereWs<N>; MAX_SPHERES],
 }
 
@@ -486,10 +505,7 @@ impl<const N: usize> FabricData<N> {
         Self {
             kin: Data::new(model),
             root: Root::default(),
-            min_clearance: f64::INFINITY,
-            min_leaf: LeafId::None,
-            active_leaves: 0,
-            active_self_pairs: 0,
+            report: StepReport::default(),
             ws: [SphereWs::zero(); MAX_SPHERES],
         }
     }
@@ -525,436 +541,20 @@ impl Fabric {
         dt: f64,
     ) -> Result<Command<N>, StepError> {
         let p = &self.params;
-        if !finite(&state.q) {
-            return Err(StepError::NonFinite("q"));
-        }
-        if !finite(&state.qd) {
-            return Err(StepError::NonFinite("qdot"));
-        }
-        if !(dt.is_finite() && dt >= 0.0) {
-            return Err(StepError::NonFinite("dt"));
-        }
-        for t in &goal.tasks {
-            if !(finite(&t.target)
-                && finite(&t.velocity)
-                && finite(&t.acceleration)
-                && t.weight.is_finite())
-            {
-                return Err(StepError::NonFinite("goal"));
-            }
-            let nf = model.frames().len();
-            let ok = match t.map {
-                TaskMap::Point { frame, offset } => frame < nf && finite(&offset),
-                TaskMap::Relative { child, parent } => child < nf && parent < nf,
-                TaskMap::Axis { frame, axis } => frame < nf && finite(&axis),
-            };
-            if !ok {
-                return Err(StepError::BadGoal);
-            }
-        }
-        for (i, o) in obstacles.iter().enumerate() {
-            if !o.is_valid() {
-                return Err(StepError::BadObstacle(i));
-            }
-        }
-
-        let qd = state.qd;
-        kinematics::forward(model, &mut data.kin, &state.q, &qd);
-
-        let sigma = p.curvature_sign;
-        let mut m_g = SMatrix::<f64, N, N>::identity() * p.base_inertia;
-        let mut f_g = SVector::<f64, N>::zeros();
-        let mut fe_g = SVector::<f64, N>::zeros();
-        let mut min_clearance = f64::INFINITY;
-        let mut min_leaf = LeafId::None;
-        let mut active_leaves = 0;
-
-        // Every sphere's centre, velocity and J̇q̇ from its frame's motion (J is computed
-        // only for spheres that end up with an active leaf).
-        let spheres = model.spheres();
-        let frames = model.frames();
-        for (si, s) in spheres.iter().enumerate() {
-            let f = data.kin.frame(s.frame);
-            let r = f.rotation * s.center;
-            let w_r = f.omega.cross(&r);
-            let mask = frames[s.frame].dof_mask;
-            let ws = &mut data.ws[si];
-            ws.p = f.position + r;
-            ws.pd = f.velocity + w_r;
-            ws.jdqd = f.accel + f.alpha.cross(&r) + f.omega.cross(&w_r);
-            ws.mask = mask;
-            ws.cols = (64 - mask.leading_zeros() as usize).min(N);
-            ws.has_j = false;
-            ws.active = false;
-            ws.a = [0.0; 6];
-            ws.b = Vector3::zeros();
-            ws.be = Vector3::zeros();
-        }
-
-        // Sphere obstacles (the common case) in structure-of-arrays form so the distance
-        // pass over them vectorizes; other shapes (and spheres beyond the capacity) take
-        // the general path.
-        let mut soa = SphereSoa::default();
-        let mut others = false;
-        for (oi, o) in obstacles.iter().enumerate() {
-            match o.shape {
-                Shape::Sphere { center, radius } if oi < MAX_OBSTACLES => {
-                    let k = soa.n;
-                    soa.cx[k] = center.x;
-                    soa.cy[k] = center.y;
-                    soa.cz[k] = center.z;
-                    soa.r[k] = radius;
-                    soa.idx[k] = oi as u16;
-                    soa.n += 1;
-                }
-                _ => others = true,
-            }
-        }
-        let ns = soa.n;
-
-        // Obstacle leaves, accumulated per robot sphere in its 3-D task space.
-        for (si, s) in spheres.iter().enumerate() {
-            let ws = &mut data.ws[si];
-            let mut dist = [0.0f64; MAX_OBSTACLES];
-            for ((((d, cx), cy), cz), _) in dist[..ns]
-                .iter_mut()
-                .zip(&soa.cx[..ns])
-                .zip(&soa.cy[..ns])
-                .zip(&soa.cz[..ns])
-                .zip(&soa.r[..ns])
-            {
-                let (dx, dy, dz) = (ws.p.x - cx, ws.p.y - cy, ws.p.z - cz);
-                *d = (dx * dx + dy * dy + dz * dz).sqrt();
-            }
-            let cb = &p.collision;
-            for k in 0..ns {
-                let (n, radius) = (dist[k], soa.r[k]);
-                let clearance = n - radius - s.radius;
-                if clearance < min_clearance {
-                    min_clearance = clearance;
-                    min_leaf = LeafId::Obstacle {
-                        sphere: si as u16,
-                        obstacle: soa.idx[k],
-                    };
-                }
-                let (x, inv_scale) = match p.distance {
-                    DistanceConvention::Normalized => {
-                        let inv = 1.0 / (s.radius + radius);
-                        (n * inv - 1.0, inv)
-                    }
-                    DistanceConvention::Plain => (clearance, 1.0),
-                };
-                if x >= cb.support {
-                    continue;
-                }
-                let o = &obstacles[soa.idx[k] as usize];
-                let dv = ws.p - Vector3::new(soa.cx[k], soa.cy[k], soa.cz[k]);
-                let (normal, inv_n) = if n > 0.0 {
-                    let inv_n = 1.0 / n;
-                    (dv * inv_n, inv_n)
-                } else {
-                    (Vector3::z(), 0.0)
-                };
-                let dd = ws.pd - o.velocity;
-                let g = normal * inv_scale;
-                let xd = g.dot(&dd);
-                let n_dd = normal.dot(&dd);
-                let curv = (normal.dot(&(ws.jdqd - o.acceleration))
-                    + (dd.norm_squared() - n_dd * n_dd) * inv_n)
-                    * inv_scale;
-                if ws.add_leaf(cb, p, &g, x, xd, curv) {
-                    active_leaves += 1;
-                }
-            }
-            if others {
-                for (oi, o) in obstacles.iter().enumerate() {
-                    if oi < MAX_OBSTACLES && matches!(o.shape, Shape::Sphere { .. }) {
-                        continue;
-                    }
-                    let barrier = if matches!(o.shape, Shape::Plane { .. }) {
-                        &p.plane
-                    } else {
-                        &p.collision
-                    };
-                    let d = o.shape.distance(&ws.p);
-                    let clearance = d.core - d.core_radius - s.radius;
-                    if clearance < min_clearance {
-                        min_clearance = clearance;
-                        min_leaf = LeafId::Obstacle {
-                            sphere: si as u16,
-                            obstacle: oi as u16,
-                        };
-                    }
-                    let (x, inv_scale) = match p.distance {
-                        DistanceConvention::Normalized if d.is_sphere => {
-                            let inv = 1.0 / (s.radius + d.core_radius);
-                            (d.core * inv - 1.0, inv)
-                        }
-                        _ => (clearance, 1.0),
-                    };
-                    if x >= barrier.support {
-                        continue;
-                    }
-                    let dd = ws.pd - o.velocity;
-                    let g = d.normal * inv_scale;
-                    let xd = g.dot(&dd);
-                    let curv = (d.normal.dot(&(ws.jdqd - o.acceleration)) + d.curvature_term(&dd))
-                        * inv_scale;
-                    if ws.add_leaf(barrier, p, &g, x, xd, curv) {
-                        active_leaves += 1;
-                    }
-                }
-            }
-            if ws.active {
-                ws.ensure_j(model, &data.kin, s);
-                pull_back_sphere(ws, &mut m_g, &mut f_g, &mut fe_g);
-            }
-        }
-
-        let active_obstacle = active_leaves;
-        // Self-collision leaves: rank-1 updates along (J_a − J_b)ᵀ g. Joints moving both
-        // spheres rigidly contribute exactly nothing to a distance's Jacobian (prismatic:
-        // equal columns; revolute: z × (p_a − p_b) ⊥ g), so only the joints that move
-        // one sphere of the pair but not the other are touched.
-        // Pass 1 culls on the squared distance (no square roots, no dependency between
-        // pairs); culled pairs have clearance ≥ `cull_floor`, so they only matter for the
-        // reported minimum when nothing nearer was seen (pass 3).
-        let b = &p.self_collision;
-        let pairs = model.self_pairs();
-        let mut live = [0u16; MAX_SELF_PAIRS];
-        let mut n_live = 0;
-        let mut culled = false;
-        for (k, &(ia, ib)) in pairs.iter().enumerate().take(MAX_SELF_PAIRS) {
-            let (ia, ib) = (ia as usize, ib as usize);
-            let dvec = data.ws[ia].p - data.ws[ib].p;
-            let rr = spheres[ia].radius + spheres[ib].radius;
-            let reach = match p.distance {
-                DistanceConvention::Plain => rr + b.support,
-                DistanceConvention::Normalized => rr * (1.0 + b.support),
-            };
-            if dvec.norm_squared() >= reach * reach {
-                culled = true;
-            } else {
-                live[n_live] = k as u16;
-                n_live += 1;
-            }
-        }
-        let cull_floor = match p.distance {
-            DistanceConvention::Plain => b.support,
-            DistanceConvention::Normalized => 0.0,
-        };
-        for &k in &live[..n_live] {
-            let k = k as usize;
-            let (ia, ib) = (pairs[k].0 as usize, pairs[k].1 as usize);
-            let (sa, sb) = (&spheres[ia], &spheres[ib]);
-            let dvec = data.ws[ia].p - data.ws[ib].p;
-            let rr = sa.radius + sb.radius;
-            let dist = dvec.norm();
-            let clearance = dist - rr;
-            if clearance < min_clearance {
-                min_clearance = clearance;
-                min_leaf = LeafId::SelfPair(k as u16);
-            }
-            let (x, inv_scale) = match p.distance {
-                DistanceConvention::Normalized => {
-                    let inv = 1.0 / rr;
-                    (dist * inv - 1.0, inv)
-                }
-                DistanceConvention::Plain => (clearance, 1.0),
-            };
-            if x >= b.support || dist == 0.0 {
-                continue;
-            }
-            let inv_dist = 1.0 / dist;
-            let n = dvec * inv_dist;
-            let g = n * inv_scale;
-            let dd = data.ws[ia].pd - data.ws[ib].pd;
-            let xd = g.dot(&dd);
-            let n_dd = n.dot(&dd);
-            let curv = (n.dot(&(data.ws[ia].jdqd - data.ws[ib].jdqd))
-                + (dd.norm_squared() - n_dd * n_dd) * inv_dist)
-                * inv_scale;
-            let e = leaf::barrier(b, x.max(p.x_floor), xd);
-            if e.m == 0.0 && e.f == 0.0 && e.fe == 0.0 {
-                continue;
-            }
-            let (ma, mb) = (data.ws[ia].mask, data.ws[ib].mask);
-            let (only_a, only_b) = (ma & !mb, mb & !ma);
-            if only_a != 0 {
-                data.ws[ia].ensure_j(model, &data.kin, sa);
-            }
-            if only_b != 0 {
-                data.ws[ib].ensure_j(model, &data.kin, sb);
-            }
-            // The row's non-zero entries, in ascending joint order.
-            let mut idx = [0usize; N];
-            let mut val = [0.0f64; N];
-            let mut cnt = 0;
-            let mut bits = (only_a | only_b) & full_mask::<N>();
-            while bits != 0 {
-                let c = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let v = if only_a & (1 << c) != 0 {
-                    g.dot(&data.ws[ia].pk.j.column(c))
-                } else {
-                    -g.dot(&data.ws[ib].pk.j.column(c))
-                };
-                idx[cnt] = c;
-                val[cnt] = v;
-                cnt += 1;
-            }
-            let (cf, cfe) = (e.f + sigma * e.m * curv, e.fe + e.m * curv);
-            let mm: &mut [[f64; N]; N] = &mut m_g.data.0;
-            for i in 0..cnt {
-                let (ri, vi) = (idx[i], val[i]);
-                let mi = e.m * vi;
-                for jx in i..cnt {
-                    mm[idx[jx]][ri] += mi * val[jx];
-                }
-                f_g[ri] += vi * cf;
-                fe_g[ri] += vi * cfe;
-            }
-            active_leaves += 1;
-        }
-        if culled && min_clearance > cull_floor {
-            for (k, &(ia, ib)) in pairs.iter().enumerate() {
-                let (ia, ib) = (ia as usize, ib as usize);
-                let c = (data.ws[ia].p - data.ws[ib].p).norm()
-                    - spheres[ia].radius
-                    - spheres[ib].radius;
-                if c < min_clearance {
-                    min_clearance = c;
-                    min_leaf = LeafId::SelfPair(k as u16);
-                }
-            }
-        }
-        data.min_clearance = min_clearance;
-        data.min_leaf = min_leaf;
-        data.active_self_pairs = active_leaves - active_obstacle;
-        data.active_leaves = active_leaves;
-
-        // Joint-limit leaves: x = q − q_min (J = +eᵢ) and x = q_max − q (J = −eᵢ).
-        let lb = &p.limit;
-        for i in 0..N {
-            if let JointMotion::Revolute { limited: false, .. } =
-                model.frames()[model.joint_frame(i)].motion
-            {
-                continue;
-            }
-            let lo = leaf::barrier(lb, (state.q[i] - model.lower()[i]).max(p.x_floor), qd[i]);
-            let hi = leaf::barrier(lb, (model.upper()[i] - state.q[i]).max(p.x_floor), -qd[i]);
-            m_g[(i, i)] += lo.m + hi.m;
-            f_g[i] += lo.f - hi.f;
-            fe_g[i] += lo.fe - hi.fe;
-        }
-        symmetrize_from_upper(&mut m_g);
-
-        // Attractors (the forced part).
-        let mut m_f = m_g;
-        let mut f_f = f_g;
-        let mut v_target = SVector::<f64, N>::zeros();
-        let mut primary_err = 0.0;
-        let mut pk = PointKin::<N>::default();
-        let mut pk2 = PointKin::<N>::default();
-        let mut ak = AxisKin::<N>::default();
-        for (ti, t) in goal.tasks.iter().enumerate() {
-            let (value, j, jdqd) = match t.map {
-                TaskMap::Point { frame, offset } => {
-                    kinematics::point(model, &data.kin, frame, &offset, &mut pk);
-                    (pk.p, pk.j, pk.jdqd)
-                }
-                TaskMap::Relative { child, parent } => {
-                    kinematics::point(model, &data.kin, child, &Vector3::zeros(), &mut pk);
-                    kinematics::point(model, &data.kin, parent, &Vector3::zeros(), &mut pk2);
-                    (pk.p - pk2.p, pk.j - pk2.j, pk.jdqd - pk2.jdqd)
-                }
-                TaskMap::Axis { frame, axis } => {
-                    kinematics::axis(model, &data.kin, frame, &axis, &mut ak);
-                    (ak.e, ak.j, ak.jdqd)
-                }
-            };
-            let x = value - t.target;
-            if ti == 0 {
-                primary_err = x.norm();
-            }
-            let a = leaf::attractor(&p.attractor, t.weight, &x);
-            let jt = j.transpose();
-            m_f += (jt * j) * a.m;
-            f_f += jt * ((a.grad + sigma * jdqd - t.acceleration) * a.m);
-            v_target += jt * t.velocity;
-        }
-
-        // Root: solve, energize, damp.
-        let chol_g = Chol::new(&m_g, p.eps).ok_or(StepError::SingularMetric)?;
-        let chol_f = Chol::new(&m_f, p.eps).ok_or(StepError::SingularMetric)?;
-        let h_g = chol_g.solve(&f_g);
-        let h_f = chol_f.solve(&f_f);
-        let qq = qd.dot(&qd);
-        let alpha_g = -qd.dot(&(f_g - fe_g)) / (p.eps + qd.dot(&(m_g * qd)));
-        let alpha_ex = -qd.dot(&(h_g * 2.0)) / (p.eps + 2.0 * qq);
-        let alpha_fex = -qd.dot(&(h_f * 2.0)) / (p.eps + 2.0 * qq);
-        let dmp = &p.damper;
-        let eta = 0.5 * ((-dmp.eta_gain * qq - dmp.eta_offset).tanh() + 1.0);
-        let a_ex = eta * alpha_ex + (1.0 - eta) * alpha_fex;
-        let beta =
-            0.5 * ((-dmp.alpha_b * (primary_err - dmp.radius_shift)).tanh() + 1.0) * dmp.beta_close
-                + dmp.beta_distant
-                + (alpha_g - a_ex).max(0.0);
-        let mut implicit = None;
-        let qdd_raw = match p.forcing {
-            ForcingType::SpeedControlled => {
-                let vt = if v_target.iter().any(|v| *v != 0.0) {
-                    chol_f.solve(&v_target)
-                } else {
-                    SVector::zeros()
-                };
-                let c = a_ex + beta;
-                if p.implicit_damping && c > 0.0 && dt > 0.0 {
-                    implicit = Some((qd + (vt * c - h_f) * dt) / (1.0 + dt * c));
-                }
-                -h_f - (qd - vt) * c
-            }
-            ForcingType::PureGeometry => -h_g,
-            ForcingType::ExecutionEnergy => -h_g - qd * alpha_ex,
-            ForcingType::Forced => -h_f - qd * alpha_g,
-            ForcingType::ForcedEnergized => -h_f - qd * alpha_fex,
-        };
-        data.root = Root {
-            m_g,
-            f_g,
-            fe_g,
-            m_f,
-            f_f,
-            h_g,
-            h_f,
-            alpha_g,
-            alpha_ex,
-            alpha_fex,
-            eta,
-            a_ex,
-            beta,
-            qdd_raw,
-        };
-        if !finite(&qdd_raw) {
-            return Err(StepError::NonFiniteOutput);
-        }
-        let mut qdd = match implicit {
-            Some(v) if finite(&v) => (v - qd) / dt,
-            _ => qdd_raw,
-        };
-        let mut cutoff = false;
-        if p.reference_cutoff {
-            let n = qdd.norm();
-            if !(1e-6..=1e6).contains(&n) {
-                qdd = SVector::zeros();
-                cutoff = true;
-            }
-        }
-        Ok(Command {
-            qdd,
-            velocity: clamp_velocity(model, &state.q, &(qd + qdd * dt), dt),
-            cutoff,
-        })
+        step::check_inputs(model, state, goal, obstacles, dt)?;
+        kinematics::forward(model, &mut data.kin, &state.q, &state.qd);
+        step::sphere_motion(model, data);
+        let mut geo = step::Geometry::new(p.base_inertia);
+        let mut report = StepReport::default();
+        step::obstacle_leaves(p, model, data, obstacles, &mut geo, &mut report);
+        step::self_collision_leaves(p, model, data, &mut geo, &mut report);
+        data.report = report;
+        step::joint_limit_leaves(p, model, state, &mut geo);
+        symmetrize_from_upper(&mut geo.m);
+        let forced = step::forcing(p, model, &data.kin, goal, &geo);
+        let (root, implicit) = step::root(p, &geo, &forced, &state.qd, dt)?;
+        data.root = root;
+        step::command(p, model, state, &data.root, implicit, dt)
     }
 }
 

@@ -9,7 +9,7 @@ use super::limits::CommandLimits;
 use super::operator::{HaltCause, OperatorGate};
 use super::sources::ObstacleSources;
 use super::stats::LoopStats;
-use crate::fabrics::{self, Fabric, FabricData, Goal, Obstacles, State, StepError};
+use crate::fabrics::{self, Command, Fabric, FabricData, Goal, Obstacles, State, StepError};
 use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::SVector;
@@ -335,70 +335,8 @@ impl Controller {
             return self.decelerate();
         };
         self.merge_obstacles(now, s);
-        let mut fresh = self.subgoal.filter(|(sg, received)| {
-            now < sg.valid_until && now.secs_since(*received) <= self.cfg.subgoal_timeout_s
-        });
-        // Without fresh perception the robot does not know what is in its way: hold (the
-        // fabric still avoids what is fresh, e.g. the peers).
-        if fresh.is_some() && self.obstacles_required && !self.sources.perception_fresh() {
-            self.stats.perception_stale_ticks += 1;
-            fresh = None;
-        }
-        // A tool goal inside a box (a table top, a shelf) can only be reached through it,
-        // and the fabric's barriers are not proof against an attractor pulling that way:
-        // hold instead, and count it.
-        if self.cfg.hold_goal_inside_box
-            && fresh.is_some_and(|(sg, _)| self.inside_a_box(&sg.position))
-        {
-            self.stats.goal_inside_obstacle_ticks += 1;
-            fresh = None;
-        }
-        let goal = match fresh {
-            Some((sg, _)) => {
-                self.mode = Mode::Running;
-                let rot = sg.rotation();
-                Goal::pose(
-                    &self.model,
-                    &self.fabric.params,
-                    sg.position.into(),
-                    rot.as_ref(),
-                )
-            }
-            None => {
-                self.mode = Mode::Holding;
-                Goal::none()
-            }
-        };
-        let mut st = State {
-            q: V9::from(s.q),
-            qd: V9::from(s.qd),
-        };
-        let dt = self.period_s();
-        // Roll the fabric over the period in `substeps` steps from the measured state; the
-        // last step's velocity is the command (the data of the first step is kept for
-        // telemetry: clearance and active leaves at the measured state).
-        let n = self.cfg.substeps.max(1);
-        let h = dt / f64::from(n);
-        let mut result =
-            self.fabric
-                .step(&self.model, &mut self.data, &st, &goal, &self.obstacles, h);
-        self.ee_measured = *self.data.kin.frame_position(self.model.ee_frame());
-        if n > 1 {
-            let (min_clearance, min_leaf) = (self.data.min_clearance, self.data.min_leaf);
-            let (active, active_self) = (self.data.active_leaves, self.data.active_self_pairs);
-            for _ in 1..n {
-                let Ok(c) = result else { break };
-                st.q += c.velocity * h;
-                st.qd = c.velocity;
-                result =
-                    self.fabric
-                        .step(&self.model, &mut self.data, &st, &goal, &self.obstacles, h);
-            }
-            self.data.min_clearance = min_clearance;
-            self.data.min_leaf = min_leaf;
-            self.data.active_leaves = active;
-            self.data.active_self_pairs = active_self;
-        }
+        let goal = self.goal(now);
+        let result = self.roll(&goal, s);
         match result {
             Ok(c) => {
                 // First inside every driver's limit, in its own frame, by one factor; then
@@ -438,6 +376,75 @@ impl Controller {
                 self.cmd.into()
             }
         }
+    }
+
+    /// The fabric's goal this tick: the subgoal's pose while it is fresh and may be
+    /// pursued (perception fresh when required, not inside a box); otherwise none (hold).
+    fn goal(&mut self, now: Time) -> Goal {
+        let mut fresh = self.subgoal.filter(|(sg, received)| {
+            now < sg.valid_until && now.secs_since(*received) <= self.cfg.subgoal_timeout_s
+        });
+        // Without fresh perception the robot does not know what is in its way: hold (the
+        // fabric still avoids what is fresh, e.g. the peers).
+        if fresh.is_some() && self.obstacles_required && !self.sources.perception_fresh() {
+            self.stats.perception_stale_ticks += 1;
+            fresh = None;
+        }
+        // A tool goal inside a box (a table top, a shelf) can only be reached through it,
+        // and the fabric's barriers are not proof against an attractor pulling that way:
+        // hold instead, and count it.
+        if self.cfg.hold_goal_inside_box
+            && fresh.is_some_and(|(sg, _)| self.inside_a_box(&sg.position))
+        {
+            self.stats.goal_inside_obstacle_ticks += 1;
+            fresh = None;
+        }
+        match fresh {
+            Some((sg, _)) => {
+                self.mode = Mode::Running;
+                let rot = sg.rotation();
+                Goal::pose(
+                    &self.model,
+                    &self.fabric.params,
+                    sg.position.into(),
+                    rot.as_ref(),
+                )
+            }
+            None => {
+                self.mode = Mode::Holding;
+                Goal::none()
+            }
+        }
+    }
+
+    /// Rolls the fabric over the period in `substeps` steps from the measured state `s`;
+    /// the last step's command is the result (the report of the first step is kept for
+    /// telemetry: clearance and active leaves at the measured state).
+    fn roll(&mut self, goal: &Goal, s: &RobotState) -> Result<Command<ROBOT_DOF>, StepError> {
+        let mut st = State {
+            q: V9::from(s.q),
+            qd: V9::from(s.qd),
+        };
+        let dt = self.period_s();
+        let n = self.cfg.substeps.max(1);
+        let h = dt / f64::from(n);
+        let mut result =
+            self.fabric
+                .step(&self.model, &mut self.data, &st, goal, &self.obstacles, h);
+        self.ee_measured = *self.data.kin.frame_position(self.model.ee_frame());
+        if n > 1 {
+            let report = self.data.report;
+            for _ in 1..n {
+                let Ok(c) = result else { break };
+                st.q += c.velocity * h;
+                st.qd = c.velocity;
+                result =
+                    self.fabric
+                        .step(&self.model, &mut self.data, &st, goal, &self.obstacles, h);
+            }
+            self.data.report = report;
+        }
+        result
     }
 
     /// An operator halt: the ramp to zero at the acceleration limits (as the loop's

@@ -188,7 +188,7 @@ pub fn run_loop<R: Robot, C: Clock>(
             write_errors += 1;
         }
         if matches!(ctrl.mode(), Mode::Running | Mode::Holding) {
-            min_clearance = min_clearance.min(ctrl.data.min_clearance);
+            min_clearance = min_clearance.min(ctrl.data.report.min_clearance);
         }
         if let Some(tx) = telemetry.as_deref_mut() {
             let ee = ctrl.ee_position();
@@ -198,7 +198,7 @@ pub fn run_loop<R: Robot, C: Clock>(
                 qd: state.qd,
                 cmd,
                 ee: [ee.x, ee.y, ee.z],
-                min_clearance: ctrl.data.min_clearance,
+                min_clearance: ctrl.data.report.min_clearance,
                 mode: ctrl.mode(),
                 halt: ctrl.halted(),
             };
