@@ -125,26 +125,13 @@ impl Robot for Faulty {
     }
 }
 
-/// A binary of this workspace, built (once per test process, `cargo build -p package
-/// --bin name`, a no-op when fresh) in the profile this test was built in, so a test never
-/// runs a stale binary.
-pub fn workspace_bin(name: &str, package: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target/<profile>/deps")
-        .to_path_buf();
-    let release = dir.file_name().is_some_and(|n| n == "release");
-    build_once(name, package, if release { "release" } else { "dev" });
-    dir.join(name)
-}
-
-/// A binary of this workspace built with the release profile's optimisation (the workspace's
-/// `deployed-test` profile: release without link-time optimisation or debug info, so it
-/// builds in minutes), for tests that run the deployed processes against the wall clock
-/// with the shipped configs: a debug build solves the planner's problems some hundred
-/// times slower and misses the shipped 80 ms budget on a loaded machine.
+/// A binary of this workspace as the system tests run it, built once per test process
+/// (`cargo build -p package --bin name --profile deployed-test`, a no-op when fresh, so a
+/// test never runs a stale binary): release's optimisation without its link-time
+/// optimisation and debug info, so it builds in minutes. The tests run the processes
+/// against the wall clock with the shipped configs; a debug build solves the planner's
+/// problems some hundred times slower and misses the shipped 80 ms budget on a loaded
+/// machine. One profile for every test, so the binaries are built once.
 pub fn deployed_bin(name: &str, package: &str) -> PathBuf {
     build_once(name, package, "deployed-test");
     target_dir().join("deployed-test").join(name)

@@ -5,7 +5,7 @@
 //! paused until an operator resumes).
 
 use rgf_controller::supervisor;
-use rgf_system_tests::{last_json, workspace_bin, ScratchDeploy};
+use rgf_system_tests::{deployed_bin, last_json, ScratchDeploy};
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 fn controller() -> std::path::PathBuf {
-    workspace_bin("rgf-controller", "rgf-controller")
+    deployed_bin("rgf-controller", "rgf-controller")
 }
 
 /// A running child whose output lines are collected with their arrival times; killed on drop.

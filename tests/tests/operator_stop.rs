@@ -20,7 +20,7 @@ use rgf_controller::ros::msgs::std_srvs::{self, TriggerRequest, TriggerResponse}
 use rgf_controller::ros::node::{
     qos, Client, Publisher, RosNode, Server, ServiceMapping, Subscription,
 };
-use rgf_system_tests::{last_json, repo, workspace_bin, ScratchDeploy};
+use rgf_system_tests::{deployed_bin, last_json, repo, ScratchDeploy};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -40,7 +40,7 @@ struct Controller(Option<Child>);
 
 impl Controller {
     fn start(config: &Path, domain: u16, ns: &str) -> Self {
-        let mut c = Command::new(workspace_bin("rgf-controller", "rgf-controller"));
+        let mut c = Command::new(deployed_bin("rgf-controller", "rgf-controller"));
         c.env("ROS_DOMAIN_ID", domain.to_string())
             .env("RGF_DDS_NETWORKS", "127.0.0.1")
             .current_dir(repo(""))

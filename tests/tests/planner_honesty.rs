@@ -2,12 +2,12 @@
 //! `start_in_collision` with the link and obstacle (never "solved"), and a closed stdout
 //! pipe (`| head -1`) ends the process cleanly instead of a panic.
 
-use rgf_system_tests::{repo, workspace_bin, ScratchDeploy};
+use rgf_system_tests::{deployed_bin, repo, ScratchDeploy};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn planner() -> std::path::PathBuf {
-    workspace_bin("rgf-planner", "rgf-planner")
+    deployed_bin("rgf-planner", "rgf-planner")
 }
 
 fn solve(problem: &std::path::Path) -> (Option<i32>, Vec<serde_json::Value>, String) {

@@ -3,12 +3,12 @@
 //! `rgf-bench golden`) on a private copy of `deploy/` with one thing (or one thing per file)
 //! broken. Each must exit 2 naming the file and the field; none may panic or hang.
 
-use rgf_system_tests::{repo, workspace_bin, ScratchDeploy};
+use rgf_system_tests::{deployed_bin, repo, ScratchDeploy};
 use std::path::Path;
 use std::process::{Command, Output};
 
 fn run(bin: &str, package: &str, args: &[&str], cwd: &Path) -> (Option<i32>, String, String) {
-    let out: Output = Command::new(workspace_bin(bin, package))
+    let out: Output = Command::new(deployed_bin(bin, package))
         .args(args)
         .current_dir(cwd)
         .output()

@@ -9,24 +9,12 @@
 //! Needs `python3` with `cyclonedds` (`pip install cyclonedds`); without it the test is
 //! skipped, except under CI (`CI` set), where it fails.
 
-use rgf_system_tests::{last_json, python_peer, repo};
+use rgf_system_tests::{deployed_bin, last_json, python_peer, repo};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn bin(name: &str) -> std::path::PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
-    let path = dir.join(name);
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut c = Command::new(cargo);
-        c.args(["build", "-p", name, "--bin", name]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            c.arg("--release");
-        }
-        assert!(c.current_dir(repo("")).status().unwrap().success());
-    }
-    path
+    deployed_bin(name, name)
 }
 
 fn wait(mut c: std::process::Child, timeout: Duration, what: &str) -> String {

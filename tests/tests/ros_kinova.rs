@@ -39,22 +39,9 @@ fn repo(path: &str) -> PathBuf {
         .join(path)
 }
 
-/// The rgf-controller binary (built on demand when this crate is tested alone).
+/// The rgf-controller binary as the system tests run it.
 fn controller_bin() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
-    let path = dir.join("rgf-controller");
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut c = Command::new(cargo);
-        c.args(["build", "-p", "rgf-controller", "--bin", "rgf-controller"]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            c.arg("--release");
-        }
-        let st = c.current_dir(repo("")).status().expect("cargo build");
-        assert!(st.success(), "building rgf-controller");
-    }
-    path
+    rgf_system_tests::deployed_bin("rgf-controller", "rgf-controller")
 }
 
 /// A copy of deploy/dinova/ with the cmd_vel base, removed on drop.

@@ -29,22 +29,7 @@ fn repo(path: &str) -> PathBuf {
 }
 
 fn bin(name: &str, package: &str) -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
-    let path = dir.join(name);
-    static BUILD: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _g = BUILD.lock().unwrap();
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut c = Command::new(cargo);
-        c.args(["build", "-p", package, "--bin", name]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            c.arg("--release");
-        }
-        let st = c.current_dir(repo("")).status().expect("cargo build");
-        assert!(st.success(), "building {name}");
-    }
-    path
+    rgf_system_tests::deployed_bin(name, package)
 }
 
 /// A child process killed (SIGKILL) when dropped.
@@ -104,9 +89,8 @@ fn controller(domain: u16, ns: &str, duration_s: f64) -> Proc {
     Proc(Some(c.spawn().expect("rgf-controller")), "rgf-controller")
 }
 
-/// deploy/dinova/planner.toml with a solver budget for unoptimised test builds (a cold
-/// solve of the debug build takes a few hundred ms; warm cycles are much faster), written
-/// once per test process: rewriting it for every planner let a second planner's write
+/// deploy/dinova/planner.toml (its shipped budget: the binaries are optimised builds) with
+/// position tracking only and the robot model named by path, written once per test process: rewriting it for every planner let a second planner's write
 /// truncate the file while the first was reading it ("missing field `cycle`", that robot
 /// never planned).
 fn planner_config() -> PathBuf {
@@ -116,15 +100,12 @@ fn planner_config() -> PathBuf {
 
 fn write_planner_config() -> PathBuf {
     let text = std::fs::read_to_string(repo("deploy/dinova/planner.toml")).unwrap();
-    let budget = if cfg!(debug_assertions) { 400 } else { 80 };
     let text: String = text
         .lines()
         .map(|l| {
             if l.starts_with("robot =") {
                 // The copy lives in the temp folder: name the repository's model by path.
                 format!("robot = {:?}\n", repo("deploy/dinova/robot.toml"))
-            } else if l.starts_with("time_budget_ms") {
-                format!("time_budget_ms = {budget}\n")
             } else if l.starts_with("orientation_constrained") {
                 // Position tracking only: with the orientation tracked too, the mock arm
                 // can reach a joint range its HAL refuses (a controlled stop).
