@@ -11,7 +11,7 @@
 //! Nothing here allocates, locks or panics on bad data: capacities are compile-time
 //! (`heapless`), non-finite inputs and singular metrics return a [`StepError`].
 //!
-//! The step itself is a pipeline of named stages in [`step`](self::step) (inputs checked,
+//! The step itself is a pipeline of named stages in `fabrics/step.rs` (inputs checked,
 //! sphere motion, obstacle, self-collision and joint-limit leaves, forcing, root, command);
 //! this module holds the types and the numeric kernels they share.
 
@@ -21,6 +21,7 @@
 pub mod leaf;
 pub mod obstacle;
 pub mod params;
+mod self_collision;
 mod step;
 
 pub use obstacle::{Obstacle, Shape};
@@ -321,30 +322,6 @@ impl<const N: usize> SphereWs<N> {
         if !self.has_j {
             kinematics::point(model, kin, s.frame, &s.center, &mut self.pk);
             self.has_j = true;
-        }
-    }
-}
-
-/// Sphere obstacles of one step, structure of arrays.
-#[derive(Debug, Clone, Copy)]
-struct SphereSoa {
-    n: usize,
-    cx: [f64; MAX_OBSTACLES],
-    cy: [f64; MAX_OBSTACLES],
-    cz: [f64; MAX_OBSTACLES],
-    r: [f64; MAX_OBSTACLES],
-    idx: [u16; MAX_OBSTACLES],
-}
-
-impl Default for SphereSoa {
-    fn default() -> Self {
-        Self {
-            n: 0,
-            cx: [0.0; MAX_OBSTACLES],
-            cy: [0.0; MAX_OBSTACLES],
-            cz: [0.0; MAX_OBSTACLES],
-            r: [0.0; MAX_OBSTACLES],
-            idx: [0; MAX_OBSTACLES],
         }
     }
 }
