@@ -126,15 +126,16 @@ impl Robot for Faulty {
 }
 
 /// A binary of this workspace as the system tests run it, built once per test process
-/// (`cargo build -p package --bin name --profile deployed-test`, a no-op when fresh, so a
-/// test never runs a stale binary): release's optimisation without its link-time
-/// optimisation and debug info, so it builds in minutes. The tests run the processes
-/// against the wall clock with the shipped configs; a debug build solves the planner's
-/// problems some hundred times slower and misses the shipped 80 ms budget on a loaded
-/// machine. One profile for every test, so the binaries are built once.
+/// (`cargo build -p package --bin name --profile test`, a no-op when fresh, so a test never
+/// runs a stale binary). The test profile optimises (opt-level 1, dependencies 2) and
+/// shares the dependencies the tests themselves were built with, so nothing but the
+/// workspace crates is built again. The tests run the processes against the wall clock
+/// with the shipped configs; an unoptimised build solved the planner's problems some
+/// hundred times slower than release and missed the shipped 80 ms budget on CI's two
+/// loaded cores (deadlock-3 over DDS, 62 of 68 cycles, 2026-12-21).
 pub fn deployed_bin(name: &str, package: &str) -> PathBuf {
-    build_once(name, package, "deployed-test");
-    target_dir().join("deployed-test").join(name)
+    build_once(name, package, "test");
+    target_dir().join("debug").join(name)
 }
 
 /// The target directory this test runs from (`target/` above `target/<profile>/deps`).

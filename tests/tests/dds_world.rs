@@ -15,9 +15,9 @@
 //! world reports as that robot's outcome −3.
 //!
 //! The processes are the shipped ones with the shipped configs (the planner's 80 ms wall
-//! budget included), built with release's optimisation (`deployed_bin`) whatever profile
-//! this test is built in: a debug planner solves some hundred times slower than release
-//! and, on a loaded two-core machine, ran out of budget in 62 of 68 cycles of deadlock-3.
+//! budget included), built optimised (`deployed_bin`: the test profile): an unoptimised
+//! planner solves some hundred times slower than release and, on a loaded two-core
+//! machine, ran out of budget in 62 of 68 cycles of deadlock-3.
 
 use rgf_system_tests::{deployed_bin, repo, ScratchDeploy};
 use serde_json::Value;

@@ -310,7 +310,10 @@ fn vcan_dingo_in_vm() {
             "-accel",
             "tcg",
             "-m",
-            "512",
+            // The initramfs holds this (debug) test binary, about 160 MB, unpacked into a
+            // tmpfs of half the VM's memory: 512 MB stopped fitting ("Initramfs unpacking
+            // failed: write error", 2026-12-21).
+            "1024",
             "-smp",
             "2",
             "-nographic",
