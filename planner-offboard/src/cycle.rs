@@ -467,6 +467,11 @@ impl PlannerCycle {
         }
     }
 
+    /// The robot model this cycle plans with (the one planner.toml's `robot` names).
+    pub fn model(&self) -> &ControllerKin {
+        &self.kin
+    }
+
     /// Recovery counters (zero without `[recovery]`).
     pub fn recovery_stats(&self) -> crate::recovery::RecoveryStats {
         self.recovery.as_ref().map(|r| r.stats).unwrap_or_default()

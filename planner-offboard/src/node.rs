@@ -116,7 +116,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     peers.extend(args.peers.iter().cloned());
     let domain = domain_id(cfg.ros.domain_id)?;
     let mut cycle = PlannerCycle::new(&cfg, &ns, &peers)?;
-    let mut kin = cfg.model()?;
+    let mut kin = cycle.model().clone();
     let ee = kin
         .frame_index(&cfg.nlp.ee_frame)
         .ok_or_else(|| format!("no frame {}", cfg.nlp.ee_frame))?;
@@ -452,8 +452,8 @@ fn publish_diag(
 /// [`STOP_GRACE`] after it, or after a panic, is ended by the supervisor thread); prints a
 /// summary.
 pub fn main(args: &NodeArgs) -> std::process::ExitCode {
-    rgf_controller::logging::init();
     use rgf_controller::supervisor;
+    rgf_controller::logging::init();
     let installed = supervisor::install(supervisor::Settings {
         fault_marker: None,
         panic_exit: Duration::from_secs(1),

@@ -134,51 +134,42 @@ impl Robot for Faulty {
 /// hundred times slower than release and missed the shipped 80 ms budget on CI's two
 /// loaded cores (deadlock-3 over DDS, 62 of 68 cycles, 2026-12-21).
 pub fn deployed_bin(name: &str, package: &str) -> PathBuf {
-    build_once(name, package, "test");
-    target_dir().join("debug").join(name)
-}
-
-/// The target directory this test runs from (`target/` above `target/<profile>/deps`).
-fn target_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    exe.ancestors()
-        .nth(3)
-        .expect("target/<profile>/deps/<test>")
-        .to_path_buf()
-}
-
-/// `cargo build -q -p package --bin name --profile profile`, once per test process.
-fn build_once(name: &str, package: &str, profile: &str) {
     use std::collections::HashSet;
     use std::sync::Mutex;
-    static BUILT: Mutex<Option<HashSet<(String, String)>>> = Mutex::new(None);
+    static BUILT: Mutex<Option<HashSet<String>>> = Mutex::new(None);
+    let target = std::env::current_exe()
+        .expect("test executable path")
+        .ancestors()
+        .nth(3)
+        .expect("target/<profile>/deps/<test>")
+        .to_path_buf();
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
-    let set = built.get_or_insert_with(HashSet::new);
-    let key = (name.to_owned(), profile.to_owned());
-    if set.contains(&key) {
-        return;
+    if built
+        .get_or_insert_with(HashSet::new)
+        .insert(name.to_owned())
+    {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let st = std::process::Command::new(cargo)
+            .args([
+                "build",
+                "-q",
+                "-p",
+                package,
+                "--bin",
+                name,
+                "--profile",
+                "test",
+            ])
+            .env("CARGO_TARGET_DIR", &target)
+            .current_dir(repo(""))
+            .status()
+            .expect("run cargo build");
+        assert!(
+            st.success(),
+            "cargo build -p {package} --bin {name} --profile test failed"
+        );
     }
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let st = std::process::Command::new(cargo)
-        .args([
-            "build",
-            "-q",
-            "-p",
-            package,
-            "--bin",
-            name,
-            "--profile",
-            profile,
-        ])
-        .env("CARGO_TARGET_DIR", target_dir())
-        .current_dir(repo(""))
-        .status()
-        .expect("run cargo build");
-    assert!(
-        st.success(),
-        "cargo build -p {package} --bin {name} --profile {profile} failed"
-    );
-    set.insert(key);
+    target.join("debug").join(name)
 }
 
 /// A private copy of `deploy/dinova/` (controller, robot, HAL configs and the URDF) to

@@ -524,7 +524,7 @@ impl Fabric {
         let mut geo = step::Geometry::new(p.base_inertia);
         let mut report = StepReport::default();
         step::obstacle_leaves(p, model, data, obstacles, &mut geo, &mut report);
-        step::self_collision_leaves(p, model, data, &mut geo, &mut report);
+        self_collision::self_collision_leaves(p, model, data, &mut geo, &mut report);
         data.report = report;
         step::joint_limit_leaves(p, model, state, &mut geo);
         symmetrize_from_upper(&mut geo.m);

@@ -7,7 +7,7 @@
 //!    and J̇q̇ (its Jacobian only later, for spheres that get an active leaf).
 //! 3. [`obstacle_leaves`]: a barrier leaf per robot sphere × obstacle, summed in the
 //!    sphere's 3-D task space and pulled back once per sphere (Jᵀ A J, Jᵀ b).
-//! 4. [`self_collision_leaves`] (in `self_collision.rs`): a rank-1 update per
+//! 4. `self_collision_leaves` (in `self_collision.rs`): a rank-1 update per
 //!    self-collision pair in reach.
 //! 5. [`joint_limit_leaves`]: diagonal updates, lower and upper bound of each limited DoF.
 //! 6. [`forcing`]: the attractor tasks added to a copy of the geometry (the forced system).
@@ -18,11 +18,10 @@
 //! what they find in the [`StepReport`]. The arithmetic, and its order, is that of the
 //! single function this replaced: the outputs are bit-identical.
 
-pub(super) use super::self_collision::self_collision_leaves;
 use super::{
     clamp_velocity, finite, leaf, pull_back_sphere, Command, DistanceConvention, FabricData,
-    FabricParams, ForcingType, Goal, LeafId, Obstacle, Root, Shape, State, StepError, StepReport,
-    TaskMap, MAX_OBSTACLES,
+    FabricParams, ForcingType, Goal, LeafId, Obstacle, Root, Shape, SphereWs, State, StepError,
+    StepReport, TaskMap, MAX_OBSTACLES,
 };
 use crate::kinematics::{self, AxisKin, Data, PointKin};
 use crate::model::{JointMotion, Model};
@@ -195,12 +194,12 @@ pub(super) fn obstacle_leaves<const N: usize>(
 ) {
     let (soa, others) = sphere_obstacles(obstacles);
     for (si, s) in model.spheres().iter().enumerate() {
-        let mut active = sphere_leaves(p, data, si, s.radius, &soa, obstacles, report);
+        let ws = &mut data.ws[si];
+        let mut active = sphere_leaves(p, ws, si, s.radius, &soa, obstacles, report);
         if others {
-            active += shape_leaves(p, data, si, s.radius, obstacles, report);
+            active += shape_leaves(p, ws, si, s.radius, obstacles, report);
         }
         report.active_leaves += active;
-        let ws = &mut data.ws[si];
         if ws.active {
             ws.ensure_j(model, &data.kin, s);
             pull_back_sphere(ws, &mut geo.m, &mut geo.f, &mut geo.fe);
@@ -208,17 +207,17 @@ pub(super) fn obstacle_leaves<const N: usize>(
     }
 }
 
-/// Robot sphere `si` (radius `radius`) against the sphere obstacles; the active leaves.
+/// Robot sphere `si` (workspace `ws`, radius `radius_s`) against the sphere obstacles; the
+/// active leaves.
 fn sphere_leaves<const N: usize>(
     p: &FabricParams,
-    data: &mut FabricData<N>,
+    ws: &mut SphereWs<N>,
     si: usize,
     radius_s: f64,
     soa: &SphereSoa,
     obstacles: &[Obstacle],
     report: &mut StepReport,
 ) -> usize {
-    let ws = &mut data.ws[si];
     let ns = soa.n;
     let mut dist = [0.0f64; MAX_OBSTACLES];
     for ((((d, cx), cy), cz), _) in dist[..ns]
@@ -279,13 +278,12 @@ fn sphere_leaves<const N: usize>(
 /// spheres beyond the capacity); the active leaves.
 fn shape_leaves<const N: usize>(
     p: &FabricParams,
-    data: &mut FabricData<N>,
+    ws: &mut SphereWs<N>,
     si: usize,
     radius_s: f64,
     obstacles: &[Obstacle],
     report: &mut StepReport,
 ) -> usize {
-    let ws = &mut data.ws[si];
     let mut active = 0;
     for (oi, o) in obstacles.iter().enumerate() {
         if oi < MAX_OBSTACLES && matches!(o.shape, Shape::Sphere { .. }) {

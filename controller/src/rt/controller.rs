@@ -432,18 +432,16 @@ impl Controller {
             self.fabric
                 .step(&self.model, &mut self.data, &st, goal, &self.obstacles, h);
         self.ee_measured = *self.data.kin.frame_position(self.model.ee_frame());
-        if n > 1 {
-            let report = self.data.report;
-            for _ in 1..n {
-                let Ok(c) = result else { break };
-                st.q += c.velocity * h;
-                st.qd = c.velocity;
-                result =
-                    self.fabric
-                        .step(&self.model, &mut self.data, &st, goal, &self.obstacles, h);
-            }
-            self.data.report = report;
+        let report = self.data.report;
+        for _ in 1..n {
+            let Ok(c) = result else { break };
+            st.q += c.velocity * h;
+            st.qd = c.velocity;
+            result = self
+                .fabric
+                .step(&self.model, &mut self.data, &st, goal, &self.obstacles, h);
         }
+        self.data.report = report;
         result
     }
 
