@@ -216,6 +216,23 @@ fn loop_rate_out_of_range() {
     }
 }
 
+/// A lag longer than the governor's reference history (64 periods) is refused, naming the
+/// key, rather than modelled short: 0.2 s at 500 Hz is 100 periods. (Each value alone is
+/// in its range.)
+#[test]
+fn braking_lag_longer_than_the_governor_models() {
+    let s = Scratch::new("lag-periods");
+    s.edit("controller.toml", "rate_hz = 25.0", "rate_hz = 500.0");
+    assert_refused(
+        &s.controller(),
+        &[
+            "controller.toml",
+            "loop.braking_lag_s",
+            "100 control periods",
+        ],
+    );
+}
+
 #[test]
 fn other_out_of_range_values() {
     for (from, to, field) in [

@@ -6,21 +6,27 @@
 //! ramps its reference velocity toward the command at that DoF's acceleration limit
 //! (robot.toml: the Kinova driver ramps joint_1..joint_4 at 0.34–0.86 rad/s², the Dingo
 //! driver the base at 1 m/s² per body axis and 2 rad/s²), the command is clamped to the velocity limits,
-//! and the measured motion trails the reference by `lag_s`. For a candidate s the governor
-//! predicts the *braking path*: `lag_s` more at the current reference velocity, one period
-//! ramping toward s·v, then every DoF ramping to rest at its own limit (so joints stop at
-//! different times and the path bends; the chassis' yaw sweep is in it). Along that path
-//! it runs forward kinematics at [`SAMPLES`] points and requires every collision sphere to
-//! keep `margin` from every obstacle, the obstacles moved on at their measured velocity,
-//! with each sample's clearance reduced by half the sphere's possible travel to its
-//! neighbours (so the path between samples is covered too).
+//! and the measured motion trails the reference by an unknown lag in [0, `lag_s`]. For a
+//! candidate s the governor predicts the *braking path*: the reference ramping one period
+//! toward s·v, then every DoF ramping to rest at its own limit (so joints stop at
+//! different times and the path bends; the chassis' yaw sweep is in it), and the robot
+//! following it a lag behind — for its first lag seconds moving as the drives were told
+//! that long ago (the reference history the governor keeps). One *lane* per lag, [`LANES`]
+//! of them evenly over [0, `lag_s`]. Along every lane it runs forward kinematics at
+//! [`SAMPLES`] points and requires every collision sphere to keep `margin` from every
+//! obstacle, the obstacles moved on at their measured velocity, with each sample's
+//! clearance reduced by half the sphere's possible travel to the neighbouring samples and
+//! half its travel to the neighbouring lanes (so the path between samples and the lags
+//! between lanes are covered too: a lag between two lanes can pass closer to a box's
+//! corner than either, episode 4636 of the random worlds).
 //!
 //! Why this keeps the robot clear (by induction): if the path for s was clear at this
-//! tick, the next tick's path for s = 0 is that same path's remainder, so a clear choice
-//! always exists while the drives behave as modelled. Where even braking cannot keep a
-//! pair clear (an obstacle drives at the robot, or the model was off) a scale may not
-//! bring that pair closer than braking would: the robot's own motion never makes a
-//! contact deeper or sooner.
+//! tick, the next tick's path for s = 0 is, lane by lane, that same path's remainder (a
+//! lane's first lag seconds come from the history, so they are what the last tick
+//! predicted for them), so a clear choice always exists while the drives behave as
+//! modelled. Where even braking cannot keep a pair clear (an obstacle drives at the robot,
+//! or the model was off) a scale may not bring that pair closer than braking would: the
+//! robot's own motion never makes a contact deeper or sooner.
 //!
 //! Bounded work, no allocation: a pre-pass at the measured state keeps only the sphere–
 //! obstacle pairs that any braking path could bring within the margin; in free space the
@@ -36,6 +42,11 @@ type V = SVector<f64, N>;
 
 /// Points along each braking path at which forward kinematics is checked.
 pub const SAMPLES: usize = 8;
+/// Lags checked per braking path, evenly spaced over [0, `lag_s`].
+pub const LANES: usize = 3;
+/// Control periods of the drives' modelled reference the governor keeps (the lag it can
+/// model is at most this many periods: [`crate::rt::LoopConfig`] validation).
+pub const HISTORY: usize = 64;
 /// Bisection steps between a failing and a passing scale (resolution 1/2^STEPS).
 const STEPS: usize = 5;
 /// How much closer than the braking path a scale may bring a pair that braking cannot
@@ -92,16 +103,22 @@ pub struct GovernorConfig {
     pub margin_m: f64,
 }
 
-/// One braking path: joint positions at the sample points.
+/// One braking path: joint positions at the sample points, one lane per lag.
 #[derive(Debug, Clone, Copy)]
 struct Path {
-    /// Joint positions at the sample points, the measured motion trailing the reference
-    /// by `lag_s` (the slowest to stop).
-    q: [V; SAMPLES + 1],
-    /// The same path without the lag, at the same times (it stops sooner, and turns less).
-    fast: [V; SAMPLES + 1],
+    /// Per lane, joint positions at the sample points, the measured motion trailing the
+    /// reference by the lane's lag: lane 0 by `lag_s` (the slowest to stop), the last by
+    /// none (it stops sooner, and turns less), all at the same times.
+    lanes: [[V; SAMPLES + 1]; LANES],
     /// Duration of the path (s).
     t_end: f64,
+}
+
+impl Path {
+    /// Where the slowest lane comes to rest.
+    fn rest(&self) -> V {
+        self.lanes[0][SAMPLES]
+    }
 }
 
 /// The governor's state: its own kinematics workspace and the drivers' reference
@@ -115,6 +132,18 @@ pub struct Governor {
     /// The drivers' reference velocity in their own frames (base: body-frame vx, vy, wz,
     /// which the Dingo driver holds while the chassis turns; arm: per joint).
     reference: Option<V>,
+    /// The modelled reference at the last control instants, newest first: entry k is the
+    /// reference k periods ago (entry 0 is `reference`). The measured motion trails it,
+    /// so a lane with lag d moves, for its first d seconds, as the drives were told d
+    /// seconds before: with these, not with today's reference.
+    history: [V; HISTORY + 1],
+    /// Valid entries of `history`.
+    history_len: usize,
+    /// This tick's reference k periods ago (`history`, its newest entry the reference the
+    /// paths start from, the oldest held beyond it).
+    past: [V; HISTORY + 1],
+    /// ∫ of `past` from k periods ago to now, per DoF.
+    behind: [V; HISTORY + 1],
     /// Per active pair: smallest predicted clearance along the braking path (s = 0).
     baseline: [f64; MAX_SPHERES * MAX_OBSTACLES],
     /// Active sphere–obstacle pairs of this tick.
@@ -143,6 +172,10 @@ impl Governor {
             accel: *model.acceleration_limit(),
             vmax: *model.velocity_limit(),
             reference: None,
+            history: [V::zeros(); HISTORY + 1],
+            history_len: 0,
+            past: [V::zeros(); HISTORY + 1],
+            behind: [V::zeros(); HISTORY + 1],
             pairs: heapless::Vec::new(),
             baseline: [f64::INFINITY; MAX_SPHERES * MAX_OBSTACLES],
             lever: [[0.0; N]; MAX_SPHERES],
@@ -155,6 +188,7 @@ impl Governor {
     /// Forget the modelled reference (after a gap: it is re-seeded from the measurement).
     pub fn reset(&mut self) {
         self.reference = None;
+        self.history_len = 0;
     }
 
     /// The modelled reference velocity of the drivers, in their frames (base: body-frame
@@ -173,9 +207,46 @@ impl Governor {
         let r0 = self.reference.unwrap_or_else(|| to_drive(qd_measured, yaw));
         let dt = self.cfg.period_s;
         let target = to_drive(&self.clamp(sent), yaw);
-        self.reference = Some(V::from_fn(|j, _| {
-            ramp(r0[j], target[j], self.accel[j], dt).1
-        }));
+        let r1 = V::from_fn(|j, _| ramp(r0[j], target[j], self.accel[j], dt).1);
+        if self.reference.is_none() {
+            self.history[0] = r0;
+            self.history_len = 1;
+        }
+        self.history.copy_within(0..HISTORY, 1);
+        self.history[0] = r1;
+        self.history_len = (self.history_len + 1).min(HISTORY + 1);
+        self.reference = Some(r1);
+    }
+
+    /// Fills `past` and `behind` for this tick. `r` stands for the newest entry (the
+    /// reference the paths start from); before the oldest entry kept, the reference is
+    /// taken as that entry. Between control instants the reference ramped at a constant
+    /// rate, or reached its target and held it: it is taken as linear, which misplaces at
+    /// most a·T²/8 per period (0.2 mm for the base at 25 Hz).
+    fn integrate_history(&mut self, r: &V) {
+        let dt = self.cfg.period_s;
+        let n = self.history_len.max(1);
+        for k in 0..=HISTORY {
+            self.past[k] = if k == 0 {
+                *r
+            } else {
+                self.history[k.min(n - 1)]
+            };
+        }
+        self.behind[0] = V::zeros();
+        for k in 0..HISTORY {
+            self.behind[k + 1] = self.behind[k] + (self.past[k] + self.past[k + 1]) * (0.5 * dt);
+        }
+    }
+
+    /// ∫ of DoF `j`'s reference from `x` (s, ≤ 0) to now.
+    fn since(&self, j: usize, x: f64) -> f64 {
+        let dt = self.cfg.period_s;
+        let u = (-x / dt).clamp(0.0, HISTORY as f64);
+        let k = (u.floor() as usize).min(HISTORY - 1);
+        let f = u - k as f64;
+        let (a, b) = (self.past[k][j], self.past[k + 1][j]);
+        self.behind[k][j] + dt * (f * a + 0.5 * f * f * (b - a))
     }
 
     /// One period of a controlled stop, `sent` being the command written last: every
@@ -198,21 +269,32 @@ impl Governor {
     }
 
     /// The braking path for world command `c` from `q` with drive-frame reference `r`:
-    /// a lag at `r`, one period ramping toward `c` (turned into the body frame at the
-    /// current yaw, as the driver gets it), then every DoF ramping to rest at its own
-    /// limit. The base's body-frame travel is turned into the world along the path's own
-    /// yaw (a turning chassis drives a curve). The measured motion trails the reference by
-    /// an unknown lag in [0, `lag_s`]: both extremes are kept (a path that lags less turns
-    /// less and can reach points the slow one does not).
+    /// one period ramping from `r` toward `c` (turned into the body frame at the current
+    /// yaw, as the driver gets it), then every DoF ramping to rest at its own limit; the
+    /// measured motion trails that reference by an unknown lag in [0, `lag_s`], moving
+    /// meanwhile as the drives were told that long before (the reference history). The
+    /// base's body-frame travel is turned into the world along the path's own yaw (a
+    /// turning chassis drives a curve). One lane per lag checked: a path that lags less
+    /// turns less and can reach points the slow one does not.
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
-        let mut p = self.path_with_lag(q, r, c, self.cfg.lag_s, None);
-        p.fast = self.path_with_lag(q, r, c, 0.0, Some(p.t_end)).q;
+        let mut p = Path {
+            lanes: [[*q; SAMPLES + 1]; LANES],
+            t_end: 0.0,
+        };
+        let (slow, t_end) = self.lane(q, r, c, self.cfg.lag_s, None);
+        p.lanes[0] = slow;
+        p.t_end = t_end;
+        for (l, lane) in p.lanes.iter_mut().enumerate().skip(1) {
+            let lag = self.cfg.lag_s * (LANES - 1 - l) as f64 / (LANES - 1) as f64;
+            *lane = self.lane(q, r, c, lag, Some(t_end)).0;
+        }
         p
     }
 
-    /// One braking path with the measured motion trailing the reference by `lag` (s),
-    /// sampled over `total` s (default: until every DoF is at rest).
-    fn path_with_lag(&self, q: &V, r: &V, c: &V, lag: f64, total: Option<f64>) -> Path {
+    /// One lane: the braking path with the measured motion trailing the reference by
+    /// `lag` (s), sampled over `total` s (default: until every DoF is at rest); returns the
+    /// samples and the duration.
+    fn lane(&self, q: &V, r: &V, c: &V, lag: f64, total: Option<f64>) -> ([V; SAMPLES + 1], f64) {
         let dt = self.cfg.period_s;
         let yaw0 = q[2];
         let c = to_drive(c, yaw0);
@@ -225,26 +307,23 @@ impl Governor {
             }
         }
         let total = total.unwrap_or(lag + t_end);
-        // Drive-frame travel of DoF j after t seconds.
+        // Drive-frame travel of DoF j after t seconds: the reference of `lag` ago for
+        // `lag` seconds (the history), then the ramps ahead.
         let travel = |j: usize, t: f64| {
             let a = self.accel[j];
             let tr = (t - lag).max(0.0);
-            r[j] * t.min(lag)
+            self.since(j, -lag) - self.since(j, t.min(lag) - lag)
                 + if tr <= dt {
                     ramp(r[j], c[j], a, tr).0
                 } else {
                     ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
                 }
         };
-        let mut p = Path {
-            q: [*q; SAMPLES + 1],
-            fast: [*q; SAMPLES + 1],
-            t_end: total,
-        };
+        let mut p = [*q; SAMPLES + 1];
         let (mut x, mut y) = (q[0], q[1]);
         let (mut bx, mut by) = (0.0, 0.0);
         let h = total / (SAMPLES * YAW_SUBSTEPS) as f64;
-        for m in 1..=SAMPLES {
+        for (m, sample) in p.iter_mut().enumerate().skip(1) {
             for k in 1..=YAW_SUBSTEPS {
                 let t = h * ((m - 1) * YAW_SUBSTEPS + k) as f64;
                 let (nx, ny) = (travel(0, t), travel(1, t));
@@ -259,9 +338,9 @@ impl Governor {
             let mut qm = q + V::from_fn(|j, _| if j < 2 { 0.0 } else { travel(j, t) });
             qm[0] = x;
             qm[1] = y;
-            p.q[m] = qm;
+            *sample = qm;
         }
-        p
+        (p, total)
     }
 
     /// Bound on how far sphere `i` moves for the joint step `dq`.
@@ -288,12 +367,22 @@ impl Governor {
                 *b = f64::INFINITY;
             }
         }
-        for (lane, m) in (0..2).flat_map(|l| (1..=SAMPLES).map(move |m| (l, m))) {
-            let qs = if lane == 0 { &path.q } else { &path.fast };
+        for (lane, m) in (0..LANES).flat_map(|l| (1..=SAMPLES).map(move |m| (l, m))) {
+            let qs = &path.lanes[lane];
             let t = path.t_end * m as f64 / SAMPLES as f64;
             kinematics::forward(model, &mut self.kin, &qs[m], &zero);
             let before = qs[m] - qs[m - 1];
             let after = if m < SAMPLES { qs[m + 1] - qs[m] } else { zero };
+            let lag_before = if lane > 0 {
+                path.lanes[lane - 1][m] - qs[m]
+            } else {
+                zero
+            };
+            let lag_after = if lane + 1 < LANES {
+                path.lanes[lane + 1][m] - qs[m]
+            } else {
+                zero
+            };
             for (n, &(i, k)) in self.pairs.iter().enumerate() {
                 let (i, k) = (usize::from(i), usize::from(k));
                 let sp = &model.spheres()[i];
@@ -306,8 +395,10 @@ impl Governor {
                 if o.velocity != Vector3::zeros() {
                     x = x.min(o.shape.translated(&(o.velocity * t)).distance(&p).surface());
                 }
-                // Half the sphere's travel to the neighbouring samples (the path between).
-                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after));
+                // Half the sphere's travel to the neighbouring samples (the path between),
+                // plus half its travel to the neighbouring lanes (the lags between).
+                let allowance = 0.5 * self.travel(i, &before).max(self.travel(i, &after))
+                    + 0.5 * self.travel(i, &lag_before).max(self.travel(i, &lag_after));
                 let c = x - sp.radius - self.cfg.margin_m - allowance;
                 match floor {
                     None => self.baseline[n] = self.baseline[n].min(c),
@@ -381,6 +472,7 @@ impl Governor {
                 r0[j]
             }
         });
+        self.integrate_history(&r);
         self.evaluations = 0;
         self.predicted_clearance_m = f64::INFINITY;
         if obstacles.is_empty() {
@@ -389,13 +481,18 @@ impl Governor {
         let full = self.clamp(v);
         let p1 = self.path(q, &r, &full);
         let p0 = self.path(q, &r, &V::zeros());
-        self.predicted_rest = p0.q[SAMPLES];
+        self.predicted_rest = p0.rest();
         // Per DoF the farthest any sample of either path gets (a scale in between moves
         // each DoF between the two at every instant).
         let reach = V::from_fn(|j, _| {
             (1..=SAMPLES)
                 .map(|m| {
-                    let far = |p: &Path| (p.q[m][j] - q[j]).abs().max((p.fast[m][j] - q[j]).abs());
+                    let far = |p: &Path| {
+                        p.lanes
+                            .iter()
+                            .map(|l| (l[m][j] - q[j]).abs())
+                            .fold(0.0, f64::max)
+                    };
                     far(&p1).max(far(&p0))
                 })
                 .fold(0.0, f64::max)
@@ -439,142 +536,4 @@ impl Governor {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::fabrics::{Obstacle, Shape};
-    use nalgebra::Matrix3;
-
-    fn model() -> Model<N> {
-        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/robot.toml");
-        Model::load(std::path::Path::new(p)).expect("deploy model")
-    }
-
-    /// Closed loop for `secs`: every 40 ms the governor scales the wanted command `want`;
-    /// in between, every DoF's drive ramps toward the scaled command at `model`'s limits
-    /// times `drive_factor` (1 ms steps; the base's reference `r` in its body frame). Returns the smallest
-    /// clearance between any sphere and `obstacle` along the way.
-    fn closed_loop(want: V, obstacle: Shape, drive_factor: f64, governed: bool) -> f64 {
-        let secs = 6.0;
-        let m = model();
-        let cfg = GovernorConfig {
-            period_s: 0.04,
-            lag_s: 0.0,
-            margin_m: 0.01,
-        };
-        let mut g = Governor::new(&m, cfg);
-        let mut obs = Obstacles::new();
-        obs.push(Obstacle::fixed(obstacle)).expect("capacity");
-        let mut kin = Data::new(&m);
-        let mut q = V::zeros();
-        q[4] = -0.28;
-        q[5] = 1.3;
-        let (mut r, mut sent) = (V::zeros(), V::zeros());
-        let mut min_c = f64::INFINITY;
-        let accel = m.acceleration_limit() * drive_factor;
-        kinematics::forward(&m, &mut kin, &q, &V::zeros());
-        kinematics::spheres(&m, &mut kin);
-        let ee = kin.frame_position(m.ee_frame());
-        let start = m
-            .spheres()
-            .iter()
-            .enumerate()
-            .map(|(i, sp)| {
-                let d = obstacle.distance(&kin.spheres[i].p);
-                d.core - d.core_radius - sp.radius
-            })
-            .fold(f64::INFINITY, f64::min);
-        eprintln!("start: tool at {:?}, clearance {start:.3} m", ee.as_slice());
-        for _ in 0..(secs / 0.04) as usize {
-            let s = g.scale(&m, &obs, &q, &from_drive(&r, q[2]), &sent, &want);
-            let s = if governed { s } else { 1.0 };
-            sent = want * s;
-            // The base driver turns the command into its body frame once per write and
-            // ramps its body-frame reference toward it (which turns with the chassis).
-            let cd = to_drive(&g.clamp(&sent), q[2]);
-            for _ in 0..40 {
-                r = V::from_fn(|j, _| ramp(r[j], cd[j], accel[j], 0.001).1);
-                q += from_drive(&r, q[2]) * 0.001;
-                kinematics::forward(&m, &mut kin, &q, &V::zeros());
-                kinematics::spheres(&m, &mut kin);
-                for (i, sp) in m.spheres().iter().enumerate() {
-                    let d = obstacle.distance(&kin.spheres[i].p);
-                    min_c = min_c.min(d.core - d.core_radius - sp.radius);
-                }
-            }
-        }
-        min_c
-    }
-
-    /// The three motions of issue #14: the base driving at full speed at a sphere at
-    /// chassis height; the base driving past one while turning (the chassis' corners
-    /// sweep); the arm's shoulder and elbow swinging the gripper down into a table top at
-    /// full joint speed (their drives ramp at 0.43 and 0.34 rad/s²).
-    fn cases() -> [(&'static str, V, Shape); 3] {
-        let mut at = V::zeros();
-        at[0] = 1.3;
-        let mut past = V::zeros();
-        past[0] = 1.0;
-        past[2] = 1.5;
-        let mut arm = V::zeros();
-        arm[4] = 1.6;
-        arm[5] = -1.6;
-        let ball = |x: f64, y: f64| Shape::Sphere {
-            center: Vector3::new(x, y, 0.3),
-            radius: 0.22,
-        };
-        let table = Shape::Box {
-            center: Vector3::new(0.85, 0.0, 0.175),
-            rotation: Matrix3::identity(),
-            half_extents: Vector3::new(0.3, 0.4, 0.175),
-        };
-        [
-            ("at a ball", at, ball(1.6, 0.0)),
-            ("past a ball, turning", past, ball(1.2, 0.5)),
-            ("arm into a table", arm, table),
-        ]
-    }
-
-    #[test]
-    fn knowing_the_drives_ramps_the_robot_stops_clear() {
-        for (name, want, obstacle) in cases() {
-            let c = closed_loop(want, obstacle, 1.0, true);
-            eprintln!("{name}: min clearance {c:.4} m");
-            assert!(c > 0.0, "{name}: clearance {c:.4} m");
-        }
-    }
-
-    /// The negative cases: ungoverned, every motion ends in contact; and a governor that
-    /// believes the drives ramp three times faster than they do (as the old one did for
-    /// the arm: 0.7 m/s² per sphere) lets the base hit the ball.
-    #[test]
-    fn ungoverned_or_assuming_faster_drives_ends_in_contact() {
-        for (name, want, obstacle) in cases() {
-            let c = closed_loop(want, obstacle, 1.0, false);
-            eprintln!("{name}, ungoverned: min clearance {c:.4} m");
-            assert!(
-                c < 0.0,
-                "{name}: clear ungoverned ({c:.4} m): the case tests nothing"
-            );
-        }
-        let (name, want, obstacle) = cases()[0];
-        let c = closed_loop(want, obstacle, 1.0 / 3.0, true);
-        eprintln!("{name}, drives 3x slower than assumed: min clearance {c:.4} m");
-        assert!(
-            c < 0.0,
-            "{name}: still clear ({c:.4} m): the ramps do not matter here"
-        );
-    }
-
-    #[test]
-    fn ramp_reaches_and_holds() {
-        // 0 → 1 at 2 /s² reaches after 0.5 s (0.25 covered), then 0.5 s at 1.
-        let (d, v) = ramp(0.0, 1.0, 2.0, 1.0);
-        assert!((d - 0.75).abs() < 1e-12 && v == 1.0);
-        // Braking from 1 at 0.5 /s²: 1 m after 2 s.
-        let (d, v) = ramp(1.0, 0.0, 0.5, 5.0);
-        assert!((d - 1.0).abs() < 1e-12 && v == 0.0);
-        // Not there yet.
-        let (d, v) = ramp(1.0, -1.0, 1.0, 0.5);
-        assert!((v - 0.5).abs() < 1e-12 && (d - 0.375).abs() < 1e-12);
-    }
-}
+mod tests;
