@@ -68,3 +68,26 @@ fn without_the_braking_governor_the_robot_drives_into_obstacles() {
         "the same worlds without the governor stay clear: the benchmark tests nothing"
     );
 }
+
+/// The episodes of the 10 000-episode seed-1 runs (docs/safety.md) that had a robot-caused
+/// contact before the governor's lanes followed the reference history and covered the
+/// lags between them (2026-12-21): drawn at random like the rest, kept as the cases that
+/// once failed. In those runs each of them touched (0.3–12.9 mm).
+#[test]
+fn the_episodes_that_once_touched_stay_clear() {
+    let once = [
+        (
+            GoalMode::Vanilla,
+            [3098, 4472, 4823, 4998, 5367, 5373, 8560, 9703].as_slice(),
+        ),
+        (
+            GoalMode::Rgf,
+            [1633, 2827, 4636, 4998, 6334, 7312].as_slice(),
+        ),
+    ];
+    for (mode, episodes) in once {
+        for &e in episodes {
+            assert_no_robot_caused_contact(&batch(mode, e, 1, true));
+        }
+    }
+}

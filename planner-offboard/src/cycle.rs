@@ -34,8 +34,8 @@ use crate::intake::{self, Intake};
 use crate::kin::{Config, Jac3, Kinematics, JOINTS, NQ};
 use crate::problem::AxisName;
 use crate::problem::Obstacle as Sphere;
-use crate::receding::{Approach, GraspCandidate, PlanError, RecedingPlanner, RobotState, Subgoal};
-use crate::recovery::{Mode as RecoveryMode, Recovery, Seen};
+use crate::receding::{Approach, CurrentConfig, GraspCandidate, Plan, PlanError, RecedingPlanner};
+use crate::recovery::{Behaviour, Recovery, Seen};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rgf_controller::ros::convert;
 use rgf_controller::ros::msgs::builtin;
@@ -208,11 +208,11 @@ pub struct PlannerCycle {
 #[derive(Debug, Clone)]
 pub enum Decision {
     /// The NLP's plan.
-    Plan(Subgoal),
+    Plan(Plan),
     /// A recovery subgoal for the tool ([`crate::recovery`]).
     Recover {
         /// Relaxed or yielding.
-        mode: RecoveryMode,
+        mode: Behaviour,
         /// Tool position (world, m).
         position: Vector3<f64>,
         /// Tool rotation.
@@ -405,10 +405,10 @@ impl PlannerCycle {
         now_s: f64,
         q: &Config,
         candidate: &GraspCandidate,
-    ) -> Result<Subgoal, PlanError> {
+    ) -> Result<Plan, PlanError> {
         self.select(now_s, q);
         self.planner
-            .update(&RobotState { q: *q }, candidate, &self.selected)
+            .update(&CurrentConfig { q: *q }, candidate, &self.selected)
     }
 
     /// One cycle with recovery: [`Self::plan`], and after a long run of failures a recovery
@@ -437,12 +437,12 @@ impl PlannerCycle {
             tool: tool.into(),
             object: candidate.position,
         };
-        let mode = self.recovery.as_mut().map_or(RecoveryMode::Planning, |r| {
+        let mode = self.recovery.as_mut().map_or(Behaviour::Planning, |r| {
             r.after_cycle(now_s, res.is_ok(), &seen)
         });
         match mode {
-            RecoveryMode::Planning => res.map(Decision::Plan),
-            RecoveryMode::Relaxed => {
+            Behaviour::Planning => res.map(Decision::Plan),
+            Behaviour::Relaxed => {
                 let [x, y, z, w] = candidate.orientation;
                 let o = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
                 Ok(Decision::Recover {
@@ -452,13 +452,13 @@ impl PlannerCycle {
                     orientation_constrained: self.orientation_constrained,
                 })
             }
-            RecoveryMode::Yielding { target, .. } => Ok(self.backing_off(target, mode)),
+            Behaviour::Yielding { target, .. } => Ok(self.backing_off(target, mode)),
         }
     }
 
     /// The yield's subgoal (`mode`): the tool toward `target`, in its rotation at the last
     /// selection, orientation free.
-    fn backing_off(&self, target: [f64; 3], mode: RecoveryMode) -> Decision {
+    fn backing_off(&self, target: [f64; 3], mode: Behaviour) -> Decision {
         Decision::Recover {
             mode,
             position: Vector3::from(target),
@@ -591,7 +591,7 @@ mod tests {
             let Ok(Decision::Recover { mode, position, .. }) = x else {
                 panic!("{x:?}");
             };
-            assert_eq!(*mode, RecoveryMode::Relaxed);
+            assert_eq!(*mode, Behaviour::Relaxed);
             assert_eq!(position.as_slice(), &out_of_reach().position);
         }
         assert_eq!(c.recovery_stats().relaxed, 1);
@@ -604,7 +604,7 @@ mod tests {
         let mut low = PlannerCycle::new(&config(true), "robot1", &["robot0".into()]).unwrap();
         let last = run(&mut low, true).pop().unwrap();
         let Ok(Decision::Recover {
-            mode: RecoveryMode::Yielding { .. },
+            mode: Behaviour::Yielding { .. },
             position,
             orientation_constrained: false,
             ..
@@ -625,7 +625,7 @@ mod tests {
             matches!(
                 last,
                 Ok(Decision::Recover {
-                    mode: RecoveryMode::Relaxed,
+                    mode: Behaviour::Relaxed,
                     ..
                 })
             ),

@@ -29,7 +29,7 @@ pub mod sqp;
 pub mod start_check;
 
 pub use problem::{Problem, SolutionLine, Status};
-pub use receding::{RecedingPlanner, Subgoal};
+pub use receding::{Plan, RecedingPlanner};
 pub use sqp::{Solution, Solver, SqpSettings, WarmStart};
 
 /// The solution line of `sol` for its problem.

@@ -2,9 +2,9 @@
 //! obstacles, warm-started from the previous cycle, and hand out an end-effector subgoal.
 //!
 //! ```no_run
-//! use rgf_planner::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, RobotState};
+//! use rgf_planner::receding::{GraspCandidate, PlannerConfig, RecedingPlanner, CurrentConfig};
 //! let mut planner = RecedingPlanner::dinova(PlannerConfig::default()).unwrap();
-//! let state = RobotState { q: [0.0; 9] };
+//! let state = CurrentConfig { q: [0.0; 9] };
 //! let candidate = GraspCandidate {
 //!     position: [1.2, 0.3, 0.72],
 //!     orientation: [0.0, 0.7, 0.0, 0.7],
@@ -77,9 +77,9 @@ impl Default for PlannerConfig {
     }
 }
 
-/// Latest robot state.
+/// The robot's latest joint configuration (what the planner starts from).
 #[derive(Debug, Clone, Copy)]
-pub struct RobotState {
+pub struct CurrentConfig {
     /// Joint positions, planner order.
     pub q: Config,
 }
@@ -110,7 +110,7 @@ pub struct Approach {
 
 /// What the controller receives.
 #[derive(Debug, Clone)]
-pub struct Subgoal {
+pub struct Plan {
     /// End-effector position FK(q_T) (world, m).
     pub ee_position: Vector3<f64>,
     /// End-effector orientation FK(q_T).
@@ -185,7 +185,7 @@ impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
     /// The problem this cycle solves.
     pub fn problem(
         &self,
-        state: &RobotState,
+        state: &CurrentConfig,
         candidate: &GraspCandidate,
         obstacles: &[Obstacle],
     ) -> Problem {
@@ -220,10 +220,10 @@ impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
     /// waypoints q_1..q_T with the new q_0), falling back to the θ multi-start.
     pub fn update(
         &mut self,
-        state: &RobotState,
+        state: &CurrentConfig,
         candidate: &GraspCandidate,
         obstacles: &[Obstacle],
-    ) -> Result<Subgoal, PlanError> {
+    ) -> Result<Plan, PlanError> {
         let p = self.problem(state, candidate, obstacles);
         p.validate("")?;
         let sol = self.solver.solve(&p, self.warm.as_ref())?;
@@ -237,7 +237,7 @@ impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
         }
         self.warm = Some(sol.warm.clone());
         let q_final = *sol.q.last().expect("N >= 3");
-        Ok(Subgoal {
+        Ok(Plan {
             ee_position: sol.ee_position,
             ee_orientation: UnitQuaternion::from_rotation_matrix(
                 &Rotation3::from_matrix_unchecked(sol.ee_rotation),
@@ -282,7 +282,7 @@ mod tests {
                 approach: None,
             };
             let sub = planner
-                .update(&RobotState { q: p.q_start }, &cand, &p.obstacles)
+                .update(&CurrentConfig { q: p.q_start }, &cand, &p.obstacles)
                 .unwrap();
             check.update(&sub.q_final);
             let (mut pe, mut j) = (Vector3::zeros(), Jac3::zeros());
@@ -311,7 +311,7 @@ mod tests {
             approach: None,
         };
         let e = planner
-            .update(&RobotState { q: [0.0; 9] }, &cand, &obs)
+            .update(&CurrentConfig { q: [0.0; 9] }, &cand, &obs)
             .unwrap_err();
         assert!(e.to_string().contains("obstacles"), "{e}");
     }

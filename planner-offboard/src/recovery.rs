@@ -67,7 +67,7 @@ impl RecoveryConfig {
 
 /// What the robot does this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Mode {
+pub enum Behaviour {
     /// Follows its plans (none this cycle: it holds).
     Planning,
     /// The candidate itself, for the fabric alone.
@@ -96,7 +96,7 @@ pub struct RecoveryStats {
 #[derive(Debug, Clone)]
 pub struct Recovery {
     cfg: RecoveryConfig,
-    mode: Mode,
+    mode: Behaviour,
     /// Start of the current run of cycles without a plan (s).
     failing_since: Option<f64>,
     /// Counters.
@@ -119,11 +119,11 @@ pub struct Seen {
 }
 
 impl Recovery {
-    /// A machine in [`Mode::Planning`].
+    /// A machine in [`Behaviour::Planning`].
     pub fn new(cfg: RecoveryConfig) -> Self {
         Self {
             cfg,
-            mode: Mode::Planning,
+            mode: Behaviour::Planning,
             failing_since: None,
             stats: RecoveryStats::default(),
         }
@@ -135,7 +135,7 @@ impl Recovery {
     }
 
     /// The current mode.
-    pub fn mode(&self) -> Mode {
+    pub fn mode(&self) -> Behaviour {
         self.mode
     }
 
@@ -144,40 +144,40 @@ impl Recovery {
     /// again, the clock of "no plan" restarted) and then returns `None`, as when not
     /// yielding.
     pub fn yielding(&mut self, now_s: f64) -> Option<[f64; 3]> {
-        let Mode::Yielding { until_s, target } = self.mode else {
+        let Behaviour::Yielding { until_s, target } = self.mode else {
             return None;
         };
         if now_s < until_s {
             self.stats.recovery_cycles += 1;
             return Some(target);
         }
-        self.mode = Mode::Planning;
+        self.mode = Behaviour::Planning;
         self.failing_since = Some(now_s);
         None
     }
 
     /// Advances the machine after a cycle at `now_s` in which the planner ran (found a
     /// plan or not); returns the mode for this cycle.
-    pub fn after_cycle(&mut self, now_s: f64, planned: bool, seen: &Seen) -> Mode {
+    pub fn after_cycle(&mut self, now_s: f64, planned: bool, seen: &Seen) -> Behaviour {
         if planned || seen.moving_nearby {
-            self.mode = Mode::Planning;
+            self.mode = Behaviour::Planning;
             self.failing_since = None;
             return self.mode;
         }
         let since = *self.failing_since.get_or_insert(now_s);
-        if self.mode == Mode::Planning && now_s - since >= self.cfg.after_s {
+        if self.mode == Behaviour::Planning && now_s - since >= self.cfg.after_s {
             self.mode = if seen.outranked_nearby {
                 self.stats.yields += 1;
-                Mode::Yielding {
+                Behaviour::Yielding {
                     until_s: now_s + self.cfg.yield_s,
                     target: back_off(seen.tool, seen.object, self.cfg.back_off_m),
                 }
             } else {
                 self.stats.relaxed += 1;
-                Mode::Relaxed
+                Behaviour::Relaxed
             };
         }
-        if self.mode != Mode::Planning {
+        if self.mode != Behaviour::Planning {
             self.stats.recovery_cycles += 1;
         }
         self.mode
@@ -220,7 +220,7 @@ mod tests {
     }
 
     /// Runs cycles at 10 Hz from `t0` for `n` cycles with the given plan status.
-    fn run(r: &mut Recovery, t0: f64, n: usize, planned: bool, s: &Seen) -> Vec<Mode> {
+    fn run(r: &mut Recovery, t0: f64, n: usize, planned: bool, s: &Seen) -> Vec<Behaviour> {
         (0..n)
             .map(|k| {
                 let t = t0 + 0.1 * k as f64;
@@ -238,16 +238,16 @@ mod tests {
         let mut r = Recovery::new(cfg());
         let modes = run(&mut r, 0.0, 30, false, &seen(false));
         // Cycles at 0.0 .. 1.9 s hold; at 2.0 s (0.1 · 20, to rounding) it goes relaxed.
-        let first = modes.iter().position(|m| *m == Mode::Relaxed).unwrap();
+        let first = modes.iter().position(|m| *m == Behaviour::Relaxed).unwrap();
         assert!((19..=21).contains(&first), "{first}");
-        assert!(modes[..first].iter().all(|m| *m == Mode::Planning));
-        assert!(modes[first..].iter().all(|m| *m == Mode::Relaxed));
+        assert!(modes[..first].iter().all(|m| *m == Behaviour::Planning));
+        assert!(modes[first..].iter().all(|m| *m == Behaviour::Relaxed));
         assert_eq!(r.stats.relaxed, 1);
         // A plan ends it at once, and the clock starts over.
-        assert_eq!(r.after_cycle(3.0, true, &seen(false)), Mode::Planning);
-        assert_eq!(r.after_cycle(3.1, false, &seen(false)), Mode::Planning);
-        assert_eq!(r.after_cycle(4.0, false, &seen(false)), Mode::Planning);
-        assert_eq!(r.after_cycle(5.2, false, &seen(false)), Mode::Relaxed);
+        assert_eq!(r.after_cycle(3.0, true, &seen(false)), Behaviour::Planning);
+        assert_eq!(r.after_cycle(3.1, false, &seen(false)), Behaviour::Planning);
+        assert_eq!(r.after_cycle(4.0, false, &seen(false)), Behaviour::Planning);
+        assert_eq!(r.after_cycle(5.2, false, &seen(false)), Behaviour::Relaxed);
         assert_eq!(r.stats.relaxed, 2);
     }
 
@@ -255,7 +255,7 @@ mod tests {
     fn an_outranked_robot_backs_off_for_yield_s_then_plans_again() {
         let mut r = Recovery::new(cfg());
         let modes = run(&mut r, 0.0, 25, false, &seen(true));
-        let Some(Mode::Yielding { until_s, target }) = modes.last().copied() else {
+        let Some(Behaviour::Yielding { until_s, target }) = modes.last().copied() else {
             panic!("{modes:?}");
         };
         assert!((until_s - 5.0).abs() < 0.15, "{until_s}");
@@ -264,7 +264,10 @@ mod tests {
         assert_eq!(r.yielding(4.9), Some(target));
         assert_eq!(r.yielding(until_s), None);
         // Planning again with a fresh clock: holds before it recovers again.
-        assert_eq!(r.after_cycle(until_s, false, &seen(true)), Mode::Planning);
+        assert_eq!(
+            r.after_cycle(until_s, false, &seen(true)),
+            Behaviour::Planning
+        );
         assert_eq!(r.stats.yields, 1);
     }
 
@@ -276,7 +279,7 @@ mod tests {
             // Fails 15 of every 20 cycles (1.5 s runs), never for after_s.
             let planned = k % 20 >= 15;
             assert_eq!(r.yielding(t), None);
-            assert_eq!(r.after_cycle(t, planned, &seen(true)), Mode::Planning);
+            assert_eq!(r.after_cycle(t, planned, &seen(true)), Behaviour::Planning);
         }
         assert_eq!(r.stats, RecoveryStats::default());
     }
@@ -292,11 +295,11 @@ mod tests {
         };
         assert!(run(&mut r, 0.0, 100, false, &person)
             .iter()
-            .all(|m| *m == Mode::Planning));
+            .all(|m| *m == Behaviour::Planning));
         let after = run(&mut r, 10.0, 30, false, &seen(false));
-        let first = after.iter().position(|m| *m == Mode::Relaxed).unwrap();
+        let first = after.iter().position(|m| *m == Behaviour::Relaxed).unwrap();
         assert!((19..=21).contains(&first), "{first}");
-        assert_eq!(r.after_cycle(13.0, false, &person), Mode::Planning);
+        assert_eq!(r.after_cycle(13.0, false, &person), Behaviour::Planning);
     }
 
     #[test]

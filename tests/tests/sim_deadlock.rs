@@ -4,7 +4,7 @@
 
 use rgf_controller::app::Setup;
 use rgf_planner::config::NodeConfig;
-use rgf_planner::sim::{batch, Mode, Scenario, SimConfig};
+use rgf_planner::sim::{batch, Method, Scenario, SimConfig};
 use std::path::Path;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -17,8 +17,8 @@ fn rgf_beats_vanilla_on_deadlock_2() {
     let mut cfg = SimConfig::new(node);
     cfg.trace = false;
     let n = 6;
-    let van = batch::run_batch(&setup, &cfg, &sc, Mode::Vanilla, 0, n, 2, &|| {}).unwrap();
-    let rgf = batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 0, n, 2, &|| {}).unwrap();
+    let van = batch::run_batch(&setup, &cfg, &sc, Method::Vanilla, 0, n, 2, &|| {}).unwrap();
+    let rgf = batch::run_batch(&setup, &cfg, &sc, Method::Rgf, 0, n, 2, &|| {}).unwrap();
     // The drivers never refuse a command: no run ends in a HAL fault.
     let faults = |r: &[rgf_planner::sim::RunResult]| r.iter().filter(|x| x.success == -3).count();
     assert_eq!((faults(&van), faults(&rgf)), (0, 0), "HAL faults");

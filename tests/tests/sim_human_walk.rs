@@ -8,7 +8,7 @@
 use rgf_controller::app::Setup;
 use rgf_controller::proxies::proxy_spheres;
 use rgf_planner::config::NodeConfig;
-use rgf_planner::sim::{run, Mode, RunResult, Scenario, SimConfig};
+use rgf_planner::sim::{run, Method, RunResult, Scenario, SimConfig};
 use std::path::Path;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -22,7 +22,7 @@ fn run_with(horizon_s: f64, seed: u64) -> RunResult {
     let mut cfg = SimConfig::new(node);
     cfg.trace = false;
     let proxies = proxy_spheres(&setup.model);
-    run::run(&setup, &proxies, &cfg, &sc.instantiate(seed), Mode::Rgf).unwrap()
+    run::run(&setup, &proxies, &cfg, &sc.instantiate(seed), Method::Rgf).unwrap()
 }
 
 #[test]

@@ -10,7 +10,7 @@
 use rgf_controller::app::Setup;
 use rgf_controller::proxies::proxy_spheres;
 use rgf_planner::config::NodeConfig;
-use rgf_planner::sim::{record, run, Mode, Scenario, SimConfig};
+use rgf_planner::sim::{record, run, Method, Scenario, SimConfig};
 use rgf_system_tests::{last_json, python_peer};
 use std::path::Path;
 use std::process::Command;
@@ -37,7 +37,7 @@ fn recording_decodes_with_foxglove_libraries_as_the_run() {
     let scene = sc.instantiate(1);
     let node = NodeConfig::load(&root.join("deploy/dinova/planner.toml")).unwrap();
     let proxies = proxy_spheres(&setup.model);
-    let r = run::run(&setup, &proxies, &SimConfig::new(node), &scene, Mode::Rgf).unwrap();
+    let r = run::run(&setup, &proxies, &SimConfig::new(node), &scene, Method::Rgf).unwrap();
     let dir = std::env::temp_dir().join(format!("rgf-record-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("run.mcap");

@@ -9,7 +9,7 @@
 
 use rgf_controller::app::Setup;
 use rgf_planner::config::NodeConfig;
-use rgf_planner::sim::{batch, Mode, RunResult, Scenario, SimConfig};
+use rgf_planner::sim::{batch, Method, RunResult, Scenario, SimConfig};
 use std::path::Path;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -27,7 +27,7 @@ fn runs(recovery: bool) -> Vec<RunResult> {
     }
     let mut cfg = SimConfig::new(node);
     cfg.trace = false;
-    batch::run_batch(&setup, &cfg, &sc, Mode::Rgf, 1, SEEDS, 2, &|| {}).unwrap()
+    batch::run_batch(&setup, &cfg, &sc, Method::Rgf, 1, SEEDS, 2, &|| {}).unwrap()
 }
 
 #[test]

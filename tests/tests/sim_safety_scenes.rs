@@ -7,13 +7,13 @@
 
 use rgf_controller::app::Setup;
 use rgf_planner::config::NodeConfig;
-use rgf_planner::sim::{batch, Mode, RunResult, Scenario, SimConfig};
+use rgf_planner::sim::{batch, Method, RunResult, Scenario, SimConfig};
 use std::path::Path;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 const SEEDS: u64 = 4;
 
-fn runs(scene: &str, mode: Mode, governor: bool) -> Vec<RunResult> {
+fn runs(scene: &str, mode: Method, governor: bool) -> Vec<RunResult> {
     let root = Path::new(ROOT);
     let mut setup = Setup::load(&root.join("deploy/dinova/controller.toml")).unwrap();
     setup.loaded.config.rt.braking_governor = governor;
@@ -30,7 +30,7 @@ fn min_clearance(r: &[RunResult]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-fn check(scene: &str, modes: &[Mode]) {
+fn check(scene: &str, modes: &[Method]) {
     for &mode in modes {
         let r = runs(scene, mode, true);
         let c = min_clearance(&r);
@@ -44,23 +44,23 @@ fn check(scene: &str, modes: &[Mode]) {
 
 #[test]
 fn person_before_table_is_never_touched_by_vanilla_fabrics() {
-    check("person-before-table", &[Mode::Vanilla]);
+    check("person-before-table", &[Method::Vanilla]);
 }
 
 #[test]
 fn person_before_table_is_never_touched_with_rgf() {
-    check("person-before-table", &[Mode::Rgf]);
+    check("person-before-table", &[Method::Rgf]);
 }
 
 #[test]
 fn a_pose_through_the_table_is_never_pursued_into_it() {
-    check("link-through-box", &[Mode::Vanilla, Mode::Rgf]);
+    check("link-through-box", &[Method::Vanilla, Method::Rgf]);
 }
 
 #[test]
 fn without_the_braking_governor_the_scenes_end_in_contact() {
     for scene in ["person-before-table", "link-through-box"] {
-        let c = [Mode::Vanilla, Mode::Rgf]
+        let c = [Method::Vanilla, Method::Rgf]
             .into_iter()
             .map(|m| min_clearance(&runs(scene, m, false)))
             .fold(f64::INFINITY, f64::min);

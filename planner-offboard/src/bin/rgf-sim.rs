@@ -14,7 +14,7 @@
 use clap::Parser;
 use rgf_controller::app::Setup;
 use rgf_controller::proxies::proxy_spheres;
-use rgf_planner::sim::{batch, dds, plot, record, run, Mode, RunResult, Scenario, SimConfig};
+use rgf_planner::sim::{batch, dds, plot, record, run, Method, RunResult, Scenario, SimConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -30,7 +30,7 @@ struct Args {
     scenario: PathBuf,
     /// Subgoal source.
     #[arg(long, value_enum, default_value = "rgf")]
-    mode: Mode,
+    mode: Method,
     /// Run N seeded variations and print the summary.
     #[arg(long)]
     batch: Option<usize>,
@@ -110,7 +110,7 @@ fn load(a: &Args) -> Result<(Scenario, Setup, rgf_planner::config::NodeConfig), 
             a.startup_timeout_s
         ));
     }
-    if a.transport == Transport::Dds && a.mode == Mode::RgfWaypoints {
+    if a.transport == Transport::Dds && a.mode == Method::RgfWaypoints {
         errors.push("--mode rgf-waypoints has no deployed node: not with --transport dds".into());
     }
     match (scenario, setup, planner) {

@@ -2,7 +2,7 @@
 //! each run deterministic), and summarizes them.
 
 use super::result::RunResult;
-use super::run::{self, Mode, SimConfig};
+use super::run::{self, Method, SimConfig};
 use super::scenario::Scenario;
 use rgf_controller::app::Setup;
 use rgf_controller::proxies::{proxy_spheres, Proxy};
@@ -16,7 +16,7 @@ pub fn run_batch(
     setup: &Setup,
     cfg: &SimConfig,
     scenario: &Scenario,
-    mode: Mode,
+    mode: Method,
     seed: u64,
     n: usize,
     threads: usize,
@@ -87,8 +87,8 @@ pub const HELD_AT_END_S: f64 = 3.0;
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
-    /// Mode.
-    pub mode: Mode,
+    /// Method.
+    pub mode: Method,
     /// First seed.
     pub seed: u64,
     /// Runs.
@@ -161,7 +161,13 @@ pub struct Summary {
 }
 
 /// Summarizes a batch (`wall` = the batch's wall time).
-pub fn summarize(scenario: &str, mode: Mode, seed: u64, runs: &[RunResult], wall: f64) -> Summary {
+pub fn summarize(
+    scenario: &str,
+    mode: Method,
+    seed: u64,
+    runs: &[RunResult],
+    wall: f64,
+) -> Summary {
     let n = runs.len();
     let ok = runs.iter().filter(|r| r.success == 1).count();
     let coll = runs.iter().filter(|r| r.success == -1).count();

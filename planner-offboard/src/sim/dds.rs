@@ -27,7 +27,7 @@
 //! is that the deployed processes, over the wire, do what the simulator proves.
 
 use super::result::{RobotResult, RunResult};
-use super::run::{Mode, SimConfig};
+use super::run::{Method, SimConfig};
 use super::scenario::{Scenario, Scene};
 use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, World};
@@ -241,7 +241,7 @@ fn start_robot(
     opts: &DdsOptions,
     setup: &Setup,
     scene: &Scene,
-    mode: Mode,
+    mode: Method,
     i: usize,
     child_duration_s: f64,
 ) -> Result<Robot, String> {
@@ -269,8 +269,8 @@ fn start_robot(
     let log = |what: &str| opts.log_dir.join(format!("{ns}-{what}.log"));
     let controller = Child::spawn(format!("{ns}/rgf-controller"), c, log("rgf-controller"))?;
     let planner = match mode {
-        Mode::Vanilla => None,
-        Mode::Rgf => {
+        Method::Vanilla => None,
+        Method::Rgf => {
             let mut c = Command::new(opts.bin_dir.join("rgf-planner"));
             c.arg("node")
                 .arg("--config")
@@ -285,15 +285,15 @@ fn start_robot(
                 log("rgf-planner"),
             )?)
         }
-        Mode::RgfWaypoints => return Err("rgf-waypoints has no node: not over DDS".into()),
+        Method::RgfWaypoints => return Err("rgf-waypoints has no node: not over DDS".into()),
     };
     let abs = |t: &str| format!("/{ns}/{t}");
     let subgoal_out = match mode {
-        Mode::Vanilla => Some(node.publisher(&abs(topics::SUBGOAL), qos::reliable(10))?),
+        Method::Vanilla => Some(node.publisher(&abs(topics::SUBGOAL), qos::reliable(10))?),
         _ => None,
     };
     let subgoal_in = match mode {
-        Mode::Vanilla => None,
+        Method::Vanilla => None,
         _ => Some(node.subscription(&abs(topics::SUBGOAL), qos::reliable(10))?),
     };
     Ok(Robot {
@@ -491,7 +491,7 @@ pub fn run(
     cfg: &SimConfig,
     opts: &DdsOptions,
     scene: &Scene,
-    mode: Mode,
+    mode: Method,
 ) -> Result<DdsRun, String> {
     let wall0 = Instant::now();
     std::fs::create_dir_all(&opts.log_dir)
@@ -659,7 +659,7 @@ pub fn run_batch(
     cfg: &SimConfig,
     opts: &DdsOptions,
     scenario: &Scenario,
-    mode: Mode,
+    mode: Method,
     seed: u64,
     n: usize,
     done: &dyn Fn(),

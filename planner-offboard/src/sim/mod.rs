@@ -4,7 +4,7 @@
 //! ([`plot`]) and MCAP recordings ([`record`]).
 //!
 //! * [`scenario`]: the TOML scenario format (strict, validated) and seeded variations.
-//! * [`run`]: one run of one scene in one [`run::Mode`].
+//! * [`run`]: one run of one scene in one [`run::Method`].
 //! * [`batch`]: N seeded runs in parallel and their summary (Wilson interval, medians).
 
 pub mod batch;
@@ -18,5 +18,5 @@ pub(crate) mod score;
 pub mod world;
 
 pub use result::RunResult;
-pub use run::{Mode, SimConfig};
+pub use run::{Method, SimConfig};
 pub use scenario::{Scenario, Scene};

@@ -1,6 +1,6 @@
 //! What a run produces: the per-tick trace, each robot's outcome and metrics, the run's.
 
-use super::run::Mode;
+use super::run::Method;
 use serde::Serialize;
 
 /// One trace sample of one robot (one controller tick).
@@ -119,8 +119,8 @@ pub struct RobotResult {
 pub struct RunResult {
     /// Scenario name.
     pub scenario: String,
-    /// Mode.
-    pub mode: Mode,
+    /// Method.
+    pub mode: Method,
     /// Seed.
     pub seed: u64,
     /// 1 if every robot grasped, -1 if any collided, -3 if any was stopped by a HAL fault

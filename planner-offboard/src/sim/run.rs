@@ -28,7 +28,7 @@ use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, 
 use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
 use crate::cycle::{candidate_from_msg, subgoal_msg, Decision, PlannerCycle};
-use crate::recovery::Mode as RecoveryMode;
+use crate::recovery::Behaviour;
 use nalgebra::{SVector, Vector3};
 use rgf_controller::app::Setup;
 use rgf_controller::kinematics::{self, Data};
@@ -48,7 +48,7 @@ use std::time::{Duration, Instant};
 /// How the controller's subgoal is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
-pub enum Mode {
+pub enum Method {
     /// Fabrics to the fixed grasp candidate (the subgoal is the candidate's pose).
     Vanilla,
     /// The planner adapts the grasp; the controller gets FK(q_T).
@@ -58,13 +58,13 @@ pub enum Mode {
     RgfWaypoints,
 }
 
-impl Mode {
+impl Method {
     /// Name as on the command line.
     pub fn name(self) -> &'static str {
         match self {
-            Mode::Vanilla => "vanilla",
-            Mode::Rgf => "rgf",
-            Mode::RgfWaypoints => "rgf-waypoints",
+            Method::Vanilla => "vanilla",
+            Method::Rgf => "rgf",
+            Method::RgfWaypoints => "rgf-waypoints",
         }
     }
 }
@@ -128,7 +128,7 @@ fn make_bots(
     setup: &Setup,
     cfg: &SimConfig,
     scene: &Scene,
-    mode: Mode,
+    mode: Method,
 ) -> Result<(Vec<Bot>, Time), String> {
     let mut t_start = Time::ZERO;
     let mut bots = Vec::new();
@@ -152,8 +152,8 @@ fn make_bots(
         hw.base_mut().set_pose(r.start);
         t_start = t_start.max(clock.now());
         let cycle = match mode {
-            Mode::Vanilla => None,
-            Mode::Rgf | Mode::RgfWaypoints => {
+            Method::Vanilla => None,
+            Method::Rgf | Method::RgfWaypoints => {
                 let peers: Vec<String> = scene
                     .robots
                     .iter()
@@ -204,7 +204,7 @@ fn plan_cycle(
     world: &World,
     bots: &mut [Bot],
     i: usize,
-    mode: Mode,
+    mode: Method,
     t: f64,
     now: Time,
 ) {
@@ -257,7 +257,7 @@ fn plan_cycle(
     let yielding = matches!(
         res,
         Ok(Decision::Recover {
-            mode: RecoveryMode::Yielding { .. },
+            mode: Behaviour::Yielding { .. },
             ..
         })
     );
@@ -300,7 +300,7 @@ fn plan_cycle(
     b.angles
         .push((t, angle_between(&sub.ee_rotation, &obj.rotation, 2)));
     let mut target = (sub.ee_position, sub.ee_rotation);
-    if mode == Mode::RgfWaypoints {
+    if mode == Method::RgfWaypoints {
         let ee_frame = model.ee_frame();
         let ee = *b.track.kin.frame_position(ee_frame);
         let mut kin = Data::new(model);
@@ -378,7 +378,7 @@ pub fn run(
     proxies: &[Proxy],
     cfg: &SimConfig,
     scene: &Scene,
-    mode: Mode,
+    mode: Method,
 ) -> Result<RunResult, String> {
     let wall0 = Instant::now();
     let model = &setup.model;
@@ -467,7 +467,7 @@ pub fn run(
 fn finish(
     model: &Model<9>,
     scene: &Scene,
-    mode: Mode,
+    mode: Method,
     bots: Vec<Bot>,
     end_t: f64,
     wall0: Instant,
@@ -479,7 +479,7 @@ fn finish(
         .map(|b| {
             let variation = b.angles.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum();
             let st = &b.ctrl.stats;
-            let vanilla_angle = (mode == Mode::Vanilla).then_some(0.0);
+            let vanilla_angle = (mode == Method::Vanilla).then_some(0.0);
             RobotResult {
                 planner_cycles: b.cycles,
                 planner_failures: b.failures,

@@ -11,7 +11,7 @@
 //! ([`onset_cause`]): whether the robot caused it.
 
 use super::result::{Hold, RobotResult, RunResult, Sample};
-use super::run::Mode;
+use super::run::Method;
 use super::scenario::Scene;
 use super::world::World;
 use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
@@ -301,7 +301,7 @@ pub(crate) struct RunEnd {
 /// The run's result from its robots' results and traces.
 pub(crate) fn run_result(
     scene: &Scene,
-    mode: Mode,
+    mode: Method,
     robots: Vec<RobotResult>,
     trace: Vec<Vec<Sample>>,
     end: RunEnd,
