@@ -45,7 +45,7 @@ pub const SAMPLES: usize = 8;
 /// Lags checked per braking path, evenly spaced over [0, `lag_s`].
 pub const LANES: usize = 3;
 /// Control periods of the drives' modelled reference the governor keeps (the lag it can
-/// model is at most this many periods: [`crate::rt::LoopConfig`] validation).
+/// model is at most this many periods: [`crate::rt::config::LoopConfig`] validation).
 pub const HISTORY: usize = 64;
 /// Bisection steps between a failing and a passing scale (resolution 1/2^STEPS).
 const STEPS: usize = 5;
