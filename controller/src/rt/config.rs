@@ -234,17 +234,6 @@ impl ControllerConfig {
         let l = &self.rt;
         range(l.rate_hz, 1.0, false, 1000.0, "loop.rate_hz", "Hz");
         range(l.braking_lag_s, 0.0, false, 1.0, "loop.braking_lag_s", "s");
-        let periods = l.braking_lag_s * l.rate_hz;
-        let most = crate::rt::governor::HISTORY as f64;
-        let lag_error = (periods > most).then(|| {
-            format!(
-                "loop.braking_lag_s: {} s is {periods:.0} control periods at {} Hz; the governor \
-                 models a lag of at most {most:.0} periods ({:.3} s at this rate)",
-                l.braking_lag_s,
-                l.rate_hz,
-                most / l.rate_hz
-            )
-        });
         range(
             l.subgoal_timeout_s,
             0.0,
@@ -286,7 +275,17 @@ impl ControllerConfig {
             "supervision.stop_grace_s",
             "s",
         );
-        e.extend(lag_error);
+        let periods = l.braking_lag_s * l.rate_hz;
+        let most = crate::rt::governor::HISTORY as f64;
+        if periods > most {
+            e.push(format!(
+                "loop.braking_lag_s: {} s is {periods:.0} control periods at {} Hz; the governor \
+                 models a lag of at most {most:.0} periods ({:.3} s at this rate)",
+                l.braking_lag_s,
+                l.rate_hz,
+                most / l.rate_hz
+            ));
+        }
         if !(1..=64).contains(&l.substeps) {
             e.push(format!("loop.substeps = {} must be in 1..=64", l.substeps));
         }

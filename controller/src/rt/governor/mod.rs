@@ -21,10 +21,12 @@
 //! corner than either, episode 4636 of the random worlds).
 //!
 //! Why this keeps the robot clear (by induction): if the path for s was clear at this
-//! tick, the next tick's path for s = 0 is, lane by lane, that same path's remainder (a
-//! lane's first lag seconds come from the history, so they are what the last tick
-//! predicted for them), so a clear choice always exists while the drives behave as
-//! modelled. Where even braking cannot keep a pair clear (an obstacle drives at the robot,
+//! tick, the next tick's s = 0 lane for the lag the robot really has is that lane's
+//! remainder (its first lag seconds come from the history, so they are what the last
+//! tick predicted for them), so a clear choice always exists while the drives behave as
+//! modelled and their lag lies within the lanes' cover. The other lanes restart from
+//! the measured state and may end further on each tick: they can only make the check
+//! stricter. Where even braking cannot keep a pair clear (an obstacle drives at the robot,
 //! or the model was off) a scale may not bring that pair closer than braking would: the
 //! robot's own motion never makes a contact deeper or sooner.
 //!
@@ -133,12 +135,11 @@ pub struct Governor {
     /// which the Dingo driver holds while the chassis turns; arm: per joint).
     reference: Option<V>,
     /// The modelled reference at the last control instants, newest first: entry k is the
-    /// reference k periods ago (entry 0 is `reference`). The measured motion trails it,
-    /// so a lane with lag d moves, for its first d seconds, as the drives were told d
-    /// seconds before: with these, not with today's reference.
+    /// reference k periods ago (entry 0 is `reference`; when it was seeded, every entry
+    /// is the seed). The measured motion trails it, so a lane with lag d moves, for its
+    /// first d seconds, as the drives were told d seconds before: with these, not with
+    /// today's reference.
     history: [V; HISTORY + 1],
-    /// Valid entries of `history`.
-    history_len: usize,
     /// This tick's reference k periods ago (`history`, its newest entry the reference the
     /// paths start from, the oldest held beyond it).
     past: [V; HISTORY + 1],
@@ -173,7 +174,6 @@ impl Governor {
             vmax: *model.velocity_limit(),
             reference: None,
             history: [V::zeros(); HISTORY + 1],
-            history_len: 0,
             past: [V::zeros(); HISTORY + 1],
             behind: [V::zeros(); HISTORY + 1],
             pairs: heapless::Vec::new(),
@@ -188,7 +188,6 @@ impl Governor {
     /// Forget the modelled reference (after a gap: it is re-seeded from the measurement).
     pub fn reset(&mut self) {
         self.reference = None;
-        self.history_len = 0;
     }
 
     /// The modelled reference velocity of the drivers, in their frames (base: body-frame
@@ -209,30 +208,21 @@ impl Governor {
         let target = to_drive(&self.clamp(sent), yaw);
         let r1 = V::from_fn(|j, _| ramp(r0[j], target[j], self.accel[j], dt).1);
         if self.reference.is_none() {
-            self.history[0] = r0;
-            self.history_len = 1;
+            self.history = [r0; HISTORY + 1];
         }
         self.history.copy_within(0..HISTORY, 1);
         self.history[0] = r1;
-        self.history_len = (self.history_len + 1).min(HISTORY + 1);
         self.reference = Some(r1);
     }
 
     /// Fills `past` and `behind` for this tick. `r` stands for the newest entry (the
-    /// reference the paths start from); before the oldest entry kept, the reference is
-    /// taken as that entry. Between control instants the reference ramped at a constant
+    /// reference the paths start from). Between control instants the reference ramped at a constant
     /// rate, or reached its target and held it: it is taken as linear, which misplaces at
     /// most a·T²/8 per period (0.2 mm for the base at 25 Hz).
     fn integrate_history(&mut self, r: &V) {
         let dt = self.cfg.period_s;
-        let n = self.history_len.max(1);
-        for k in 0..=HISTORY {
-            self.past[k] = if k == 0 {
-                *r
-            } else {
-                self.history[k.min(n - 1)]
-            };
-        }
+        self.past = self.history;
+        self.past[0] = *r;
         self.behind[0] = V::zeros();
         for k in 0..HISTORY {
             self.behind[k + 1] = self.behind[k] + (self.past[k] + self.past[k + 1]) * (0.5 * dt);
@@ -277,27 +267,9 @@ impl Governor {
     /// turning chassis drives a curve). One lane per lag checked: a path that lags less
     /// turns less and can reach points the slow one does not.
     fn path(&self, q: &V, r: &V, c: &V) -> Path {
-        let mut p = Path {
-            lanes: [[*q; SAMPLES + 1]; LANES],
-            t_end: 0.0,
-        };
-        let (slow, t_end) = self.lane(q, r, c, self.cfg.lag_s, None);
-        p.lanes[0] = slow;
-        p.t_end = t_end;
-        for (l, lane) in p.lanes.iter_mut().enumerate().skip(1) {
-            let lag = self.cfg.lag_s * (LANES - 1 - l) as f64 / (LANES - 1) as f64;
-            *lane = self.lane(q, r, c, lag, Some(t_end)).0;
-        }
-        p
-    }
-
-    /// One lane: the braking path with the measured motion trailing the reference by
-    /// `lag` (s), sampled over `total` s (default: until every DoF is at rest); returns the
-    /// samples and the duration.
-    fn lane(&self, q: &V, r: &V, c: &V, lag: f64, total: Option<f64>) -> ([V; SAMPLES + 1], f64) {
         let dt = self.cfg.period_s;
-        let yaw0 = q[2];
-        let c = to_drive(c, yaw0);
+        let c = to_drive(c, q[2]);
+        // The reference after the one period toward `c`, and when the last DoF is at rest.
         let mut u1 = V::zeros();
         let mut t_end = dt;
         for j in 0..N {
@@ -306,13 +278,32 @@ impl Governor {
                 t_end = t_end.max(dt + u1[j].abs() / self.accel[j]);
             }
         }
-        let total = total.unwrap_or(lag + t_end);
+        // Every lane over the slowest one's duration.
+        let t_end = self.cfg.lag_s + t_end;
+        let mut p = Path {
+            lanes: [[*q; SAMPLES + 1]; LANES],
+            t_end,
+        };
+        for (l, lane) in p.lanes.iter_mut().enumerate() {
+            let lag = self.cfg.lag_s * (LANES - 1 - l) as f64 / (LANES - 1) as f64;
+            *lane = self.lane(q, r, &c, &u1, lag, t_end);
+        }
+        p
+    }
+
+    /// One lane: the braking path with the measured motion trailing the reference by
+    /// `lag` (s), sampled over `total` s; `c` is the command in the drives' frames, `u1`
+    /// the reference one period on.
+    fn lane(&self, q: &V, r: &V, c: &V, u1: &V, lag: f64, total: f64) -> [V; SAMPLES + 1] {
+        let dt = self.cfg.period_s;
+        let yaw0 = q[2];
         // Drive-frame travel of DoF j after t seconds: the reference of `lag` ago for
         // `lag` seconds (the history), then the ramps ahead.
+        let head = V::from_fn(|j, _| self.since(j, -lag));
         let travel = |j: usize, t: f64| {
             let a = self.accel[j];
             let tr = (t - lag).max(0.0);
-            self.since(j, -lag) - self.since(j, t.min(lag) - lag)
+            head[j] - self.since(j, t.min(lag) - lag)
                 + if tr <= dt {
                     ramp(r[j], c[j], a, tr).0
                 } else {
@@ -340,7 +331,7 @@ impl Governor {
             qm[1] = y;
             *sample = qm;
         }
-        (p, total)
+        p
     }
 
     /// Bound on how far sphere `i` moves for the joint step `dq`.
