@@ -199,6 +199,43 @@ pub fn forward<const N: usize>(
     }
 }
 
+/// Every frame's pose at `q`, the robot at rest: what [`forward`] computes with q̇ = 0
+/// (the same poses, bit for bit; velocities and bias accelerations zero), without the
+/// velocity propagation. For callers that need only where the spheres are (the braking
+/// governor checks two hundred configurations a tick).
+pub fn placements<const N: usize>(model: &Model<N>, data: &mut Data<N>, q: &SVector<f64, N>) {
+    data.q = *q;
+    data.qd = SVector::zeros();
+    for (i, spec) in model.frames().iter().enumerate() {
+        let Some(parent) = spec.parent else {
+            data.frames[i] = FrameState::default();
+            continue;
+        };
+        let (p_rot, p_pos) = (data.frames[parent].rotation, data.frames[parent].position);
+        let r_joint = p_rot * spec.origin_rotation;
+        let position = p_pos + p_rot * spec.origin_translation;
+        let st = &mut data.frames[i];
+        *st = FrameState::default();
+        match spec.motion {
+            JointMotion::Fixed => {
+                st.rotation = r_joint;
+                st.position = position;
+            }
+            JointMotion::Revolute { dof, axis, .. } => {
+                st.rotation = r_joint * axis_angle(&axis, q[dof]);
+                st.position = position;
+                data.dof_axis[dof] = r_joint * axis.into_inner();
+            }
+            JointMotion::Prismatic { dof, axis } => {
+                let z = r_joint * axis.into_inner();
+                data.dof_axis[dof] = z;
+                st.rotation = r_joint;
+                st.position = position + z * q[dof];
+            }
+        }
+    }
+}
+
 /// Kinematics of the point fixed in frame `frame` at `p_local` (frame coordinates, m).
 /// Requires a prior [`forward`].
 pub fn point<const N: usize>(

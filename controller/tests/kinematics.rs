@@ -177,6 +177,31 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// The poses-only pass is the full pass at rest: every frame's pose bit for bit, and
+    /// every velocity and bias acceleration zero.
+    #[test]
+    fn placements_are_the_full_pass_at_rest(seed in proptest::collection::vec(0.0f64..1.0, 18)) {
+        let (q, _) = random_state(&seed);
+        let mut fx = Fixture::new();
+        let mut rest = Data::new(&fx.model);
+        kinematics::forward(&fx.model, &mut rest, &q, &V9::zeros());
+        // Start the poses-only pass from a workspace left moving, to see it clears that.
+        kinematics::forward(&fx.model, &mut fx.data, &q, &V9::from_element(0.7));
+        kinematics::placements(&fx.model, &mut fx.data, &q);
+        for f in 0..fx.model.frames().len() {
+            let (a, b) = (rest.frame(f), fx.data.frame(f));
+            prop_assert_eq!(a.rotation, b.rotation);
+            prop_assert_eq!(a.position, b.position);
+            for v in [b.omega, b.velocity, b.alpha, b.accel] {
+                prop_assert_eq!(v, Vector3::zeros());
+            }
+        }
+    }
+}
+
 #[test]
 fn spheres_pass_equals_point_calls() {
     let mut fx = Fixture::new();

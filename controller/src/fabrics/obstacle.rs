@@ -181,6 +181,43 @@ impl Shape {
         }
     }
 
+    /// Signed distance from world point `p` to this shape's surface (m): exactly
+    /// `self.distance(p).surface()`, without the normal and curvature (the braking
+    /// governor needs only this, hundreds of times a tick).
+    pub fn surface_distance(&self, p: &Vector3<f64>) -> f64 {
+        match self {
+            Shape::Sphere { center, radius } => (p - center).norm() - radius,
+            Shape::Plane { normal, offset } => normal.dot(p) + offset,
+            Shape::Capsule { a, b, radius } => {
+                let ab = b - a;
+                let len2 = ab.norm_squared();
+                let t = if len2 > 0.0 {
+                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (a + ab * t)).norm() - radius
+            }
+            Shape::Box {
+                center,
+                rotation,
+                half_extents,
+            } => {
+                let local = rotation.transpose() * (p - center);
+                let clamped =
+                    Vector3::from_fn(|i, _| local[i].clamp(-half_extents[i], half_extents[i]));
+                if local == clamped {
+                    // Inside: minus the depth below the nearest face.
+                    let depth = (0..3)
+                        .map(|i| half_extents[i] - local[i].abs())
+                        .fold(f64::INFINITY, f64::min);
+                    return -depth;
+                }
+                (rotation * (local - clamped)).norm()
+            }
+        }
+    }
+
     /// Distance from world point `p` to this shape's core.
     pub fn distance(&self, p: &Vector3<f64>) -> Distance {
         match self {
@@ -329,6 +366,25 @@ mod tests {
             prop_assert!((d.curvature_term(&v) - fd2).abs() < 1e-3 * fd2.abs().max(1.0), "H {} vs {}", d.curvature_term(&v), fd2);
             if let Shape::Box { center, rotation, half_extents } = s {
                 prop_assert!((d.core - box_distance_brute(&p, &center, &rotation, &half_extents)).abs() < 1e-12);
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+        /// The governor's scalar distance is the full one's surface distance, bit for bit,
+        /// inside and outside every shape (the box also against the brute-force formula).
+        #[test]
+        fn surface_distance_is_the_full_distance(
+            p in proptest::array::uniform3(-2.0f64..2.0),
+            which in 0usize..4,
+        ) {
+            let s = shapes()[which];
+            let p = Vector3::from(p);
+            let fast = s.surface_distance(&p);
+            prop_assert_eq!(fast.to_bits(), s.distance(&p).surface().to_bits());
+            if let Shape::Box { center, rotation, half_extents } = s {
+                prop_assert!((fast - box_distance_brute(&p, &center, &rotation, &half_extents)).abs() < 1e-12);
             }
         }
     }

@@ -294,8 +294,9 @@ fn shape_leaves<const N: usize>(
         } else {
             &p.collision
         };
-        let d = o.shape.distance(&ws.p);
-        let clearance = d.core - d.core_radius - radius_s;
+        // The scalar distance first (bit for bit the full one's surface distance): most
+        // pairs lie beyond the barrier's support, and need no normal or curvature.
+        let clearance = o.shape.surface_distance(&ws.p) - radius_s;
         report.note(
             clearance,
             LeafId::Obstacle {
@@ -303,6 +304,14 @@ fn shape_leaves<const N: usize>(
                 obstacle: oi as u16,
             },
         );
+        let metric = !matches!(
+            (p.distance, o.shape),
+            (DistanceConvention::Normalized, Shape::Sphere { .. })
+        );
+        if metric && clearance >= barrier.support {
+            continue;
+        }
+        let d = o.shape.distance(&ws.p);
         let (x, inv_scale) = match p.distance {
             DistanceConvention::Normalized if d.is_sphere => {
                 let inv = 1.0 / (radius_s + d.core_radius);

@@ -152,6 +152,8 @@ pub struct Governor {
     /// Lever of each DoF at each sphere: how far the sphere moves per unit of that DoF
     /// (1 for the prismatic base axes, the distance to the joint for revolute ones).
     lever: [[f64; N]; MAX_SPHERES],
+    /// The (lane, sample) at which a scale failed last: checked first.
+    first_check: (usize, usize),
     /// Scales tried in the last call.
     pub evaluations: u32,
     /// Smallest predicted clearance of the braking path (m, before the margin).
@@ -179,6 +181,7 @@ impl Governor {
             pairs: heapless::Vec::new(),
             baseline: [f64::INFINITY; MAX_SPHERES * MAX_OBSTACLES],
             lever: [[0.0; N]; MAX_SPHERES],
+            first_check: (0, SAMPLES),
             evaluations: 0,
             predicted_clearance_m: f64::INFINITY,
             predicted_rest: V::zeros(),
@@ -299,15 +302,22 @@ impl Governor {
         let yaw0 = q[2];
         // Drive-frame travel of DoF j after t seconds: the reference of `lag` ago for
         // `lag` seconds (the history), then the ramps ahead.
+        // Past `lag` the history part is all of `head`; the first period's ramp, once.
         let head = V::from_fn(|j, _| self.since(j, -lag));
+        let first = V::from_fn(|j, _| ramp(r[j], c[j], self.accel[j], dt).0);
         let travel = |j: usize, t: f64| {
             let a = self.accel[j];
             let tr = (t - lag).max(0.0);
-            head[j] - self.since(j, t.min(lag) - lag)
+            let behind = if t < lag {
+                head[j] - self.since(j, t - lag)
+            } else {
+                head[j]
+            };
+            behind
                 + if tr <= dt {
                     ramp(r[j], c[j], a, tr).0
                 } else {
-                    ramp(r[j], c[j], a, dt).0 + ramp(u1[j], 0.0, a, tr - dt).0
+                    first[j] + ramp(u1[j], 0.0, a, tr - dt).0
                 }
         };
         let mut p = [*q; SAMPLES + 1];
@@ -358,10 +368,17 @@ impl Governor {
                 *b = f64::INFINITY;
             }
         }
-        for (lane, m) in (0..LANES).flat_map(|l| (1..=SAMPLES).map(move |m| (l, m))) {
+        // Any order gives the same answer; the sample that failed last is looked at first,
+        // then the lanes' far ends, where a failing scale mostly fails (fewer passes of
+        // forward kinematics before a bisection step is decided).
+        let first = self.first_check;
+        let rest = (0..LANES)
+            .flat_map(|l| (1..=SAMPLES).rev().map(move |m| (l, m)))
+            .filter(move |&lm| lm != first);
+        for (lane, m) in std::iter::once(first).chain(rest) {
             let qs = &path.lanes[lane];
             let t = path.t_end * m as f64 / SAMPLES as f64;
-            kinematics::forward(model, &mut self.kin, &qs[m], &zero);
+            kinematics::placements(model, &mut self.kin, &qs[m]);
             let before = qs[m] - qs[m - 1];
             let after = if m < SAMPLES { qs[m + 1] - qs[m] } else { zero };
             let lag_before = if lane > 0 {
@@ -382,9 +399,9 @@ impl Governor {
                 let o = &obstacles[k];
                 // A moving obstacle counts both where it is and where it will be at its
                 // measured velocity (it may stop, or its velocity be stale).
-                let mut x = o.shape.distance(&p).surface();
+                let mut x = o.shape.surface_distance(&p);
                 if o.velocity != Vector3::zeros() {
-                    x = x.min(o.shape.translated(&(o.velocity * t)).distance(&p).surface());
+                    x = x.min(o.shape.translated(&(o.velocity * t)).surface_distance(&p));
                 }
                 // Half the sphere's travel to the neighbouring samples (the path between),
                 // plus half its travel to the neighbouring lanes (the lags between).
@@ -395,6 +412,7 @@ impl Governor {
                     None => self.baseline[n] = self.baseline[n].min(c),
                     Some(tol) => {
                         if c < self.baseline[n].min(0.0) - tol {
+                            self.first_check = (lane, m);
                             return -1.0;
                         }
                     }
@@ -412,7 +430,7 @@ impl Governor {
     /// The pre-pass: levers at the measured state, and the pairs some braking path (the
     /// longer of s = 0 and s = 1, per DoF) could bring within the margin.
     fn select_pairs(&mut self, model: &Model<N>, obstacles: &Obstacles, q: &V, reach: &V, t: f64) {
-        kinematics::forward(model, &mut self.kin, q, &V::zeros());
+        kinematics::placements(model, &mut self.kin, q);
         self.pairs.clear();
         for (i, sp) in model.spheres().iter().enumerate() {
             let f = self.kin.frame(sp.frame);
@@ -429,8 +447,7 @@ impl Governor {
             }
             let reach_i = self.travel(i, reach);
             for (k, o) in obstacles.iter().enumerate() {
-                let d = o.shape.distance(&p);
-                let c = d.core - d.core_radius - sp.radius;
+                let c = o.shape.surface_distance(&p) - sp.radius;
                 if c - reach_i - o.velocity.norm() * t <= self.cfg.margin_m {
                     // Capacity is spheres × obstacles: cannot overflow.
                     let _ = self.pairs.push((i as u8, k as u8));
