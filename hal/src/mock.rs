@@ -32,6 +32,9 @@
 //! ```
 
 pub mod gripper;
+mod truth;
+
+pub use truth::TrueState;
 
 use core::time::Duration;
 
@@ -282,6 +285,8 @@ pub struct MockRobot {
     fired: u8,
     /// The first read's time.
     t0: Option<Time>,
+    /// The simulated robot's true state ([`MockRobot::truth`]).
+    truth: truth::Truth,
 }
 
 impl MockRobot {
@@ -315,6 +320,7 @@ impl MockRobot {
             schedule: m.faults.iter().take(MAX_MOCK_FAULTS).copied().collect(),
             fired: 0,
             t0: None,
+            truth: truth::Truth::default(),
         }
     }
 
@@ -438,7 +444,9 @@ impl Robot for MockRobot {
             self.scheduled_faults(now);
         }
         self.arm_sim.step(now);
-        self.robot.read(now)
+        let state = self.robot.read(now);
+        self.track_truth();
+        state
     }
     fn write(&mut self, now: Time, qd: &[f64; ROBOT_DOF]) -> Result<(), Self::Error> {
         let r = self.robot.write(now, qd);

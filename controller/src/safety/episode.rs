@@ -1,7 +1,9 @@
 //! One safety episode: the deployed controller on the mock HAL through the real loop
 //! ([`crate::rt::run_loop`] on a simulated clock). Its hook, once per tick, scores the
-//! previous tick's measured state, moves the obstacles and sends them (a perception at
-//! the loop rate) and re-sends the current subgoal (valid 0.5 s, as the planner does).
+//! simulated robot's true state at the previous reads ([`MockRobot::truth`]: not what the
+//! drivers report, whose noise would count a robot at rest as moving), moves the
+//! obstacles and sends them (a perception at the loop rate) and re-sends the current
+//! subgoal (valid 0.5 s, as the planner does).
 
 use super::score::{EpisodeScore, Scorer};
 use super::world::World;
@@ -9,8 +11,9 @@ use crate::app::Setup;
 use crate::fabrics::Obstacles;
 use crate::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Source, Subgoal, Telemetry};
 use heapless::spsc::Queue;
-use rgf_hal::mock::MockRobot;
-use rgf_hal::{Clock, Lifecycle, SimClock, Time};
+use rgf_hal::mock::{MockRobot, TrueState};
+use rgf_hal::{Clock, ErrorType, Lifecycle, LifecycleState, Robot, RobotState, SimClock, Time};
+use std::cell::RefCell;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
@@ -45,6 +48,46 @@ pub fn thread_cpu_s() -> f64 {
         return f64::NAN;
     }
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// The mock robot as the loop drives it, noting its true state at every read for the
+/// scorer (the loop itself sees only what the drivers report).
+struct Observed<'a> {
+    hw: &'a mut MockRobot,
+    truth: &'a RefCell<Vec<(Time, TrueState)>>,
+}
+
+impl ErrorType for Observed<'_> {
+    type Error = <MockRobot as ErrorType>::Error;
+}
+
+impl Lifecycle for Observed<'_> {
+    fn lifecycle_state(&self) -> LifecycleState {
+        self.hw.lifecycle_state()
+    }
+    fn configure(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        self.hw.configure(clock)
+    }
+    fn activate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        self.hw.activate(clock)
+    }
+    fn deactivate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        self.hw.deactivate(clock)
+    }
+    fn shutdown(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
+        self.hw.shutdown(clock)
+    }
+}
+
+impl Robot for Observed<'_> {
+    fn read(&mut self, now: Time) -> Result<RobotState, Self::Error> {
+        let r = self.hw.read(now);
+        self.truth.borrow_mut().push((now, self.hw.truth()));
+        r
+    }
+    fn write(&mut self, now: Time, qd: &[f64; rgf_hal::ROBOT_DOF]) -> Result<(), Self::Error> {
+        self.hw.write(now, qd)
+    }
 }
 
 /// One tick as the controller saw it, for tracing an episode (`rgf-bench safety --show
@@ -95,13 +138,15 @@ pub fn run_traced(
             step_us_p50: 0.0,
         };
     }
-    hw.base_mut().set_pose(world.base);
+    hw.place_base(world.base);
     let t0 = clock.now();
     let mut inputs: Queue<Input, 2> = Queue::new();
     let (_tx, mut rx) = inputs.split();
     let mut tq: Queue<Telemetry, 4> = Queue::new();
     let (mut ttx, mut trx) = tq.split();
     let mut scorer = Scorer::new(&setup.model, world, reaction_s);
+    // Drained every tick: holds one or two reads.
+    let truth: RefCell<Vec<(Time, TrueState)>> = RefCell::new(Vec::with_capacity(8));
     let mut score_cpu = 0.0;
     let mut seq = 0u64;
     let cpu0 = thread_cpu_s();
@@ -109,8 +154,10 @@ pub fn run_traced(
     {
         let mut hook = |now: Time, c: &mut Controller| {
             let s0 = thread_cpu_s();
+            for (t, s) in truth.borrow_mut().drain(..) {
+                scorer.add(ep_t(t), &s.q, &s.qd);
+            }
             while let Some(s) = trx.dequeue() {
-                scorer.add(ep_t(s.now), &s.q, &s.qd);
                 trace(&TraceRow {
                     t_s: ep_t(s.now),
                     telemetry: &s,
@@ -145,17 +192,21 @@ pub fn run_traced(
             stop: &stop,
             sim_time: true,
         };
+        let mut observed = Observed {
+            hw: &mut hw,
+            truth: &truth,
+        };
         let rep = run_loop(
             &mut ctrl,
-            &mut hw,
+            &mut observed,
             &mut clock,
             &mut rx,
             Some(&mut ttx),
             &mut hook,
             &opts,
         );
-        while let Some(s) = trx.dequeue() {
-            scorer.add(ep_t(s.now), &s.q, &s.qd);
+        for (t, s) in truth.borrow_mut().drain(..) {
+            scorer.add(ep_t(t), &s.q, &s.qd);
         }
         let cpu_s = thread_cpu_s() - cpu0;
         let sim_s = ep_t(clock.now());
