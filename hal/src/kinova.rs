@@ -11,9 +11,16 @@
 //!   velocities given), or [`ArmCommandMsg::Velocity`] for a joint-velocity controller where
 //!   the driver offers one (`command_mode = "velocity"`).
 //!
-//! Each `write` integrates the velocity command into a position reference `q_ref` and sends
-//! the trajectory `q_ref + q̇·t` at `trajectory_points` times over `trajectory_horizon_s`
-//! ([`integrate_trajectory`]). If commands stop, the JTC holds the last point after the
+//! The driver keeps a reference (`q_ref`, `qd_out`) that ramps, at each joint's acceleration
+//! limit, toward the velocity last commanded ([`crate::ramp::ramp`]). Each `write` first
+//! moves it over the period just ended toward the *previous* command (the motion the last
+//! trajectory described), then sends the trajectory of the ramp from there toward the new
+//! one at `trajectory_points` times over `trajectory_horizon_s` ([`ramp_trajectory`]). So
+//! each trajectory continues the one before in position and velocity: a braking reference
+//! makes the JTC's desired position slow down, never step back (a constant-velocity
+//! trajectory, replaced by a slower one a period later, made the arm overshoot and return,
+//! up to v·period). This is also the reference the controller's braking governor models.
+//! If commands stop, the JTC holds the last point after the
 //! horizon; the driver does not rely on that alone (the kortex driver clamps nothing and its
 //! twist path has no timeout), so it:
 //!
@@ -210,19 +217,22 @@ impl KinovaParams {
     }
 }
 
-/// Integrate `qd` from `q0` into `n` points over `horizon`: point i (1..=n) at
-/// t_i = horizon·i/n has position q0 + qd·t_i, clamped to [pmin, pmax]; a joint that reaches
-/// a limit gets velocity 0 from that point on.
-pub fn integrate_trajectory(
+/// The ramp from (q0, qd) toward the velocity `target` at each joint's `amax`
+/// ([`crate::ramp::ramp`]) as `n` points over `horizon`: point i (1..=n) at t_i = horizon·i/n,
+/// positions clamped to [pmin, pmax] (a joint that reaches a limit gets velocity 0 there).
+#[allow(clippy::too_many_arguments)]
+pub fn ramp_trajectory(
     stamp: Time,
     q0: &[f64; ARM_DOF],
     qd: &[f64; ARM_DOF],
+    target: &[f64; ARM_DOF],
+    amax: &[f64; ARM_DOF],
     horizon: Duration,
     n: usize,
-    pmin: &[f64; ARM_DOF],
-    pmax: &[f64; ARM_DOF],
+    limits: (&[f64; ARM_DOF], &[f64; ARM_DOF]),
 ) -> Trajectory {
     let n = n.clamp(1, MAX_POINTS);
+    let (pmin, pmax) = limits;
     let mut traj = Trajectory {
         stamp,
         points: heapless::Vec::new(),
@@ -235,11 +245,13 @@ pub fn integrate_trajectory(
             ..Default::default()
         };
         for j in 0..ARM_DOF {
-            let x = q0[j] + qd[j] * ts;
+            let (d, v) = crate::ramp::ramp(qd[j], target[j], amax[j], ts);
+            let x = q0[j] + d;
             let c = x.clamp(pmin[j], pmax[j]);
             p.positions[j] = c;
-            p.velocities[j] = if c != x { 0.0 } else { qd[j] };
+            p.velocities[j] = if c != x { 0.0 } else { v };
         }
+        // n ≤ MAX_POINTS, the capacity: cannot fail.
         let _ = traj.points.push(p);
     }
     traj
@@ -302,6 +314,8 @@ pub struct KinovaArm {
     last: Option<JointStateMsg>,
     q_ref: [f64; ARM_DOF],
     qd_out: [f64; ARM_DOF],
+    /// The velocity the reference ramps toward: the last command, after the limits.
+    target: [f64; ARM_DOF],
     last_write: Time,
     stale: bool,
     latched: Option<KinovaError>,
@@ -321,6 +335,7 @@ impl KinovaArm {
             last: None,
             q_ref: [0.0; ARM_DOF],
             qd_out: [0.0; ARM_DOF],
+            target: [0.0; ARM_DOF],
             last_write: Time::ZERO,
             stale: false,
             latched: None,
@@ -348,9 +363,13 @@ impl KinovaArm {
     pub fn reference(&self) -> [f64; ARM_DOF] {
         self.q_ref
     }
-    /// The velocity currently commanded (after limits and slew).
+    /// The reference velocity at the last write (it ramps toward [`Self::target_velocity`]).
     pub fn output_velocity(&self) -> [f64; ARM_DOF] {
         self.qd_out
+    }
+    /// The velocity the reference ramps toward: the last command, after the limits.
+    pub fn target_velocity(&self) -> [f64; ARM_DOF] {
+        self.target
     }
     /// The latched fault.
     pub fn latched_fault(&self) -> Option<KinovaError> {
@@ -395,6 +414,7 @@ impl KinovaArm {
             },
         };
         self.qd_out = [0.0; ARM_DOF];
+        self.target = [0.0; ARM_DOF];
         self.stats.self_stops += 1;
         self.push(m);
     }
@@ -512,16 +532,12 @@ impl Arm for KinovaArm {
                 .unwrap_or(KinovaError::StateTimeout { age_ms: 0 }));
         }
         let measured = self.last.map(|s| s.positions).unwrap_or(self.q_ref);
+        // The period just ended: the reference ramped toward the previous command, as the
+        // trajectory sent then described.
         for j in 0..ARM_DOF {
-            let target = if bad.is_some() {
-                0.0
-            } else {
-                cmd[j].clamp(-p.max_velocity[j], p.max_velocity[j])
-            };
-            let dv = p.max_acceleration[j] * dt;
-            let mut v = self.qd_out[j] + (target - self.qd_out[j]).clamp(-dv, dv);
-            let mut q = self.q_ref[j] + v * dt;
-            q = q.clamp(
+            let (d, mut v) =
+                crate::ramp::ramp(self.qd_out[j], self.target[j], p.max_acceleration[j], dt);
+            let q = (self.q_ref[j] + d).clamp(
                 measured[j] - p.max_tracking_error,
                 measured[j] + p.max_tracking_error,
             );
@@ -530,20 +546,36 @@ impl Arm for KinovaArm {
             }
             self.q_ref[j] = q.clamp(p.position_min[j], p.position_max[j]);
             self.qd_out[j] = v;
+            self.target[j] = if bad.is_some() {
+                0.0
+            } else {
+                cmd[j].clamp(-p.max_velocity[j], p.max_velocity[j])
+            };
         }
         let m = match p.mode {
-            CommandMode::Trajectory => ArmCommandMsg::Trajectory(integrate_trajectory(
+            CommandMode::Trajectory => ArmCommandMsg::Trajectory(ramp_trajectory(
                 now,
                 &self.q_ref,
                 &self.qd_out,
+                &self.target,
+                &p.max_acceleration,
                 p.horizon,
                 p.points,
-                &p.position_min,
-                &p.position_max,
+                (&p.position_min, &p.position_max),
             )),
+            // A velocity controller holds what it is given: the reference one period on.
             CommandMode::Velocity => ArmCommandMsg::Velocity {
                 stamp: now,
-                velocities: self.qd_out,
+                velocities: core::array::from_fn(|j| {
+                    let a = p.max_acceleration[j];
+                    let v = crate::ramp::ramp(self.qd_out[j], self.target[j], a, dt).1;
+                    let q = self.q_ref[j];
+                    if q <= p.position_min[j] && v < 0.0 || q >= p.position_max[j] && v > 0.0 {
+                        0.0
+                    } else {
+                        v
+                    }
+                }),
             },
         };
         self.push(m);
@@ -558,46 +590,61 @@ mod tests {
     const MIN: [f64; 6] = [-2.0; 6];
     const MAX: [f64; 6] = [2.0; 6];
 
+    const AMAX: [f64; 6] = [0.86, 0.43, 0.34, 0.86, 8.6, 8.6];
+
+    fn ramp_traj(q0: &[f64; 6], qd: &[f64; 6], target: &[f64; 6], ms: u64, n: usize) -> Trajectory {
+        let h = Duration::from_millis(ms);
+        ramp_trajectory(Time::ZERO, q0, qd, target, &AMAX, h, n, (&MIN, &MAX))
+    }
+
     #[test]
-    fn trajectory_is_the_integral_of_the_velocity() {
+    fn trajectory_at_the_commanded_velocity_is_its_integral() {
         let q0 = [0.1, -0.2, 0.3, 0.0, 1.0, -1.0];
         let qd = [0.5, -0.5, 0.0, 0.25, 0.1, -0.3];
-        let t = integrate_trajectory(
-            Time::ZERO,
-            &q0,
-            &qd,
-            Duration::from_millis(120),
-            3,
-            &MIN,
-            &MAX,
-        );
+        let t = ramp_traj(&q0, &qd, &qd, 120, 3);
         assert_eq!(t.points.len(), 3);
         for (i, p) in t.points.iter().enumerate() {
             let ts = 0.04 * (i + 1) as f64;
             assert!((p.time_from_start.as_secs_f64() - ts).abs() < 1e-12);
             for j in 0..6 {
-                // Independent: finite-difference of positions gives the velocity back.
                 assert!((p.positions[j] - (q0[j] + qd[j] * ts)).abs() < 1e-12);
                 assert_eq!(p.velocities[j], qd[j]);
             }
         }
-        let d = (t.points[2].positions[0] - t.points[1].positions[0]) / 0.04;
-        assert!((d - qd[0]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn trajectory_ramps_toward_the_command_at_the_acceleration_limit() {
+        let q0 = [0.0; 6];
+        let qd = [0.2, -0.1, 0.0, 0.0, 0.3, 0.0];
+        let target = [0.0, 0.1, 0.2, 0.0, -0.3, 0.0];
+        let t = ramp_traj(&q0, &qd, &target, 120, 6);
+        let mut prev = (0.0, qd, q0);
+        for p in &t.points {
+            let ts = p.time_from_start.as_secs_f64();
+            let h = ts - prev.0;
+            for j in 0..6 {
+                let dv = p.velocities[j] - prev.1[j];
+                assert!(dv.abs() <= AMAX[j] * h + 1e-12, "joint {j}: {dv} in {h} s");
+                // Independent: a linear velocity between points moves by its mean (the ramp
+                // reaching its target inside an interval moves less than the bound below).
+                let dq = p.positions[j] - prev.2[j];
+                let lo = prev.1[j].min(p.velocities[j]) * h - 1e-12;
+                let hi = prev.1[j].max(p.velocities[j]) * h + 1e-12;
+                assert!(dq >= lo && dq <= hi, "joint {j}: {dq} not in [{lo}, {hi}]");
+            }
+            prev = (ts, p.velocities, p.positions);
+        }
+        // Joint 5 reverses at 8.6 rad/s² and holds -0.3 from 0.07 s on.
+        assert_eq!(t.points.last().unwrap().velocities[4], -0.3);
+        assert_eq!(t.points.last().unwrap().velocities[3], 0.0);
     }
 
     #[test]
     fn trajectory_respects_position_limits() {
         let q0 = [1.99, 0.0, 0.0, 0.0, 0.0, -1.99];
         let qd = [0.5, 0.0, 0.0, 0.0, 0.0, -0.5];
-        let t = integrate_trajectory(
-            Time::ZERO,
-            &q0,
-            &qd,
-            Duration::from_millis(100),
-            4,
-            &MIN,
-            &MAX,
-        );
+        let t = ramp_traj(&q0, &qd, &qd, 100, 4);
         for p in &t.points {
             assert!(p.positions[0] <= 2.0 && p.positions[5] >= -2.0);
         }

@@ -48,6 +48,7 @@ pub mod kinova;
 pub mod mecanum;
 pub mod mock;
 pub mod puma;
+pub mod ramp;
 pub mod spsc;
 pub mod time;
 pub mod traits;

@@ -199,6 +199,64 @@ fn arm_tracks_velocity_through_trajectories() {
     assert!(r.robot.arm.stats().commands_tx >= 50);
 }
 
+/// A braking arm stops where the driver's reference ramp ends, passing it by no more than
+/// about its velocity lag allows (v·τ, `[mock.arm] tau_s`), so it comes back no more.
+/// With constant-velocity trajectories, each replaced a period later by a slower one, the
+/// simulated JTC's desired position stepped back while the arm braked: the arm passed its
+/// final position by 3.3 mrad at 0.05 rad/s (v·τ = 1.5 mrad) and came back at half its
+/// speed (safety episode 2590 of seed 1: 0.8 mm into a box top). Checked on the
+/// simulator's true joint state at 1 ms, for several speeds and each joint.
+#[test]
+fn a_braking_arm_stops_where_its_reference_ends() {
+    let tau = cfg().mock.arm.tau_s;
+    for speed in [0.05, 0.1, 0.217, 0.4] {
+        let (mut r, mut c) = active();
+        let go = [speed; 6];
+        let mut farthest = [f64::NEG_INFINITY; 6];
+        for k in 0..80 {
+            r.read(c.now()).unwrap();
+            let command = if k < 30 { go } else { [0.0; 6] };
+            r.write(c.now(), &cmd([0.0; 3], command)).unwrap();
+            for _ in 0..40 {
+                c.advance(Duration::from_millis(1));
+                r.arm_sim.step(c.now());
+                let q = r.arm_sim.positions();
+                for j in 0..6 {
+                    farthest[j] = farthest[j].max(q[j]);
+                }
+            }
+        }
+        let (q, v, end) = (
+            r.arm_sim.positions(),
+            r.arm_sim.velocities(),
+            r.robot.arm.reference(),
+        );
+        for j in 0..6 {
+            let joint = j + 1;
+            assert!(
+                v[j].abs() < 1e-4,
+                "speed {speed}, joint {joint}: still moving {}",
+                v[j]
+            );
+            assert!(
+                (q[j] - end[j]).abs() < 1e-4,
+                "speed {speed}, joint {joint}: rests at {} not {}",
+                q[j],
+                end[j]
+            );
+            let past = farthest[j] - end[j];
+            // 1.25: the wrists pass by up to 1.11 v·τ, their simulated acceleration limit
+            // (5 rad/s²) being below their driver's ramp (8.6); the other joints 0.08-0.74.
+            // Constant-velocity trajectories gave 0.30-2.68 v·τ (2.3-2.7 at the wrists).
+            assert!(
+                past <= 1.25 * speed * tau,
+                "speed {speed}, joint {joint}: passed its end by {past} rad (v·τ = {})",
+                speed * tau
+            );
+        }
+    }
+}
+
 fn assert_controlled_stop(r: &mut MockRobot, c: &mut SimClock, expect: ErrorKind) {
     let mut saw = None;
     let mut prev = r.base().output_twist().vx;

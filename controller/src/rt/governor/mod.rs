@@ -55,29 +55,7 @@ const STEPS: usize = 5;
 /// keep clear (m): numerical slack only.
 const TOLERANCE: f64 = 1e-4;
 
-/// Distance along a velocity ramp: from `v0` toward `target` at rate `a` for `t` seconds
-/// (holding `target` once reached). Returns (distance, final velocity).
-#[inline]
-pub fn ramp(v0: f64, target: f64, a: f64, t: f64) -> (f64, f64) {
-    if t <= 0.0 {
-        return (0.0, v0);
-    }
-    let gap = target - v0;
-    let t_reach = if a > 0.0 {
-        gap.abs() / a
-    } else {
-        f64::INFINITY
-    };
-    if t <= t_reach {
-        let v1 = v0 + gap.signum() * a * t;
-        ((v0 + v1) * 0.5 * t, v1)
-    } else {
-        (
-            (v0 + target) * 0.5 * t_reach + target * (t - t_reach),
-            target,
-        )
-    }
-}
+pub use rgf_hal::ramp::ramp;
 
 /// World-frame base velocities (DoFs 0, 1) into the base's body frame at `yaw`, where its
 /// driver ramps them (the Dingo's limits are per body axis); the other DoFs as they are.

@@ -225,16 +225,3 @@ fn the_history_integral_matches_a_fine_sum() {
     let got = g.since(3, -0.13);
     assert!((got - direct).abs() < 1e-9, "{got} vs {direct}");
 }
-
-#[test]
-fn ramp_reaches_and_holds() {
-    // 0 → 1 at 2 /s² reaches after 0.5 s (0.25 covered), then 0.5 s at 1.
-    let (d, v) = ramp(0.0, 1.0, 2.0, 1.0);
-    assert!((d - 0.75).abs() < 1e-12 && v == 1.0);
-    // Braking from 1 at 0.5 /s²: 1 m after 2 s.
-    let (d, v) = ramp(1.0, 0.0, 0.5, 5.0);
-    assert!((d - 1.0).abs() < 1e-12 && v == 0.0);
-    // Not there yet.
-    let (d, v) = ramp(1.0, -1.0, 1.0, 0.5);
-    assert!((v - 0.5).abs() < 1e-12 && (d - 0.375).abs() < 1e-12);
-}
