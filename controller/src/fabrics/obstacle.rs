@@ -155,6 +155,37 @@ fn point_distance(d: Vector3<f64>, core_radius: f64, is_sphere: bool) -> Distanc
     }
 }
 
+/// The point of segment a–b nearest `p`: (its parameter t ∈ [0, 1], the segment b − a and
+/// its squared length).
+#[inline]
+fn segment_nearest(
+    p: &Vector3<f64>,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+) -> (f64, Vector3<f64>, f64) {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (t, ab, len2)
+}
+
+/// `p` in a box's frame, and that point clamped into the box (equal when inside).
+#[inline]
+fn box_local(
+    p: &Vector3<f64>,
+    center: &Vector3<f64>,
+    rotation: &Matrix3<f64>,
+    half_extents: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let local = rotation.transpose() * (p - center);
+    let clamped = Vector3::from_fn(|i, _| local[i].clamp(-half_extents[i], half_extents[i]));
+    (local, clamped)
+}
+
 impl Shape {
     /// The same shape moved by `d` (m); a plane is unbounded and stays where it is.
     pub fn translated(&self, d: &Vector3<f64>) -> Shape {
@@ -189,13 +220,7 @@ impl Shape {
             Shape::Sphere { center, radius } => (p - center).norm() - radius,
             Shape::Plane { normal, offset } => normal.dot(p) + offset,
             Shape::Capsule { a, b, radius } => {
-                let ab = b - a;
-                let len2 = ab.norm_squared();
-                let t = if len2 > 0.0 {
-                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let (t, ab, _) = segment_nearest(p, a, b);
                 (p - (a + ab * t)).norm() - radius
             }
             Shape::Box {
@@ -203,9 +228,7 @@ impl Shape {
                 rotation,
                 half_extents,
             } => {
-                let local = rotation.transpose() * (p - center);
-                let clamped =
-                    Vector3::from_fn(|i, _| local[i].clamp(-half_extents[i], half_extents[i]));
+                let (local, clamped) = box_local(p, center, rotation, half_extents);
                 if local == clamped {
                     // Inside: minus the depth below the nearest face.
                     let depth = (0..3)
@@ -230,13 +253,7 @@ impl Shape {
                 is_sphere: false,
             },
             Shape::Capsule { a, b, radius } => {
-                let ab = b - a;
-                let len2 = ab.norm_squared();
-                let t = if len2 > 0.0 {
-                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let (t, ab, len2) = segment_nearest(p, a, b);
                 let mut dist = point_distance(p - (a + ab * t), *radius, false);
                 if t > 0.0 && t < 1.0 {
                     dist.curvature = Curvature::Line(ab / len2.sqrt());
@@ -248,9 +265,7 @@ impl Shape {
                 rotation,
                 half_extents,
             } => {
-                let local = rotation.transpose() * (p - center);
-                let clamped =
-                    Vector3::from_fn(|i, _| local[i].clamp(-half_extents[i], half_extents[i]));
+                let (local, clamped) = box_local(p, center, rotation, half_extents);
                 let outside: [bool; 3] = std::array::from_fn(|i| local[i] != clamped[i]);
                 let n_out = outside.iter().filter(|&&o| o).count();
                 if n_out == 0 {
