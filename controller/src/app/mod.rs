@@ -1,5 +1,12 @@
-//! Building a controller from the deploy config, shared by the binary, the tests and the
-//! simulator: load and cross-check every file, then hand out the pieces.
+//! The controller application. This module: building a controller from the deploy config,
+//! shared by the binary, the tests and the simulator (load and cross-check every file, then
+//! hand out the pieces). Its submodules own a run of the `rgf-controller` process, so the
+//! binary is its command line only.
+
+pub mod cli;
+pub mod commands;
+mod drive;
+pub mod run;
 
 use crate::fabrics::Fabric;
 use crate::model::Model;
