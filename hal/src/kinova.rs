@@ -18,8 +18,9 @@
 //! one at `trajectory_points` times over `trajectory_horizon_s` ([`ramp_trajectory`]). So
 //! each trajectory continues the one before in position and velocity: a braking reference
 //! makes the JTC's desired position slow down, never step back (a constant-velocity
-//! trajectory, replaced by a slower one a period later, made the arm overshoot and return,
-//! up to v·period). This is also the reference the controller's braking governor models.
+//! trajectory, replaced by a slower one a period later, made the simulated arm pass its
+//! final position by up to 2.7 v·τ and return). This is also the reference the
+//! controller's braking governor models.
 //! If commands stop, the JTC holds the last point after the
 //! horizon; the driver does not rely on that alone (the kortex driver clamps nothing and its
 //! twist path has no timeout), so it:

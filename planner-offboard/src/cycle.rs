@@ -27,6 +27,8 @@
 //! [`PlannerCycle::step`] ends a long run of failed cycles with a recovery subgoal (the
 //! candidate for the fabric alone, or backing off for a peer that outranks this robot:
 //! [`crate::recovery`]).
+//!
+//! Why over 600 lines: its unit tests (from line 516); the cycle itself is about 510 lines.
 
 use crate::config::NodeConfig;
 use crate::controller_kin::ControllerKin;

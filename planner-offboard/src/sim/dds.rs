@@ -25,6 +25,9 @@
 //! The clock starts when every controller has published its first joint state. Timing is
 //! real, so a run is not reproducible to the tick as an in-process run is; what it shows
 //! is that the deployed processes, over the wire, do what the simulator proves.
+//!
+//! Why over 600 lines: one file for the one experiment (start the processes, play the
+//! world, collect their reports, score); splitting it would scatter a single sequence.
 
 use super::result::{RobotResult, RunResult};
 use super::run::{Method, SimConfig};
