@@ -393,6 +393,19 @@ impl KinovaArm {
     }
 
     fn self_stop(&mut self, now: Time) {
+        // Start where the JTC is: on the last trajectory sent, followed since the last
+        // write, or held at its last point once its horizon has passed.
+        let p = &self.params;
+        let since = now.saturating_since(self.last_write);
+        let t = since.min(p.horizon).as_secs_f64();
+        for j in 0..ARM_DOF {
+            let (d, v) =
+                crate::ramp::ramp(self.qd_out[j], self.target[j], p.max_acceleration[j], t);
+            let x = self.q_ref[j] + d;
+            let c = x.clamp(p.position_min[j], p.position_max[j]);
+            self.q_ref[j] = c;
+            self.qd_out[j] = if since >= p.horizon || c != x { 0.0 } else { v };
+        }
         let q0 = self.q_ref;
         let qd = self.qd_out;
         let m = match self.params.mode {

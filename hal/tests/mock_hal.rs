@@ -257,6 +257,60 @@ fn a_braking_arm_stops_where_its_reference_ends() {
     }
 }
 
+/// The driver's own stops (deactivation between two writes; commands that stop coming)
+/// start where the JTC is, on the last trajectory sent, so the arm comes back from the
+/// farthest point it reached by no more than its velocity lag makes it overshoot: measured
+/// 0.0–1.86 v·τ (the most at the wrists, whose simulated 5 rad/s² is below the 8.6 rad/s²
+/// the stop trajectory asks). Started from the reference at the last write, deactivation
+/// 30 ms after a write brought the wrists back by 2.35–2.69 v·τ. Without writes the JTC
+/// holds its last point after the horizon and the driver's stop finds the arm there: 0.74–1.04.
+#[test]
+fn the_drivers_own_stops_do_not_pull_the_arm_back() {
+    let tau = cfg().mock.arm.tau_s;
+    for (speed, stale) in [(0.1, false), (0.3, false), (0.1, true), (0.3, true)] {
+        let (mut r, mut c) = active();
+        let mut farthest = [f64::NEG_INFINITY; 6];
+        let mut step = |r: &mut MockRobot, c: &mut SimClock, ms: u64| {
+            for _ in 0..ms {
+                c.advance(Duration::from_millis(1));
+                r.arm_sim.step(c.now());
+                let q = r.arm_sim.positions();
+                for j in 0..6 {
+                    farthest[j] = farthest[j].max(q[j]);
+                }
+            }
+        };
+        for _ in 0..30 {
+            r.read(c.now()).unwrap();
+            r.write(c.now(), &cmd([0.0; 3], [speed; 6])).unwrap();
+            step(&mut r, &mut c, 40);
+        }
+        r.read(c.now()).unwrap();
+        r.write(c.now(), &cmd([0.0; 3], [speed; 6])).unwrap();
+        if stale {
+            // No more writes: the driver stops the arm after command_timeout_s.
+            for _ in 0..50 {
+                step(&mut r, &mut c, 40);
+                let _ = r.read(c.now());
+            }
+        } else {
+            step(&mut r, &mut c, 30);
+            r.deactivate(&mut c).unwrap();
+            step(&mut r, &mut c, 2000);
+        }
+        let q = r.arm_sim.positions();
+        for j in 0..6 {
+            let back = farthest[j] - q[j];
+            assert!(
+                back <= 2.0 * speed * tau,
+                "speed {speed}, stale {stale}, joint {}: came back {back} rad (v·τ = {})",
+                j + 1,
+                speed * tau
+            );
+        }
+    }
+}
+
 fn assert_controlled_stop(r: &mut MockRobot, c: &mut SimClock, expect: ErrorKind) {
     let mut saw = None;
     let mut prev = r.base().output_twist().vx;
