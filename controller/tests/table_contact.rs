@@ -53,7 +53,7 @@ fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], wxyz: Option<[f64; 4]>
     let mut clock = SimClock::default();
     hw.configure(&mut clock).expect("configure");
     hw.activate(&mut clock).expect("activate");
-    hw.base_mut().set_pose([start_x, 0.0, 0.0]);
+    hw.place_base([start_x, 0.0, 0.0]);
     let t0 = clock.now() + Duration::from_millis(40);
     let table = table();
     let mut kin = Data::new(&model);

@@ -189,7 +189,7 @@ pub(super) fn mock_robot(args: &RunArgs, setup: &Setup) -> Result<Option<MockRob
     }
     let mut robot = MockRobot::from_config(&hal);
     if let Some(p) = args.mock_pose {
-        robot.base_mut().set_pose(p);
+        robot.place_base(p);
     }
     Ok(Some(robot))
 }

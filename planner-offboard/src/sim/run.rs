@@ -149,7 +149,7 @@ fn make_bots(
             .map_err(|e| format!("{}: mock configure: {e}", r.namespace))?;
         hw.activate(&mut clock)
             .map_err(|e| format!("{}: mock activate: {e}", r.namespace))?;
-        hw.base_mut().set_pose(r.start);
+        hw.place_base(r.start);
         t_start = t_start.max(clock.now());
         let cycle = match mode {
             Method::Vanilla => None,
