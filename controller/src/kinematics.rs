@@ -9,7 +9,7 @@
 //! acceleration (α, a at q̈ = 0). Point and axis quantities then follow in closed form.
 //! Nothing here allocates: `Data` holds fixed-capacity arrays sized at compile time.
 
-use crate::model::{JointMotion, Model, MAX_FRAMES, MAX_SPHERES};
+use crate::model::{FrameSpec, JointMotion, Model, MAX_FRAMES, MAX_SPHERES};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Kinematic state of one frame, in the world frame.
@@ -147,6 +147,35 @@ fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     )
 }
 
+/// A frame's pose (rotation, origin) and its DoF with that DoF's world axis (none for a
+/// fixed joint).
+type FramePose = (Matrix3<f64>, Vector3<f64>, Option<(usize, Vector3<f64>)>);
+
+/// The pose of a frame whose parent is at (`rot`, `pos`), and its DoF's world axis: the pose
+/// step [`forward`] and [`placements`] share.
+#[inline]
+fn frame_pose<const N: usize>(
+    spec: &FrameSpec,
+    rot: &Matrix3<f64>,
+    pos: &Vector3<f64>,
+    q: &SVector<f64, N>,
+) -> FramePose {
+    let r_joint = rot * spec.origin_rotation;
+    let position = pos + rot * spec.origin_translation;
+    match spec.motion {
+        JointMotion::Fixed => (r_joint, position, None),
+        JointMotion::Revolute { dof, axis, .. } => (
+            r_joint * axis_angle(&axis, q[dof]),
+            position,
+            Some((dof, r_joint * axis.into_inner())),
+        ),
+        JointMotion::Prismatic { dof, axis } => {
+            let z = r_joint * axis.into_inner();
+            (r_joint, position + z * q[dof], Some((dof, z)))
+        }
+    }
+}
+
 /// Computes every frame's pose, velocity and bias acceleration at (q, q̇).
 pub fn forward<const N: usize>(
     model: &Model<N>,
@@ -162,27 +191,16 @@ pub fn forward<const N: usize>(
             continue;
         };
         let pf = data.frames[parent];
-        let r_joint = pf.rotation * spec.origin_rotation;
+        let (rotation, position, axis) = frame_pose(spec, &pf.rotation, &pf.position, q);
         let mut st = pf;
-        match spec.motion {
-            JointMotion::Fixed => {
-                st.rotation = r_joint;
-                st.position = pf.position + pf.rotation * spec.origin_translation;
-            }
-            JointMotion::Revolute { dof, axis, .. } => {
-                st.rotation = r_joint * axis_angle(&axis, q[dof]);
-                st.position = pf.position + pf.rotation * spec.origin_translation;
-                let z = r_joint * axis.into_inner();
-                data.dof_axis[dof] = z;
+        st.rotation = rotation;
+        st.position = position;
+        if let Some((dof, z)) = axis {
+            data.dof_axis[dof] = z;
+            if let JointMotion::Revolute { .. } = spec.motion {
                 let zq = z * qd[dof];
                 st.omega = pf.omega + zq;
                 st.alpha = pf.alpha + pf.omega.cross(&zq);
-            }
-            JointMotion::Prismatic { dof, axis } => {
-                let z = r_joint * axis.into_inner();
-                data.dof_axis[dof] = z;
-                st.rotation = r_joint;
-                st.position = pf.position + pf.rotation * spec.origin_translation + z * q[dof];
             }
         }
         // Rigid transport of the parent's motion to the new origin.
@@ -212,27 +230,15 @@ pub fn placements<const N: usize>(model: &Model<N>, data: &mut Data<N>, q: &SVec
             continue;
         };
         let (p_rot, p_pos) = (data.frames[parent].rotation, data.frames[parent].position);
-        let r_joint = p_rot * spec.origin_rotation;
-        let position = p_pos + p_rot * spec.origin_translation;
-        let st = &mut data.frames[i];
-        *st = FrameState::default();
-        match spec.motion {
-            JointMotion::Fixed => {
-                st.rotation = r_joint;
-                st.position = position;
-            }
-            JointMotion::Revolute { dof, axis, .. } => {
-                st.rotation = r_joint * axis_angle(&axis, q[dof]);
-                st.position = position;
-                data.dof_axis[dof] = r_joint * axis.into_inner();
-            }
-            JointMotion::Prismatic { dof, axis } => {
-                let z = r_joint * axis.into_inner();
-                data.dof_axis[dof] = z;
-                st.rotation = r_joint;
-                st.position = position + z * q[dof];
-            }
+        let (rotation, position, axis) = frame_pose(spec, &p_rot, &p_pos, q);
+        if let Some((dof, z)) = axis {
+            data.dof_axis[dof] = z;
         }
+        data.frames[i] = FrameState {
+            rotation,
+            position,
+            ..FrameState::default()
+        };
     }
 }
 

@@ -195,6 +195,12 @@ pub struct KinovaParams {
 }
 
 impl KinovaParams {
+    /// Whether joint `j` at `q` moving at `v` is at a position limit and moving into it.
+    #[inline]
+    fn pushes_limit(&self, j: usize, q: f64, v: f64) -> bool {
+        q <= self.position_min[j] && v < 0.0 || q >= self.position_max[j] && v > 0.0
+    }
+
     /// From the validated configuration (whose `max_acceleration` came from robot.toml,
     /// see [`crate::config::HalConfig::from_file`]).
     pub fn from_config(c: &KinovaConfig) -> Self {
@@ -216,6 +222,17 @@ impl KinovaParams {
             activate_timeout: Duration::from_secs_f64(c.activate_timeout_s),
         }
     }
+}
+
+/// One joint `t` s along the ramp from (`q0`, `v0`) toward `target` at `a`, its position
+/// clamped to [`lo`, `hi`]: (position, velocity), the velocity 0 where the clamp held it.
+/// One point of [`ramp_trajectory`], and where the driver's own stop finds the JTC.
+#[inline]
+fn ramp_point(q0: f64, v0: f64, target: f64, a: f64, t: f64, lo: f64, hi: f64) -> (f64, f64) {
+    let (d, v) = crate::ramp::ramp(v0, target, a, t);
+    let x = q0 + d;
+    let c = x.clamp(lo, hi);
+    (c, if c != x { 0.0 } else { v })
 }
 
 /// The ramp from (q0, qd) toward the velocity `target` at each joint's `amax`
@@ -246,11 +263,8 @@ pub fn ramp_trajectory(
             ..Default::default()
         };
         for j in 0..ARM_DOF {
-            let (d, v) = crate::ramp::ramp(qd[j], target[j], amax[j], ts);
-            let x = q0[j] + d;
-            let c = x.clamp(pmin[j], pmax[j]);
-            p.positions[j] = c;
-            p.velocities[j] = if c != x { 0.0 } else { v };
+            (p.positions[j], p.velocities[j]) =
+                ramp_point(q0[j], qd[j], target[j], amax[j], ts, pmin[j], pmax[j]);
         }
         // n ≤ MAX_POINTS, the capacity: cannot fail.
         let _ = traj.points.push(p);
@@ -399,12 +413,17 @@ impl KinovaArm {
         let since = now.saturating_since(self.last_write);
         let t = since.min(p.horizon).as_secs_f64();
         for j in 0..ARM_DOF {
-            let (d, v) =
-                crate::ramp::ramp(self.qd_out[j], self.target[j], p.max_acceleration[j], t);
-            let x = self.q_ref[j] + d;
-            let c = x.clamp(p.position_min[j], p.position_max[j]);
-            self.q_ref[j] = c;
-            self.qd_out[j] = if since >= p.horizon || c != x { 0.0 } else { v };
+            let (q, v) = ramp_point(
+                self.q_ref[j],
+                self.qd_out[j],
+                self.target[j],
+                p.max_acceleration[j],
+                t,
+                p.position_min[j],
+                p.position_max[j],
+            );
+            self.q_ref[j] = q;
+            self.qd_out[j] = if since >= p.horizon { 0.0 } else { v };
         }
         let q0 = self.q_ref;
         let qd = self.qd_out;
@@ -555,7 +574,7 @@ impl Arm for KinovaArm {
                 measured[j] - p.max_tracking_error,
                 measured[j] + p.max_tracking_error,
             );
-            if q <= p.position_min[j] && v < 0.0 || q >= p.position_max[j] && v > 0.0 {
+            if p.pushes_limit(j, q, v) {
                 v = 0.0;
             }
             self.q_ref[j] = q.clamp(p.position_min[j], p.position_max[j]);
@@ -583,8 +602,7 @@ impl Arm for KinovaArm {
                 velocities: core::array::from_fn(|j| {
                     let a = p.max_acceleration[j];
                     let v = crate::ramp::ramp(self.qd_out[j], self.target[j], a, dt).1;
-                    let q = self.q_ref[j];
-                    if q <= p.position_min[j] && v < 0.0 || q >= p.position_max[j] && v > 0.0 {
+                    if p.pushes_limit(j, self.q_ref[j], v) {
                         0.0
                     } else {
                         v

@@ -20,8 +20,6 @@ pub(super) struct Truth {
     odom: Odometry,
     /// Motor revolutions at the last update (`None` before the first).
     revolutions: Option<[f64; 4]>,
-    /// Wheel speeds at the last update (rad/s).
-    wheel_rad_s: [f64; 4],
 }
 
 /// One true state: positions and velocities in the robot's DoF order (base x, y, yaw in
@@ -42,10 +40,18 @@ impl MockRobot {
     }
 
     /// The true state as of the last read (the arm stepped and the motors advanced to that
-    /// read's time).
+    /// read's time; the velocities are the simulated motors' and joints' own).
     pub fn truth(&self) -> TrueState {
         let params = self.robot.base.params();
-        let twist = params.kin.forward(self.truth.wheel_rad_s);
+        let mut wheel_rad_s = [0.0; 4];
+        if let Some(bus) = self.robot.base.transport() {
+            for (w, speed) in wheel_rad_s.iter_mut().enumerate() {
+                if let Some(d) = bus.bank.device(params.devices[w]) {
+                    *speed = codec::rev_to_wheel_rad(d.rpm() / 60.0, params.gear[w]);
+                }
+            }
+        }
+        let twist = params.kin.forward(wheel_rad_s);
         let pose = self.truth.odom.pose;
         let vw = body_to_world(twist, pose[2]);
         let mut s = TrueState::default();
@@ -67,11 +73,9 @@ impl MockRobot {
         };
         let truth = &mut self.truth;
         let mut rev = [0.0; 4];
-        let mut rpm = [0.0; 4];
-        for w in 0..4 {
+        for (w, r) in rev.iter_mut().enumerate() {
             if let Some(d) = bus.bank.device(params.devices[w]) {
-                rev[w] = d.revolutions();
-                rpm[w] = d.rpm();
+                *r = d.revolutions();
             }
         }
         if let Some(before) = truth.revolutions {
@@ -81,8 +85,6 @@ impl MockRobot {
             truth.odom.integrate(params.kin.forward(dtheta));
         }
         truth.revolutions = Some(rev);
-        truth.wheel_rad_s =
-            core::array::from_fn(|w| codec::rev_to_wheel_rad(rpm[w] / 60.0, params.gear[w]));
     }
 }
 
