@@ -43,18 +43,15 @@ pub use cdr::{ControllerInputs, CDR_KINDS};
 #[cfg(feature = "ros2")]
 mod cdr {
     use crate::ros::convert::{self, TimeMap};
-    use crate::ros::hw::{self, YawUnwrap};
-    use crate::ros::msgs::std_srvs::{TriggerRequest, TriggerResponse};
-    use crate::ros::msgs::{builtin, example_interfaces, nav_msgs, rgf, sensor_msgs, std_msgs};
     use crate::rt::input::{Input, InputLimits};
     use crate::rt::operator::OperatorCommand;
     use crate::rt::{Controller, Source};
     use rgf_hal::{RobotState, Time, ARM_DOF, ROBOT_DOF};
-    use ros2_client::dds::rustdds::cdr_encoding;
+    use rgf_ros::hw::{self, YawUnwrap};
+    use rgf_ros::msgs::std_srvs::{TriggerRequest, TriggerResponse};
+    use rgf_ros::msgs::{builtin, example_interfaces, nav_msgs, rgf, sensor_msgs, std_msgs};
     use serde::de::DeserializeOwned;
     use std::time::Duration;
-
-    type Le = byteorder::LittleEndian;
 
     /// The message types the controller reads, in the order of the selector byte.
     pub const CDR_KINDS: [&str; 10] = [
@@ -244,13 +241,13 @@ mod cdr {
     }
 
     fn decode<T: DeserializeOwned>(body: &[u8]) -> Option<T> {
-        cdr_encoding::from_bytes::<T, Le>(body).ok().map(|(m, _)| m)
+        rgf_ros::msgs::from_cdr_le(body)
     }
 
     /// A valid input of each kind (CDR of a plausible message, restamp bit set), seeds of
     /// the corpus.
     pub fn seeds() -> Vec<Vec<u8>> {
-        use crate::ros::msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
+        use rgf_ros::msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
         let h = std_msgs::Header::new(builtin::Time::default(), "world");
         let pose = Pose {
             position: Point {
@@ -342,7 +339,8 @@ mod cdr {
         }
         impl<T: serde::Serialize> Enc for T {
             fn enc(&self) -> Vec<u8> {
-                super::cdr_encoding::to_vec::<T, super::Le>(self).expect("seed encodes")
+                // The body: the CDR bytes without their 4-byte encapsulation header.
+                rgf_ros::msgs::to_cdr(self).expect("seed encodes")[4..].to_vec()
             }
         }
     }

@@ -93,7 +93,7 @@ done_step "fabric step bench"
 
 if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
     step "rgf-controller tests for $TARGET under qemu"
-    # Library unit tests (kinematics, fabrics, rt, config, ROS 2 message encoding: no DDS
+    # Library unit tests (kinematics, fabrics, rt, config, the ROS 2 conversions: no DDS
     # context) and the integration tests on the robot model, the golden fabrics files
     # (testdata/, found by absolute path) and check-config (its aarch64 binary started
     # through qemu). The binaries have no unit tests: not built, to save their LTO links.
@@ -102,6 +102,12 @@ if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
     RGF_EXE_RUNNER="qemu-aarch64-static -L /usr/aarch64-linux-gnu" \
         cargo test -p rgf-controller --target "$TARGET" --release \
         ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test golden --test model_errors --test no_alloc --test check_config}
+    # The ROS 2 messages' CDR encoding and the drivers' ROS 2 halves (rgf-ros's unit tests,
+    # no DDS context): byte order and alignment are what differ on the target.
+    if [ -z "${RGF_ORIN_TEST_ARGS:-}" ]; then
+        RGF_EXE_RUNNER="qemu-aarch64-static -L /usr/aarch64-linux-gnu" \
+            cargo test -p rgf-ros --target "$TARGET" --release --lib
+    fi
     done_step "aarch64 tests"
 fi
 

@@ -1,7 +1,7 @@
 //! The base through Clearpath's ROS 2 stack: body twist out as `geometry_msgs/Twist` on
 //! `base.cmd_vel_topic`, `nav_msgs/Odometry` in from `base.odom_topic` (hal.toml). The
 //! ROS 2 publisher/subscriber runs on the controller's non-RT ROS 2 thread
-//! (`rgf_controller::ros::hw`); this is the RT side, exchanging values with it through
+//! (`rgf_ros::hw`); this is the RT side, exchanging values with it through
 //! lock-free SPSC queues ([`CmdVelLink`] is the non-RT end).
 //!
 //! Clearpath's twist_mux stops the robot after 0.25 s without `cmd_vel`; this driver also

@@ -20,7 +20,7 @@
 //! # Threads
 //!
 //! The ROS 2 thread of the controller owns the gripper's action client
-//! (`rgf_controller::ros::gripper`): it sends goals, waits for the goal and result
+//! (`rgf_ros::gripper`): it sends goals, waits for the goal and result
 //! responses and reads the finger joint from `/joint_states`, never on the RT thread. This
 //! driver is the RT side: [`Gripper::command`] enqueues a [`GripperRequest`] and returns,
 //! [`Gripper::read`] drains [`GripperEvent`]s; both through lock-free SPSC queues

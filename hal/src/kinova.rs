@@ -1,6 +1,6 @@
 //! The Kinova Gen3 Lite through Kinova's ROS 2 driver (ros2_kortex), `puma-can.md` §3.
 //!
-//! The ROS 2 I/O runs on the controller's non-RT ROS 2 thread (`rgf_controller::ros::hw`,
+//! The ROS 2 I/O runs on the controller's non-RT ROS 2 thread (`rgf_ros::hw`,
 //! topics from hal.toml `[kinova]`); this driver is the RT side, and the two exchange data through lock-free SPSC queues
 //! ([`KinovaLink`] is the non-RT end):
 //!

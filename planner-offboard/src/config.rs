@@ -136,7 +136,7 @@ pub struct Topics {
 
 impl Default for Topics {
     fn default() -> Self {
-        use rgf_controller::ros::topics as t;
+        use rgf_ros::topics as t;
         Self {
             joint_states: t::JOINT_STATES.into(),
             grasp_candidate: t::GRASP_CANDIDATE.into(),

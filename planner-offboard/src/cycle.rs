@@ -40,13 +40,13 @@ use crate::receding::{Approach, CurrentConfig, GraspCandidate, Plan, PlanError, 
 use crate::recovery::{Behaviour, Recovery, Seen};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rgf_controller::ros::convert;
-use rgf_controller::ros::msgs::builtin;
-use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
-use rgf_controller::ros::msgs::rgf::{
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
+use rgf_ros::msgs::rgf::{
     CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal as SubgoalMsg,
 };
-use rgf_controller::ros::msgs::sensor_msgs::JointState;
-use rgf_controller::ros::msgs::std_msgs::Header;
+use rgf_ros::msgs::sensor_msgs::JointState;
+use rgf_ros::msgs::std_msgs::Header;
 
 /// Why an input message was refused (nothing of it is used).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

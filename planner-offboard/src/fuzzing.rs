@@ -8,9 +8,9 @@ use crate::problem::parse_problems;
 use crate::sim::Scenario;
 use crate::start_check::start_collision;
 use nalgebra::Vector3;
-use rgf_controller::ros::msgs::from_cdr_le as from_le;
-use rgf_controller::ros::msgs::geometry_msgs::PoseStamped;
-use rgf_controller::ros::msgs::rgf::{CollisionSpheres, GraspCandidate, ObstacleArray};
+use rgf_ros::msgs::from_cdr_le as from_le;
+use rgf_ros::msgs::geometry_msgs::PoseStamped;
+use rgf_ros::msgs::rgf::{CollisionSpheres, GraspCandidate, ObstacleArray};
 
 /// The `rgf-grasp-problem/1` parser and the start-collision check on arbitrary JSON: every
 /// problem the parser accepts is checked without a panic.
@@ -81,11 +81,11 @@ pub fn planner_inputs(cycle: &mut PlannerCycle, data: &[u8]) {
 
 /// A valid input of each kind (CDR of a plausible message), seeds of the corpus.
 pub fn planner_seeds() -> Vec<Vec<u8>> {
-    use rgf_controller::ros::msgs::builtin::Time;
-    use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, Quaternion};
-    use rgf_controller::ros::msgs::rgf::Obstacle;
-    use rgf_controller::ros::msgs::std_msgs::Header;
-    use rgf_controller::ros::msgs::to_cdr;
+    use rgf_ros::msgs::builtin::Time;
+    use rgf_ros::msgs::geometry_msgs::{Point, Pose, Quaternion};
+    use rgf_ros::msgs::rgf::Obstacle;
+    use rgf_ros::msgs::std_msgs::Header;
+    use rgf_ros::msgs::to_cdr;
     let h = Header::new(Time::default(), "world");
     let pose = Pose {
         position: Point {
@@ -133,7 +133,7 @@ pub fn planner_seeds() -> Vec<Vec<u8>> {
                 obstacles: vec![Obstacle {
                     type_: Obstacle::BOX,
                     pose,
-                    half_extents: rgf_controller::ros::msgs::geometry_msgs::Vector3 {
+                    half_extents: rgf_ros::msgs::geometry_msgs::Vector3 {
                         x: 0.4,
                         y: 0.3,
                         z: 0.2,

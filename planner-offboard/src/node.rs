@@ -13,19 +13,6 @@ mod markers;
 
 use markers::markers;
 use nalgebra::Vector3;
-use rgf_controller::ros::mio::{Events, Interest, Poll, Token};
-use rgf_controller::ros::msgs::builtin::Duration as RosDuration;
-use rgf_controller::ros::msgs::builtin::{self, system_now_ns};
-use rgf_controller::ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use rgf_controller::ros::msgs::geometry_msgs::{Pose, PoseStamped};
-use rgf_controller::ros::msgs::rgf::{
-    CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal,
-};
-use rgf_controller::ros::msgs::sensor_msgs::JointState;
-use rgf_controller::ros::msgs::std_msgs::Header;
-use rgf_controller::ros::msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
-use rgf_controller::ros::msgs::visualization_msgs::MarkerArray;
-use rgf_controller::ros::node::{domain_id, qos, RosNode};
 use rgf_planner::config::NodeConfig;
 use rgf_planner::cycle::{
     candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, Decision, PlannerCycle,
@@ -33,6 +20,19 @@ use rgf_planner::cycle::{
 use rgf_planner::kin::{Config, Kinematics, JOINTS};
 use rgf_planner::receding::GraspCandidate;
 use rgf_planner::recovery::RecoveryStats;
+use rgf_ros::mio::{Events, Interest, Poll, Token};
+use rgf_ros::msgs::builtin::Duration as RosDuration;
+use rgf_ros::msgs::builtin::{self, system_now_ns};
+use rgf_ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use rgf_ros::msgs::geometry_msgs::{Pose, PoseStamped};
+use rgf_ros::msgs::rgf::{
+    CollisionSpheres, GraspCandidate as CandidateMsg, ObstacleArray, Subgoal,
+};
+use rgf_ros::msgs::sensor_msgs::JointState;
+use rgf_ros::msgs::std_msgs::Header;
+use rgf_ros::msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
+use rgf_ros::msgs::visualization_msgs::MarkerArray;
+use rgf_ros::node::{domain_id, qos, RosNode};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -381,7 +381,7 @@ fn warn(
     detail: &str,
     last: &mut String,
     ns: &str,
-    diag: &rgf_controller::ros::node::Publisher<DiagnosticArray>,
+    diag: &rgf_ros::node::Publisher<DiagnosticArray>,
     r: &mut NodeReport,
 ) {
     if status != *last {
@@ -392,11 +392,7 @@ fn warn(
 }
 
 /// Publishes a subgoal and counts it, or the refusal.
-fn send_subgoal(
-    p: &rgf_controller::ros::node::Publisher<Subgoal>,
-    msg: Subgoal,
-    r: &mut NodeReport,
-) {
+fn send_subgoal(p: &rgf_ros::node::Publisher<Subgoal>, msg: Subgoal, r: &mut NodeReport) {
     let seq = msg.seq;
     if p.publish(msg).is_ok() {
         r.subgoals += 1;
@@ -416,7 +412,7 @@ fn quantile(v: &[f64], p: f64) -> f64 {
 }
 
 fn publish_diag(
-    p: &rgf_controller::ros::node::Publisher<DiagnosticArray>,
+    p: &rgf_ros::node::Publisher<DiagnosticArray>,
     ns: &str,
     level: u8,
     message: &str,

@@ -10,16 +10,14 @@
 //! - `estop_pause_and_arm_fault_each_stop_within_the_ramp_and_resume`
 //! - `a_lost_heartbeat_stops_and_a_resume_needs_it_back`
 
-use rgf_controller::ros::msgs::builtin;
-use rgf_controller::ros::msgs::diagnostic_msgs::DiagnosticArray;
-use rgf_controller::ros::msgs::example_interfaces;
-use rgf_controller::ros::msgs::rgf::ObstacleArray;
-use rgf_controller::ros::msgs::sensor_msgs::JointState;
-use rgf_controller::ros::msgs::std_msgs::{Bool, Header};
-use rgf_controller::ros::msgs::std_srvs::{self, TriggerRequest, TriggerResponse};
-use rgf_controller::ros::node::{
-    qos, Client, Publisher, RosNode, Server, ServiceMapping, Subscription,
-};
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::diagnostic_msgs::DiagnosticArray;
+use rgf_ros::msgs::example_interfaces;
+use rgf_ros::msgs::rgf::ObstacleArray;
+use rgf_ros::msgs::sensor_msgs::JointState;
+use rgf_ros::msgs::std_msgs::{Bool, Header};
+use rgf_ros::msgs::std_srvs::{self, TriggerRequest, TriggerResponse};
+use rgf_ros::node::{qos, Client, Publisher, RosNode, Server, ServiceMapping, Subscription};
 use rgf_system_tests::{deployed_bin, last_json, repo, ScratchDeploy};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

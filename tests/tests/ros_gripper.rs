@@ -1,5 +1,5 @@
 //! The Gen3 Lite gripper over real DDS on loopback: the HAL's `KortexGripper` and the
-//! controller's ROS 2 half (`rgf_controller::ros::gripper`) against a fake ros2_kortex
+//! controller's ROS 2 half (`rgf_ros::gripper`) against a fake ros2_kortex
 //! `gen3_lite_2f_gripper_controller` written here with ros2-client's action server.
 //!
 //! The fake behaves as `position_controllers/GripperActionController` does with
@@ -17,23 +17,23 @@
 //! - A goal the server aborts: the driver's read fails with a device fault, latched.
 
 use rgf_controller::app::Setup;
-use rgf_controller::ros::gripper::action_api::{
-    self as act, action_msgs, builtin_interfaces, ActionTypeName, GoalId, GoalStatusEnum,
-    ServiceMapping,
-};
-use rgf_controller::ros::gripper::control_msgs::{
-    GripperCommandFeedback, GripperCommandGoal, GripperCommandResult, ACTION,
-};
-use rgf_controller::ros::gripper::{GripperBridge, GripperCounters, GripperSide};
-use rgf_controller::ros::msgs::builtin;
-use rgf_controller::ros::msgs::sensor_msgs::JointState;
-use rgf_controller::ros::msgs::std_msgs::Header;
-use rgf_controller::ros::node::{qos, Publisher, RosNode};
 use rgf_hal::config::HalConfig;
 use rgf_hal::gripper::{GripperError, GripperParams, GripperTimeout, KortexGripper};
 use rgf_hal::{
     Clock, Error, ErrorKind, Gripper, GripperCommand, GripperState, Lifecycle, WallClock,
 };
+use rgf_ros::gripper::action_api::{
+    self as act, action_msgs, builtin_interfaces, ActionTypeName, GoalId, GoalStatusEnum,
+    ServiceMapping,
+};
+use rgf_ros::gripper::{GripperBridge, GripperCounters, GripperSide};
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::control_msgs::{
+    GripperCommandFeedback, GripperCommandGoal, GripperCommandResult, ACTION,
+};
+use rgf_ros::msgs::sensor_msgs::JointState;
+use rgf_ros::msgs::std_msgs::Header;
+use rgf_ros::node::{qos, Publisher, RosNode};
 use rgf_system_tests::repo;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -10,11 +10,11 @@
 //! - `two_robots_do_not_cross_talk`: two robots in two namespaces on one domain each reach
 //!   their own candidate, and neither controller sees the other's subgoals.
 
-use rgf_controller::ros::msgs::diagnostic_msgs::DiagnosticArray;
-use rgf_controller::ros::msgs::geometry_msgs::{Pose, PoseStamped, Quaternion};
-use rgf_controller::ros::msgs::rgf::ObstacleArray;
-use rgf_controller::ros::msgs::{builtin, std_msgs::Header};
-use rgf_controller::ros::node::{qos, Publisher, RosNode, Subscription};
+use rgf_ros::msgs::diagnostic_msgs::DiagnosticArray;
+use rgf_ros::msgs::geometry_msgs::{Pose, PoseStamped, Quaternion};
+use rgf_ros::msgs::rgf::ObstacleArray;
+use rgf_ros::msgs::{builtin, std_msgs::Header};
+use rgf_ros::node::{qos, Publisher, RosNode, Subscription};
 use rgf_system_tests::last_json as json;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};

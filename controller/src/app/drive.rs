@@ -23,7 +23,8 @@ pub(super) fn drive_ros<R: Robot, C: Clock>(
     setup: &Setup,
     hw: Hw,
 ) -> Result<(Ran, BridgeReport), String> {
-    use crate::ros::{bridge, node};
+    use crate::ros::bridge;
+    use rgf_ros::node;
     let rc = &setup.loaded.config;
     let bcfg = bridge::BridgeConfig {
         namespace: args.ns.clone().unwrap_or_else(|| rc.ros.namespace.clone()),

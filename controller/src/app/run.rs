@@ -285,7 +285,7 @@ pub(super) type BridgeReport = crate::ros::bridge::BridgeReport;
 pub(super) type BridgeReport = ();
 /// The drivers the ROS 2 thread serves besides the bridge's own topics.
 #[cfg(feature = "ros2")]
-pub(super) type Hw = crate::ros::hw::Hardware;
+pub(super) type Hw = rgf_ros::hw::Hardware;
 #[cfg(not(feature = "ros2"))]
 pub(super) type Hw = ();
 
@@ -298,12 +298,12 @@ pub(super) fn drive_real(
     setup: &Setup,
 ) -> Result<(Ran, Option<BridgeReport>), String> {
     use crate::app::arm_joint_names;
-    use crate::ros::hw::{ArmSide, BaseSide, Hardware};
     use rgf_hal::cmd_vel::CmdVelBase;
     use rgf_hal::config::BaseDriver;
     use rgf_hal::dingo::{DingoBase, DingoParams};
     use rgf_hal::kinova::{KinovaArm, KinovaParams};
     use rgf_hal::BaseArm;
+    use rgf_ros::hw::{ArmSide, BaseSide, Hardware};
     let hal = &setup.hal;
     let (arm, arm_link) = KinovaArm::new(KinovaParams::from_config(&hal.kinova));
     let arm_side = ArmSide::from_config(arm_link, hal, &arm_joint_names(&setup.model));

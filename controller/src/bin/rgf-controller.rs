@@ -20,7 +20,7 @@
 //! or velocities out, on hal.toml's `[kinova]` topics) and the base is the Dingo over
 //! SocketCAN (`[base] driver = "can"`) or Clearpath's stack (`"cmd_vel"`: Twist out,
 //! Odometry in); the same bridge thread serves those topics through the drivers' lock-free
-//! queues ([`rgf_controller::ros::hw`]).
+//! queues ([`rgf_ros::hw`]).
 //!
 //! The run itself (wiring, threads, signals, the bridge, reports) is
 //! [`rgf_controller::app::run`]; this file is the command line.

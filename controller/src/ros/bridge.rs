@@ -7,16 +7,7 @@
 //! thread never touches DDS.
 
 use super::convert::{self, proxies_msg, Counters, TimeMap, WORLD_FRAME};
-use super::hw::{Hardware, HwBridge, HwCounters};
-use super::msgs::builtin::{self, system_now_ns};
-use super::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use super::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
-use super::msgs::rgf::{CollisionSpheres, ObstacleArray, Subgoal as SubgoalMsg};
-use super::msgs::sensor_msgs::JointState;
-use super::msgs::std_msgs::Header;
-use super::node::{qos, RosNode};
 use super::operator::{OperatorCounters, OperatorLink};
-use super::topics;
 use crate::kinematics::{self, Data};
 use crate::model::Model;
 use crate::proxies::{proxy_spheres, Proxy};
@@ -28,6 +19,15 @@ use heapless::spsc::{Consumer, Producer};
 use mio::{Events, Interest, Poll, Token};
 use nalgebra::{Rotation3, SVector, UnitQuaternion};
 use rgf_hal::{Time, ROBOT_DOF};
+use rgf_ros::hw::{Hardware, HwBridge, HwCounters};
+use rgf_ros::msgs::builtin::{self, system_now_ns};
+use rgf_ros::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
+use rgf_ros::msgs::rgf::{CollisionSpheres, ObstacleArray, Subgoal as SubgoalMsg};
+use rgf_ros::msgs::sensor_msgs::JointState;
+use rgf_ros::msgs::std_msgs::Header;
+use rgf_ros::node::{qos, RosNode};
+use rgf_ros::topics;
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::SyncSender;

@@ -7,7 +7,6 @@
 //! Why over 600 lines: its unit tests (one per rejection); the conversions themselves are about 500
 //! lines.
 
-use super::msgs::{builtin, geometry_msgs, rgf, std_msgs};
 use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
 use crate::kinematics::Data;
 use crate::proxies::{world_proxies, Proxy};
@@ -17,6 +16,7 @@ use crate::rt::input::{
 use crate::rt::sources::Source;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use rgf_hal::Time;
+use rgf_ros::msgs::{builtin, geometry_msgs, rgf, std_msgs};
 use serde::Serialize;
 
 /// How far a stamp may lie in the future (clock skew between laptop and robot), s.
@@ -501,7 +501,7 @@ pub fn proxies_msg<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ros::msgs::std_msgs::Header;
+    use rgf_ros::msgs::std_msgs::Header;
 
     const NOW_NS: i64 = 1_800_000_000_000_000_000;
 

@@ -1,6 +1,7 @@
-//! The ROS 2 link (feature `ros2`): message types ([`msgs`], standard messages and
-//! `rgf_msgs`), validation and time conversion ([`convert`]), node and QoS helpers
-//! ([`node`]) and the controller's bridge thread ([`bridge`]).
+//! The controller's side of the ROS 2 link (feature `ros2`): validation and time conversion
+//! of the messages into the loop's types ([`convert`]), the controller's bridge thread
+//! ([`bridge`]) and the operator's safety inputs ([`operator`]). Message types, node and
+//! QoS helpers and the drivers' ROS 2 halves are the `rgf_ros` crate's.
 //!
 //! Topics of robot `<ns>` (all under `/<ns>/`):
 //!
@@ -14,12 +15,12 @@
 //! | `collision_spheres` | `rgf_msgs/CollisionSpheres` | best effort, keep-last 1 | out |
 //! | `diagnostics` | `diagnostic_msgs/DiagnosticArray` | reliable, keep-last 10 | out |
 //!
-//! With `--hal dingo-kinova` the same thread also serves the drivers ([`hw`]; topic names
+//! With `--hal dingo-kinova` the same thread also serves the drivers ([`rgf_ros::hw`]; topic names
 //! from `hal.toml`): the arm's `sensor_msgs/JointState` in (best effort) and
 //! `trajectory_msgs/JointTrajectory` or `std_msgs/Float64MultiArray` out (reliable), and
 //! with `base.driver = "cmd_vel"` `geometry_msgs/Twist` out (reliable) and
 //! `nav_msgs/Odometry` in (best effort). The gripper's `control_msgs/action/GripperCommand`
-//! client is [`gripper`] (hal.toml `[gripper]`; not yet served by the bridge thread).
+//! client is [`rgf_ros::gripper`] (hal.toml `[gripper]`; not yet served by the bridge thread).
 //!
 //! Always, the operator's safety inputs ([`operator`], names from `hal.toml` `[operator]`):
 //! the e-stop `std_msgs/Bool` in (latched or best effort), an optional heartbeat
@@ -29,37 +30,4 @@
 
 pub mod bridge;
 pub mod convert;
-pub mod gripper;
-pub mod hw;
-pub mod msgs;
-pub mod node;
 pub mod operator;
-
-/// The mio (1.x) that ros2-client's subscriptions register with.
-pub use mio;
-
-/// Topic names (relative to the robot's namespace).
-pub mod topics {
-    /// Planner → controller subgoals.
-    pub const SUBGOAL: &str = "subgoal";
-    /// Perception → planner, controller obstacles.
-    pub const OBSTACLES: &str = "obstacles";
-    /// Robot state.
-    pub const JOINT_STATES: &str = "joint_states";
-    /// Tool pose.
-    pub const EE_POSE: &str = "ee_pose";
-    /// This robot's collision spheres, for the others.
-    pub const COLLISION_SPHERES: &str = "collision_spheres";
-    /// Health.
-    pub const DIAGNOSTICS: &str = "diagnostics";
-    /// Perception → planner grasp candidate.
-    pub const GRASP_CANDIDATE: &str = "grasp_candidate";
-    /// `rgf_msgs/GraspCandidate` (pose, approach interval and axes): perception → planner.
-    pub const GRASP: &str = "grasp";
-    /// Planner → RViz etc.: the subgoal pose.
-    pub const EE_SUBGOAL: &str = "ee_subgoal";
-    /// Planner waypoints.
-    pub const PLANNED_TRAJECTORY: &str = "planned_trajectory";
-    /// Planner markers.
-    pub const MARKERS: &str = "planner_markers";
-}

@@ -6,15 +6,15 @@
 //! loop's queue could not take are kept, in order, and offered again on the next spin, so
 //! a full queue delays an e-stop by a few milliseconds but never loses it.
 
-use super::msgs::example_interfaces;
-use super::msgs::std_msgs::{Bool, Header};
-use super::msgs::std_srvs::{self, TriggerRequest, TriggerResponse};
-use super::node::{qos, Client, RosNode, Server, ServiceMapping, Subscription};
 use crate::rt::input::Input;
 use crate::rt::operator::OperatorCommand;
 use heapless::spsc::Producer;
 use rgf_hal::config::OperatorConfig;
 use rgf_hal::Time;
+use rgf_ros::msgs::example_interfaces;
+use rgf_ros::msgs::std_msgs::{Bool, Header};
+use rgf_ros::msgs::std_srvs::{self, TriggerRequest, TriggerResponse};
+use rgf_ros::node::{qos, Client, RosNode, Server, ServiceMapping, Subscription};
 use serde::Serialize;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};

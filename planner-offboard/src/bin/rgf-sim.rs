@@ -216,7 +216,7 @@ fn over_dds(
         planner_config: a.planner_config.clone(),
         log_dir: std::env::temp_dir().join(format!("rgf-sim-dds-{}", std::process::id())),
         startup_timeout_s: a.startup_timeout_s,
-        domain_id: rgf_controller::ros::node::domain_id(cfg.node.ros.domain_id)?,
+        domain_id: rgf_ros::node::domain_id(cfg.node.ros.domain_id)?,
     };
     let n = a.batch.unwrap_or(1);
     let bar = rgf_controller::progress::bar("rgf-sim over DDS", n as u64, "runs");

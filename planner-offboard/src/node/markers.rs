@@ -2,13 +2,13 @@
 //! waypoint, the candidate and subgoal poses, the spheres the NLP was given.
 
 use nalgebra::Vector3;
-use rgf_controller::ros::msgs::builtin;
-use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3 as V3Msg};
-use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
-use rgf_controller::ros::msgs::visualization_msgs::{Marker, MarkerArray};
 use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::kin::{Config, Jac3, Kinematics};
 use rgf_planner::problem::Obstacle;
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3 as V3Msg};
+use rgf_ros::msgs::std_msgs::{ColorRGBA, Header};
+use rgf_ros::msgs::visualization_msgs::{Marker, MarkerArray};
 
 fn color(r: f32, g: f32, b: f32, a: f32) -> ColorRGBA {
     ColorRGBA { r, g, b, a }

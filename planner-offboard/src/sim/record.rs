@@ -7,19 +7,19 @@
 //! * `/scene/markers` — `visualization_msgs/msg/MarkerArray` (Humble layout): tables, people,
 //!   objects with their candidate approach, robot footprints, in frame `world`.
 //!
-//! Messages are the ROS 2 node's own types (`rgf_controller::ros::msgs`), encoded by
+//! Messages are the ROS 2 node's own types (`rgf_ros::msgs`), encoded by
 //! ros2-client's CDR encoder (`msgs::to_cdr`), with their `.msg` definitions as schemas
 //! (`msgs::definitions`) — the bytes a live topic carries.
 
 use super::result::RunResult;
 use super::scenario::{PersonShape, Scene};
 use rgf_controller::model::Model;
-use rgf_controller::ros::msgs::builtin::Time;
-use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
-use rgf_controller::ros::msgs::sensor_msgs::JointState;
-use rgf_controller::ros::msgs::std_msgs::{ColorRGBA, Header};
-use rgf_controller::ros::msgs::visualization_msgs::{Marker, MarkerArray};
-use rgf_controller::ros::msgs::{definitions, to_cdr};
+use rgf_ros::msgs::builtin::Time;
+use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
+use rgf_ros::msgs::sensor_msgs::JointState;
+use rgf_ros::msgs::std_msgs::{ColorRGBA, Header};
+use rgf_ros::msgs::visualization_msgs::{Marker, MarkerArray};
+use rgf_ros::msgs::{definitions, to_cdr};
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::Path;

@@ -10,11 +10,11 @@ use super::scenario::{PersonShape, Scene, SceneObject, ScenePerson};
 use nalgebra::Vector3;
 use rgf_controller::fabrics::{Obstacle, Shape};
 use rgf_controller::ros::convert::{obstacle_msg, TimeMap};
-use rgf_controller::ros::msgs::builtin;
-use rgf_controller::ros::msgs::geometry_msgs::{Point, Pose, Quaternion};
-use rgf_controller::ros::msgs::rgf::{GraspCandidate, ObstacleArray};
-use rgf_controller::ros::msgs::std_msgs::Header;
 use rgf_hal::Time;
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::geometry_msgs::{Point, Pose, Quaternion};
+use rgf_ros::msgs::rgf::{GraspCandidate, ObstacleArray};
+use rgf_ros::msgs::std_msgs::Header;
 
 /// ROS time at loop time zero in a simulation (2027-01-15, ns since the epoch).
 pub const ROS_EPOCH_NS: i64 = 1_800_000_000_000_000_000;

@@ -1,5 +1,5 @@
 # An end-effector subgoal from the planner to the controller (/<robot>/subgoal).
-# The field order is the wire (CDR) order: the Rust type rgf_controller::ros::msgs::rgf::Subgoal
+# The field order is the wire (CDR) order: the Rust type rgf_ros::msgs::rgf::Subgoal
 # matches it field by field.
 
 # stamp: when the plan was made (ROS time); frame_id: "world" (or empty).

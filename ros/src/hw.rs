@@ -272,15 +272,26 @@ struct BaseIo {
     yaw: YawUnwrap,
 }
 
-/// The topics of [`Hardware`] on the bridge's node.
-pub(crate) struct HwBridge {
+/// The topics of [`Hardware`] on the bridge's node (the controller's bridge thread spins it).
+pub struct HwBridge {
     arm: Option<ArmIo>,
     base: Option<BaseIo>,
     counters: HwCounters,
 }
 
+impl std::fmt::Debug for HwBridge {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HwBridge")
+            .field("arm", &self.arm.is_some())
+            .field("base", &self.base.is_some())
+            .field("counters", &self.counters)
+            .finish()
+    }
+}
+
 impl HwBridge {
-    pub(crate) fn new(node: &mut RosNode, hw: Hardware) -> Result<Self, String> {
+    /// Subscribes and advertises the drivers' topics on `node`.
+    pub fn new(node: &mut RosNode, hw: Hardware) -> Result<Self, String> {
         let arm = match hw.arm {
             None => None,
             Some(side) => Some(ArmIo {
@@ -307,16 +318,17 @@ impl HwBridge {
     }
 
     /// Whether there is anything to serve.
-    pub(crate) fn is_empty(&self) -> bool {
+    pub fn is_empty(&self) -> bool {
         self.arm.is_none() && self.base.is_none()
     }
 
-    pub(crate) fn counters(&self) -> HwCounters {
+    /// What the drivers' topics have seen so far.
+    pub fn counters(&self) -> HwCounters {
         self.counters.clone()
     }
 
     /// One pass: hand the newest state over, publish every pending command.
-    pub(crate) fn spin(&mut self, loop_now: &dyn Fn() -> Time) {
+    pub fn spin(&mut self, loop_now: &dyn Fn() -> Time) {
         let c = &mut self.counters;
         if let Some(a) = &mut self.arm {
             let mut newest = None;

@@ -1,0 +1,114 @@
+//! `rgf_msgs` (`deploy/ros/rgf_msgs/msg/`).
+
+use super::*;
+use geometry_msgs::{Point, Pose, Vector3};
+
+/// `rgf_msgs/Subgoal`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Subgoal {
+    /// stamp: when planned; frame_id: world.
+    pub header: std_msgs::Header,
+    /// Strictly increasing.
+    pub seq: u64,
+    /// Tracked until then.
+    pub valid_until: builtin::Time,
+    /// Tool-frame pose.
+    pub pose: Pose,
+    /// Whether the orientation is tracked too.
+    pub orientation_constrained: bool,
+    /// Names of `q_final`.
+    pub joint_names: Vec<String>,
+    /// q_T.
+    pub q_final: Vec<f64>,
+}
+ros_type!(Subgoal, "rgf_msgs", "Subgoal");
+
+/// `rgf_msgs/Obstacle`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Obstacle {
+    /// `SPHERE`, `BOX`, `CAPSULE`, `PLANE`.
+    #[serde(rename = "type")]
+    pub type_: u8,
+    /// Centre / orientation / capsule end a.
+    pub pose: Pose,
+    /// Box half extents.
+    pub half_extents: Vector3,
+    /// Sphere, capsule radius.
+    pub radius: f64,
+    /// Capsule end b.
+    pub point_b: Point,
+    /// Plane normal.
+    pub normal: Vector3,
+    /// Plane offset.
+    pub offset: f64,
+    /// Velocity.
+    pub velocity: Vector3,
+    /// Acceleration.
+    pub acceleration: Vector3,
+}
+
+impl Obstacle {
+    /// Sphere.
+    pub const SPHERE: u8 = 0;
+    /// Box.
+    pub const BOX: u8 = 1;
+    /// Capsule.
+    pub const CAPSULE: u8 = 2;
+    /// Plane.
+    pub const PLANE: u8 = 3;
+}
+
+/// `rgf_msgs/ObstacleArray`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObstacleArray {
+    /// stamp: observation time.
+    pub header: std_msgs::Header,
+    /// Obstacles.
+    pub obstacles: Vec<Obstacle>,
+}
+ros_type!(ObstacleArray, "rgf_msgs", "ObstacleArray");
+
+/// `rgf_msgs/CollisionSpheres`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CollisionSpheres {
+    /// stamp: measurement time.
+    pub header: std_msgs::Header,
+    /// Namespace of the robot.
+    pub robot: String,
+    /// Centres.
+    pub centers: Vec<Point>,
+    /// Radii.
+    pub radii: Vec<f64>,
+    /// Centre velocities.
+    pub velocities: Vec<Vector3>,
+}
+ros_type!(CollisionSpheres, "rgf_msgs", "CollisionSpheres");
+
+/// `rgf_msgs/GraspCandidate`: one object's grasp pose and how it may be approached.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GraspCandidate {
+    /// stamp: observation time; frame_id: world.
+    pub header: std_msgs::Header,
+    /// Object id (may be empty).
+    pub object: String,
+    /// The grasp frame p⁻ (world).
+    pub pose: Pose,
+    /// `AXIS_*`: the candidate's axis the tool aligns with (the grasp may turn about it).
+    pub free_axis: u8,
+    /// `AXIS_*`: the candidate's axis the tool approaches along.
+    pub approach_axis: u8,
+    /// Approach-angle interval about the free axis, min (rad).
+    pub angle_min: f64,
+    /// … max (rad).
+    pub angle_max: f64,
+}
+
+impl GraspCandidate {
+    /// The candidate frame's x axis.
+    pub const AXIS_X: u8 = 0;
+    /// y axis.
+    pub const AXIS_Y: u8 = 1;
+    /// z axis.
+    pub const AXIS_Z: u8 = 2;
+}
+ros_type!(GraspCandidate, "rgf_msgs", "GraspCandidate");
