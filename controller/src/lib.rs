@@ -16,6 +16,7 @@ pub mod logging;
 pub mod model;
 pub mod progress;
 pub mod proxies;
+pub mod quat;
 #[cfg(feature = "ros2")]
 pub mod ros;
 pub mod rt;

@@ -32,9 +32,9 @@ fn min_table_clearance(deployed: bool) -> f64 {
 }
 
 /// The closed loop of [`min_table_clearance`] from base x = `start_x` toward tool goal
-/// `goal` (orientation `wxyz` if given): smallest clearance to the table (m) and the
+/// `goal` (orientation `xyzw` if given): smallest clearance to the table (m) and the
 /// ticks the controller held because the goal was inside it.
-fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], wxyz: Option<[f64; 4]>) -> (f64, u64) {
+fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], xyzw: Option<[f64; 4]>) -> (f64, u64) {
     let setup = Setup::load(&common::repo("deploy/dinova/controller.toml")).expect("deploy");
     let mut cfg = setup.loaded.config.clone();
     if !deployed {
@@ -71,7 +71,7 @@ fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], wxyz: Option<[f64; 4]>
             }),
         );
         let mut sg = Subgoal::at(k + 1, now, 0.5, goal);
-        sg.orientation = wxyz;
+        sg.orientation = xyzw;
         ctrl.handle(now, Input::Subgoal(sg));
         let read = hw.read(now).map_err(|e| rgf_hal::error::Error::kind(&e));
         if let Ok(s) = &read {
@@ -134,7 +134,7 @@ fn one_explicit_step_per_tick_drives_into_the_table() {
 /// top is pursued as usual.
 #[test]
 fn goal_inside_the_table_is_held_not_pursued() {
-    let down = Some([0.0, 0.0, 1.0, 0.0]);
+    let down = Some([0.0, 1.0, 0.0, 0.0]);
     let (c, held) = at_table(true, -1.0, [0.0, 0.0, 0.30], down);
     eprintln!("goal inside the table: min clearance {c:.4} m, {held} ticks held");
     assert!(c > 0.0, "clearance {c:.4} m");

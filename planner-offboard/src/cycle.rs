@@ -38,7 +38,7 @@ use crate::problem::AxisName;
 use crate::problem::Obstacle as Sphere;
 use crate::receding::{Approach, CurrentConfig, GraspCandidate, Plan, PlanError, RecedingPlanner};
 use crate::recovery::{Behaviour, Recovery, Seen};
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rgf_controller::ros::convert;
 use rgf_ros::msgs::builtin;
 use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
@@ -445,8 +445,7 @@ impl PlannerCycle {
         match mode {
             Behaviour::Planning => res.map(Decision::Plan),
             Behaviour::Relaxed => {
-                let [x, y, z, w] = candidate.orientation;
-                let o = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                let o = rgf_controller::quat::unit(candidate.orientation);
                 Ok(Decision::Recover {
                     mode,
                     position: Vector3::from(candidate.position),
@@ -491,7 +490,7 @@ pub fn subgoal_msg(
     orientation_constrained: bool,
     q_final: &Config,
 ) -> SubgoalMsg {
-    let o = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*rotation));
+    let [x, y, z, w] = rgf_controller::quat::from_rotation(rotation);
     SubgoalMsg {
         header: Header::new(stamp, "world"),
         seq,
@@ -502,12 +501,7 @@ pub fn subgoal_msg(
                 y: position.y,
                 z: position.z,
             },
-            orientation: Quaternion {
-                x: o.i,
-                y: o.j,
-                z: o.k,
-                w: o.w,
-            },
+            orientation: Quaternion { x, y, z, w },
         },
         orientation_constrained,
         joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),

@@ -15,7 +15,7 @@
 
 use crate::kin::{Config, Jac3, Kinematics, NQ};
 use crate::problem::{Obstacle, Problem};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 /// A scalar constraint row: value and gradient with respect to one waypoint.
 #[derive(Debug, Clone, Copy, Default)]
@@ -205,8 +205,7 @@ impl GraspNlp {
             links.push((f, c.radius));
         }
         let o = p.grasp.orientation;
-        let rq = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o[3], o[0], o[1], o[2]));
-        let rg = rq.to_rotation_matrix().into_inner();
+        let rg = rgf_controller::quat::to_rotation(o);
         let ia = p.grasp.align_axis.index();
         let iz = p.grasp.approach_axis.index();
         // D (N×N): rows q_{t−1} − 2 q_t + q_{t+1} with the virtual end points; M = DᵀD.

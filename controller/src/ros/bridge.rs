@@ -17,7 +17,7 @@ use crate::rt::stats::Histogram;
 use crate::rt::{Mode, Telemetry};
 use heapless::spsc::{Consumer, Producer};
 use mio::{Events, Interest, Poll, Token};
-use nalgebra::{Rotation3, SVector, UnitQuaternion};
+use nalgebra::SVector;
 use rgf_hal::{Time, ROBOT_DOF};
 use rgf_ros::hw::{Hardware, HwBridge, HwCounters};
 use rgf_ros::msgs::builtin::{self, system_now_ns};
@@ -432,9 +432,7 @@ impl<'m> Bridge<'m> {
         kinematics::spheres(self.model, &mut self.data);
         let ee = self.model.ee_frame();
         let p = *self.data.frame_position(ee);
-        let r = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-            *self.data.frame_rotation(ee),
-        ));
+        let [x, y, z, w] = crate::quat::from_rotation(self.data.frame_rotation(ee));
         let pose = PoseStamped {
             header: Header::new(stamp, WORLD_FRAME),
             pose: Pose {
@@ -443,12 +441,7 @@ impl<'m> Bridge<'m> {
                     y: p.y,
                     z: p.z,
                 },
-                orientation: Quaternion {
-                    x: r.i,
-                    y: r.j,
-                    z: r.k,
-                    w: r.w,
-                },
+                orientation: Quaternion { x, y, z, w },
             },
         };
         if self.ee_pub.publish(pose).is_err() {

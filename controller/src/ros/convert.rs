@@ -14,7 +14,7 @@ use crate::rt::input::{
     check_obstacles, check_subgoal, InputLimits, ObstacleSet, Rejection, Subgoal,
 };
 use crate::rt::sources::Source;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rgf_hal::Time;
 use rgf_ros::msgs::{builtin, geometry_msgs, rgf, std_msgs};
 use serde::Serialize;
@@ -215,7 +215,7 @@ pub fn subgoal(
         stamp,
         valid_until,
         position: m.pose.position.into(),
-        orientation: m.orientation_constrained.then_some([o.w, o.x, o.y, o.z]),
+        orientation: m.orientation_constrained.then_some([o.x, o.y, o.z, o.w]),
     };
     check_subgoal(&s, map.loop_now, last_seq, lim)?;
     Ok(s)
@@ -234,11 +234,7 @@ fn rotation(q: geometry_msgs::Quaternion) -> Result<Matrix3<f64>, Reject> {
     if (n - 1.0).abs() > 1e-3 {
         return Err(Rejection::BadOrientation.into());
     }
-    Ok(
-        *UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z))
-            .to_rotation_matrix()
-            .matrix(),
-    )
+    Ok(crate::quat::to_rotation([q.x, q.y, q.z, q.w]))
 }
 
 /// One `rgf_msgs/Obstacle` as a fabric obstacle.
@@ -340,17 +336,10 @@ pub fn obstacle_msg(o: &Obstacle) -> rgf::Obstacle {
             rotation,
             half_extents,
         } => {
-            let q = UnitQuaternion::from_rotation_matrix(
-                &nalgebra::Rotation3::from_matrix_unchecked(rotation),
-            );
+            let [x, y, z, w] = crate::quat::from_rotation(&rotation);
             m.type_ = rgf::Obstacle::BOX;
             m.pose.position = pmsg(&center);
-            m.pose.orientation = geometry_msgs::Quaternion {
-                x: q.i,
-                y: q.j,
-                z: q.k,
-                w: q.w,
-            };
+            m.pose.orientation = geometry_msgs::Quaternion { x, y, z, w };
             m.half_extents = vmsg(&half_extents);
         }
         Shape::Capsule { a, b, radius } => {
@@ -561,7 +550,7 @@ mod tests {
             w: 0.0,
         };
         let s = subgoal(&c, &map(), None, &lim()).unwrap();
-        assert_eq!(s.orientation, Some([0.0, 0.0, 1.0, 0.0]));
+        assert_eq!(s.orientation, Some([0.0, 1.0, 0.0, 0.0]));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use super::sources::Source;
 use crate::fabrics::{Obstacle, MAX_OBSTACLES};
 use heapless::spsc::Queue;
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rgf_hal::Time;
 
 /// An end-effector subgoal.
@@ -21,7 +21,8 @@ pub struct Subgoal {
     pub valid_until: Time,
     /// Tool-frame position in the world frame (m).
     pub position: [f64; 3],
-    /// Tool-frame orientation as a unit quaternion [w, x, y, z] (world), if constrained.
+    /// Tool-frame orientation as a unit quaternion `[x, y, z, w]` ([`crate::quat`]), if
+    /// constrained.
     pub orientation: Option<[f64; 4]>,
 }
 
@@ -39,11 +40,7 @@ impl Subgoal {
 
     /// The orientation as a rotation matrix, if any.
     pub fn rotation(&self) -> Option<Matrix3<f64>> {
-        self.orientation.map(|[w, x, y, z]| {
-            *UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
-                .to_rotation_matrix()
-                .matrix()
-        })
+        self.orientation.map(crate::quat::to_rotation)
     }
 }
 
@@ -208,12 +205,12 @@ mod tests {
             Err(Rejection::OutOfWorkspace)
         );
         let mut q = good;
-        q.orientation = Some([1.0, 1.0, 0.0, 0.0]);
+        q.orientation = Some([1.0, 0.0, 0.0, 1.0]);
         assert_eq!(
             check_subgoal(&q, now, None, &lim()),
             Err(Rejection::BadOrientation)
         );
-        q.orientation = Some([0.0, 0.0, 0.0, 1.0]);
+        q.orientation = Some([0.0, 0.0, 1.0, 0.0]);
         assert_eq!(check_subgoal(&q, now, None, &lim()), Ok(()));
         let r = q.rotation().unwrap();
         assert!((r[(0, 0)] + 1.0).abs() < 1e-12 && (r[(2, 2)] - 1.0).abs() < 1e-12);

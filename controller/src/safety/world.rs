@@ -5,7 +5,7 @@
 use crate::fabrics::{Obstacle, Shape};
 use crate::kinematics::{self, Data};
 use crate::model::Model;
-use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, SVector, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -162,7 +162,7 @@ pub struct Goal {
     pub from_s: f64,
     /// Tool position (world, m).
     pub position: [f64; 3],
-    /// Tool orientation [w, x, y, z], if constrained.
+    /// Tool orientation `[x, y, z, w]` ([`crate::quat`]), if constrained.
     pub orientation: Option<[f64; 4]>,
 }
 
@@ -346,12 +346,6 @@ pub fn robot_clearance(model: &Model<9>, kin: &mut Data<9>, q: &SVector<f64, 9>,
         .fold(f64::INFINITY, f64::min)
 }
 
-/// A quaternion [w, x, y, z] of a rotation matrix.
-pub fn wxyz(r: &Matrix3<f64>) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    [q.w, q.i, q.j, q.k]
-}
-
 /// The tool orientation at a random joint configuration (joint ranges shrunk to 80 %).
 fn sampled_orientation(model: &Model<9>, kin: &mut Data<9>, rng: &mut ChaCha8Rng) -> [f64; 4] {
     let mut q = SVector::<f64, 9>::zeros();
@@ -361,16 +355,16 @@ fn sampled_orientation(model: &Model<9>, kin: &mut Data<9>, rng: &mut ChaCha8Rng
         q[k] = rng.random_range(lo..hi);
     }
     kinematics::forward(model, kin, &q, &SVector::zeros());
-    wxyz(kin.frame_rotation(model.ee_frame()))
+    crate::quat::from_rotation(kin.frame_rotation(model.ee_frame()))
 }
 
 /// Tool pointing up (+z world) or down.
 fn vertical(up: bool) -> [f64; 4] {
     if up {
-        [1.0, 0.0, 0.0, 0.0]
+        [0.0, 0.0, 0.0, 1.0]
     } else {
         // 180° about x: tool z = −world z.
-        [0.0, 1.0, 0.0, 0.0]
+        [1.0, 0.0, 0.0, 0.0]
     }
 }
 

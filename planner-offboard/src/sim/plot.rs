@@ -9,7 +9,7 @@
 
 use super::result::RunResult;
 use super::scenario::Scene;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -28,8 +28,7 @@ const COLORS: [RGBColor; 8] = [
 const CHASSIS: [f64; 2] = [0.43, 0.30];
 
 fn z_axis(q: [f64; 4]) -> Vector3<f64> {
-    let u = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
-    u * Vector3::z()
+    rgf_controller::quat::unit(q) * Vector3::z()
 }
 
 fn footprint(x: f64, y: f64, yaw: f64) -> Vec<(f64, f64)> {

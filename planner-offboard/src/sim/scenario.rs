@@ -7,7 +7,7 @@
 //! Why over 600 lines: the scenario format is one schema — its types, every field's check and the
 //! seeded instantiation (about 790 lines of code, the rest unit tests).
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
@@ -700,11 +700,9 @@ pub struct SceneObject {
 }
 
 impl SceneObject {
-    /// The candidate orientation, quaternion [x, y, z, w].
+    /// The candidate orientation, quaternion `[x, y, z, w]` (`rgf_controller::quat`).
     pub fn quat_xyzw(&self) -> [f64; 4] {
-        let q =
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.rotation));
-        [q.i, q.j, q.k, q.w]
+        rgf_controller::quat::from_rotation(&self.rotation)
     }
 }
 

@@ -14,7 +14,7 @@ use super::result::{Hold, RobotResult, RunResult, Sample};
 use super::run::Method;
 use super::scenario::Scene;
 use super::world::World;
-use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, SVector, Vector3};
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
 use rgf_controller::safety::score::{onset_cause, Cause};
@@ -92,12 +92,6 @@ pub(crate) struct TickScore {
     pub all_grasped: bool,
     /// Some robot that has not grasped moved within the stall window.
     pub any_moving: bool,
-}
-
-/// Rotation to a quaternion [x, y, z, w].
-pub(crate) fn quat_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    [q.i, q.j, q.k, q.w]
 }
 
 /// Angle between column `col` of two rotations (rad).
@@ -236,9 +230,9 @@ pub(crate) fn score_tick(
                 q: b.q,
                 qd: b.qd,
                 ee: ee.into(),
-                ee_quat: quat_xyzw(&rot),
+                ee_quat: rgf_controller::quat::from_rotation(&rot),
                 subgoal: b.current.map(|c| c.0),
-                subgoal_quat: b.current.map(|c| quat_xyzw(&c.1)),
+                subgoal_quat: b.current.map(|c| rgf_controller::quat::from_rotation(&c.1)),
                 clearance: clear[i],
             });
         }
