@@ -142,12 +142,25 @@ fn main() -> ExitCode {
         }
     };
     if a.check {
+        // A family is checked by drawing the layout of --seed (witnesses and all).
+        let scene = match scenario.scene(&setup.model, a.seed) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("rgf-sim: error: {}: {e}", a.scenario.display());
+                return ExitCode::from(2);
+            }
+        };
+        let family = if scenario.family.is_some() {
+            format!("a family; seed {} draws", a.seed)
+        } else {
+            "valid".to_string()
+        };
         println!(
-            "{}: valid ({} robots, {} objects, {} people), with {} and {}",
+            "{}: {family} ({} robots, {} objects, {} people), with {} and {}",
             a.scenario.display(),
-            scenario.robots.len(),
-            scenario.objects.len(),
-            scenario.people.len(),
+            scene.robots.len(),
+            scene.objects.len(),
+            scene.people.len(),
             a.config.display(),
             a.planner_config.display()
         );
@@ -197,7 +210,7 @@ fn in_process(
         }
         None => {
             let proxies = proxy_spheres(&setup.model);
-            let scene = scenario.instantiate(a.seed);
+            let scene = scenario.scene(&setup.model, a.seed)?;
             run::run(setup, &proxies, cfg, &scene, a.mode).map(|r| vec![r])
         }
     }
@@ -256,8 +269,15 @@ fn report(
         eprintln!("rgf-sim: no runs");
         return ExitCode::from(2);
     };
+    // The scene the first run ran in (it was drawn before, so it draws again).
+    let scene = match scenario.scene(&setup.model, first.seed) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("rgf-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
     if let Some(p) = &a.plot {
-        let scene = scenario.instantiate(first.seed);
         match plot::draw(p, &scene, first) {
             Ok(()) => eprintln!("picture: {}", p.display()),
             Err(e) => {
@@ -267,7 +287,6 @@ fn report(
         }
     }
     if let Some(p) = &a.record {
-        let scene = scenario.instantiate(first.seed);
         match record::write(p, &setup.model, &scene, first) {
             Ok(()) => eprintln!("recording: {}", p.display()),
             Err(e) => {

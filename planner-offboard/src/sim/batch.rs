@@ -33,8 +33,9 @@ pub fn run_batch(
                 if k >= n {
                     break;
                 }
-                let scene = scenario.instantiate(seed + k as u64);
-                let r = run::run(setup, &proxies, cfg, &scene, mode);
+                let r = scenario
+                    .scene(&setup.model, seed + k as u64)
+                    .and_then(|scene| run::run(setup, &proxies, cfg, &scene, mode));
                 if let Ok(mut o) = out.lock() {
                     o[k] = Some(r);
                 }

@@ -670,8 +670,9 @@ pub fn run_batch(
     let mut node = RosNode::new("", "rgf_world", opts.domain_id)?;
     (0..n)
         .map(|k| {
-            let scene = scenario.instantiate(seed + k as u64);
-            let r = run(&mut node, setup, cfg, opts, &scene, mode);
+            let r = scenario
+                .scene(&setup.model, seed + k as u64)
+                .and_then(|scene| run(&mut node, setup, cfg, opts, &scene, mode));
             done();
             r
         })

@@ -4,17 +4,21 @@
 //! ([`plot`]) and MCAP recordings ([`record`]).
 //!
 //! * [`scenario`]: the TOML scenario format (strict, validated) and seeded variations.
+//! * [`family`]: `[family]` files that draw a whole layout per seed, each with a witness
+//!   grasp per robot ([`witness`]).
 //! * [`run`]: one run of one scene in one [`run::Method`].
 //! * [`batch`]: N seeded runs in parallel and their summary (Wilson interval, medians).
 
 pub mod batch;
 pub mod dds;
+pub mod family;
 pub mod plot;
 pub mod record;
 pub mod result;
 pub mod run;
 pub mod scenario;
 pub(crate) mod score;
+pub mod witness;
 pub mod world;
 
 pub use result::RunResult;

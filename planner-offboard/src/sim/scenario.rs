@@ -7,6 +7,7 @@
 //! Why over 600 lines: the scenario format is one schema — its types, every field's check and the
 //! seeded instantiation (about 790 lines of code, the rest unit tests).
 
+use super::family::FamilySpec;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -66,14 +67,18 @@ pub struct Scenario {
     /// Per-seed randomization ranges.
     #[serde(default)]
     pub randomize: Randomize,
-    /// Robots (at least one).
-    #[serde(rename = "robot")]
+    /// A family of layouts, one drawn per seed ([`super::family`]); a family file has no
+    /// robots, tables, objects, people or spheres of its own.
+    #[serde(default)]
+    pub family: Option<FamilySpec>,
+    /// Robots (at least one, unless the file is a family).
+    #[serde(default, rename = "robot")]
     pub robots: Vec<RobotSpec>,
     /// Tables (boxes standing on the floor).
     #[serde(default, rename = "table")]
     pub tables: Vec<TableSpec>,
     /// Objects with their grasp candidates.
-    #[serde(rename = "object")]
+    #[serde(default, rename = "object")]
     pub objects: Vec<ObjectSpec>,
     /// People walking waypoint paths.
     #[serde(default, rename = "person")]
@@ -353,8 +358,28 @@ impl Scenario {
         if r.person_speed_frac >= 1.0 {
             e.push("randomize.person_speed_frac must be < 1".into());
         }
-        if self.robots.is_empty() {
-            e.push("at least one [[robot]] is required".into());
+        match &self.family {
+            Some(f) => {
+                e.extend(f.errors());
+                let own = [
+                    ("[[robot]]", self.robots.len()),
+                    ("[[table]]", self.tables.len()),
+                    ("[[object]]", self.objects.len()),
+                    ("[[person]]", self.people.len()),
+                    ("[[sphere]]", self.spheres.len()),
+                ];
+                for (what, n) in own {
+                    if n > 0 {
+                        e.push(format!(
+                            "{what}: a [family] file draws its layout; found {n}"
+                        ));
+                    }
+                }
+            }
+            None if self.robots.is_empty() => {
+                e.push("at least one [[robot]] is required (or a [family])".into());
+            }
+            None => {}
         }
         if self.robots.len() > 8 {
             e.push(format!(
@@ -516,7 +541,22 @@ impl Scenario {
         e
     }
 
-    /// One seeded variation (every `[randomize]` range drawn from `seed`).
+    /// The scene of `seed`: a family's drawn layout (with a witness grasp per robot,
+    /// checked on `model`), or this file's layout with its `[randomize]` jitter. An error
+    /// names the family and seed that gave no layout.
+    pub fn scene(
+        &self,
+        model: &rgf_controller::model::Model<9>,
+        seed: u64,
+    ) -> Result<Scene, String> {
+        match &self.family {
+            Some(f) => f.draw(self, model, seed),
+            None => Ok(self.instantiate(seed)),
+        }
+    }
+
+    /// One seeded variation of this file's own layout (every `[randomize]` range drawn from
+    /// `seed`); for a family file use [`Self::scene`].
     pub fn instantiate(&self, seed: u64) -> Scene {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x05EE_D0F5_CE4E);
         let r = &self.randomize;
@@ -619,6 +659,7 @@ impl Scenario {
                 .iter()
                 .map(|s| (Vector3::from(s.center), s.radius))
                 .collect(),
+            witnesses: Vec::new(),
         }
     }
 }
@@ -644,6 +685,9 @@ pub struct Scene {
     pub people: Vec<ScenePerson>,
     /// Static spheres (centre, radius).
     pub spheres: Vec<(Vector3<f64>, f64)>,
+    /// A family scene's witness grasp per robot (robot order; [`super::witness`]); empty
+    /// for a fixed scenario.
+    pub witnesses: Vec<[f64; 9]>,
 }
 
 /// A robot of a scene.
