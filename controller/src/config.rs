@@ -8,26 +8,11 @@
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-/// Errors while reading a configuration file. Each names the file.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        /// The file.
-        file: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The TOML did not parse or did not match the schema (unknown or missing field, wrong type).
-    #[error("{file}: {message}")]
-    Parse {
-        /// The file.
-        file: String,
-        /// The parser's message, which names the field and line.
-        message: String,
-    },
-}
+/// The configuration error of every crate (`rgf_hal::config`: its lowest), and the helpers
+/// every config file's loader and checks share.
+pub use rgf_hal::config::{
+    parse_toml, parse_toml_all, read_text, show_number, ConfigError, ConfigErrors, FileErrors,
+};
 
 /// `robot.toml` as written on disk.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -94,10 +79,7 @@ pub struct SelfCollisionSection {
 impl RobotConfig {
     /// Parses a config from TOML text; `file` names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse {
-            file: file.to_owned(),
-            message: e.to_string().trim_end().to_owned(),
-        })
+        parse_toml(text, file)
     }
 
     /// Reads and parses a config file.
@@ -105,45 +87,6 @@ impl RobotConfig {
         let text = read_text(path)?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
-}
-
-/// A number for an error message: plain when ordinary, in exponent form when huge or tiny
-/// Pushes "`name` = v must be in [lo, hi] unit" onto `errors` unless `v` is finite and in
-/// the range; `(lo, lo_open, hi)`: the lower bound is excluded when `lo_open`. One wording
-/// for every config file's range errors.
-pub fn check_range(
-    errors: &mut Vec<String>,
-    v: f64,
-    (lo, lo_open, hi): (f64, bool, f64),
-    name: &str,
-    unit: &str,
-) {
-    let above = if lo_open { v > lo } else { v >= lo };
-    if !(v.is_finite() && above && v <= hi) {
-        let l = if lo_open { "(" } else { "[" };
-        errors.push(format!(
-            "{name} = {} must be in {l}{lo}, {hi}] {unit}",
-            show_number(v)
-        ));
-    }
-}
-
-/// (`1e300`, not three hundred digits).
-pub fn show_number(v: f64) -> String {
-    let a = v.abs();
-    if a != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
-
-/// Reads a whole text file with an error that names it.
-pub fn read_text(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        file: path.display().to_string(),
-        source,
-    })
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 use crate::config::RobotConfig;
 use crate::model::Model;
 use crate::rt::config::ControllerConfig;
-use rgf_hal::config::HalConfig;
+use rgf_hal::config::{HalConfig, ModelLimits};
 
 /// The deploy-config loaders (controller.toml, robot.toml, hal.toml) on arbitrary text: a
 /// config a loader accepts has no range errors (the one-error and every-error paths agree).
@@ -15,16 +15,19 @@ pub fn deploy_toml(data: &[u8]) {
         return;
     };
     if let Ok(c) = ControllerConfig::parse(text, "fuzz.toml") {
-        let all = c.errors();
+        let all = c.validate("fuzz.toml");
         assert_eq!(
             ControllerConfig::from_toml_str(text, "fuzz.toml").is_ok(),
-            all.is_empty(),
-            "controller.toml: the one-error and every-error paths disagree: {all:?}"
+            all.is_ok(),
+            "controller.toml: the loading and checking paths disagree: {all:?}"
         );
     }
     let _ = RobotConfig::from_toml_str(text, "fuzz.toml");
-    if let Ok(h) = HalConfig::from_toml_str(text, [1.0; 6]) {
-        assert!(h.errors().is_empty(), "hal.toml accepted with errors");
+    if let Ok(h) = HalConfig::from_toml_str(text, "fuzz.toml", &ModelLimits::unknown()) {
+        assert!(
+            h.validate("fuzz.toml").is_ok(),
+            "hal.toml accepted with errors"
+        );
     }
 }
 

@@ -331,7 +331,7 @@ fn hal_config_errors() {
         (
             "front_left = { device = 2,",
             "front_left = { device = 3,",
-            "device number used twice",
+            "dingo.front_right.device: device number 3 used twice",
         ),
         (
             "wheel_radius_m = 0.05",
@@ -387,15 +387,30 @@ fn hal_limits_looser_than_urdf() {
         ],
     );
 
-    let s = Scratch::new("hal-pos");
+    // The base driver's body-frame limits may only be stricter than the URDF's.
+    let s = Scratch::new("hal-base-vel");
     s.edit(
         "hal.toml",
-        "position_max = [2.6896, 2.6197, 2.6197, 2.6002, 2.5302, 2.6002]",
-        "position_max = [2.6896, 2.6197, 2.6197, 2.6002, 2.5302, 3.0]",
+        "max_velocity = [1.3, 1.3, 4.0]",
+        "max_velocity = [1.3, 1.5, 4.0]",
     );
     assert_refused(
         &s.controller(),
-        &["hal.toml", "kinova.position_min/max[5]", "joint_6"],
+        &[
+            "hal.toml: dingo.max_velocity[1]: 1.5 m/s exceeds the URDF velocity limit 1.3 m/s of base_y",
+        ],
+    );
+
+    // The arm driver's position limits are the URDF's: hal.toml may not have its own.
+    let s = Scratch::new("hal-pos");
+    s.edit(
+        "hal.toml",
+        "trajectory_horizon_s = 0.12",
+        "position_max = [2.6896, 2.6197, 2.6197, 2.6002, 2.5302, 3.0]\ntrajectory_horizon_s = 0.12",
+    );
+    assert_refused(
+        &s.controller(),
+        &["hal.toml: kinova.position_max: moved to the URDF"],
     );
 }
 

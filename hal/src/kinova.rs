@@ -158,8 +158,9 @@ impl Error for KinovaError {
     }
 }
 
-/// How commands leave the driver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How commands leave the driver (`kinova.command_mode`: `"trajectory"` or `"velocity"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum CommandMode {
     /// Position trajectories for joint_trajectory_controller.
     Trajectory,
@@ -201,15 +202,11 @@ impl KinovaParams {
         q <= self.position_min[j] && v < 0.0 || q >= self.position_max[j] && v > 0.0
     }
 
-    /// From the validated configuration (whose `max_acceleration` came from robot.toml,
-    /// see [`crate::config::HalConfig::from_file`]).
+    /// From the validated configuration (whose acceleration and position limits came from
+    /// the robot model, see [`crate::config::ModelLimits`]).
     pub fn from_config(c: &KinovaConfig) -> Self {
         KinovaParams {
-            mode: if c.command_mode == "velocity" {
-                CommandMode::Velocity
-            } else {
-                CommandMode::Trajectory
-            },
+            mode: c.command_mode,
             max_velocity: c.max_velocity,
             max_acceleration: c.max_acceleration,
             position_min: c.position_min,

@@ -14,10 +14,12 @@
 //! calls); nothing sleeps. Everything random is seeded from `mock.seed`.
 //!
 //! ```
-//! use rgf_hal::{config::HalConfig, mock::MockRobot, Lifecycle, Robot, SimClock, Clock};
-//! // The arm's acceleration limits come from the robot model (robot.toml [limits]).
-//! let arm_acceleration = [0.86, 0.43, 0.34, 0.86, 8.6, 8.6];
-//! let cfg = HalConfig::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml"), arm_acceleration).unwrap();
+//! use rgf_hal::config::{HalConfig, ModelLimits};
+//! use rgf_hal::{mock::MockRobot, Lifecycle, Robot, SimClock, Clock};
+//! // The drivers' acceleration and position limits come from the robot model (robot.toml
+//! // and its URDF); the controller derives them from the model it loaded.
+//! let model = ModelLimits::dinova();
+//! let cfg = HalConfig::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml"), &model).unwrap();
 //! let mut robot = MockRobot::from_config(&cfg);
 //! let mut clock = SimClock::default();
 //! robot.configure(&mut clock).unwrap();
@@ -290,8 +292,8 @@ pub struct MockRobot {
 }
 
 impl MockRobot {
-    /// Build from a validated `hal.toml` (loaded with the robot model's arm acceleration
-    /// limits, [`HalConfig::from_file`]).
+    /// Build from a validated `hal.toml` (loaded with the robot model's limits,
+    /// [`HalConfig::load`]).
     pub fn from_config(cfg: &HalConfig) -> Self {
         let m = &cfg.mock;
         let b = &m.base;

@@ -20,23 +20,12 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 
 const TICK: Duration = Duration::from_millis(40);
 
-/// The arm's acceleration limits: robot.toml `[limits] acceleration`, joint_1..joint_6.
-fn arm_acceleration() -> [f64; 6] {
-    let text = include_str!("../../deploy/dinova/robot.toml");
-    let t: toml::Table = text.parse().unwrap();
-    let a: Vec<f64> = t["limits"]["acceleration"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_float().unwrap())
-        .collect();
-    a[3..9].try_into().unwrap()
-}
-
 fn cfg() -> HalConfig {
-    HalConfig::from_file(
+    // The deployed robot model's limits (checked against robot.toml and the URDF by the
+    // config's unit tests).
+    HalConfig::load(
         concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml"),
-        arm_acceleration(),
+        &rgf_hal::config::ModelLimits::dinova(),
     )
     .unwrap()
 }

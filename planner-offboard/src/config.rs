@@ -8,6 +8,9 @@ use crate::receding::PlannerConfig;
 use crate::recovery::RecoveryConfig;
 use crate::separation::SafetyConfig;
 use crate::sqp::SqpSettings;
+use rgf_controller::config::{
+    parse_toml, parse_toml_all, read_text, ConfigError, ConfigErrors, FileErrors,
+};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -153,9 +156,9 @@ impl Default for Topics {
 
 impl NodeConfig {
     /// Parses `text`, read from `path` (for its errors and for `robot`, which is resolved
-    /// against the file's folder); no range checks ([`NodeConfig::errors`] has them).
-    pub fn parse(text: &str, path: &Path) -> Result<Self, String> {
-        let mut c: Self = toml::from_str(text).map_err(|e| format!("{}: {e}", path.display()))?;
+    /// against the file's folder); no range checks ([`NodeConfig::check`] has them).
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let mut c: Self = parse_toml(text, &path.display().to_string())?;
         c.robot = path.parent().unwrap_or(Path::new("")).join(&c.robot);
         Ok(c)
     }
@@ -167,207 +170,189 @@ impl NodeConfig {
             .map_err(|e| format!("robot = {}: {e}", self.robot.display()))
     }
 
-    /// Reads and checks a file (every problem, one per line, each `file: field ...`).
-    pub fn load(path: &Path) -> Result<Self, String> {
-        Self::load_all(path).map_err(|e| e.join("\n"))
-    }
-
-    /// Reads and checks a file; every problem, each `file: field ...`.
-    pub fn load_all(path: &Path) -> Result<Self, Vec<String>> {
-        let file = path.display();
-        let text = std::fs::read_to_string(path).map_err(|e| vec![format!("{file}: {e}")])?;
-        let c = Self::parse(&text, path).map_err(|e| vec![e])?;
-        let errors: Vec<String> = c
-            .errors()
-            .into_iter()
-            .map(|e| format!("{file}: {e}"))
-            .collect();
-        if errors.is_empty() {
-            Ok(c)
-        } else {
-            Err(errors)
+    /// Reads and checks a file: every problem, each naming the file and its field.
+    pub fn load(path: &Path) -> Result<Self, ConfigErrors> {
+        let mut errors = ConfigErrors::new();
+        let c = Self::load_all(path, &mut errors);
+        match c {
+            Some(c) => errors.into_result(c),
+            None => Err(errors),
         }
     }
 
-    /// The first problem, if any.
-    #[cfg(test)]
-    pub(crate) fn validate(&self) -> Result<(), String> {
-        match self.errors().into_iter().next() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+    /// Reads a file and adds every problem of it to `errors`; the parsed config, whatever
+    /// its range errors (so what it names can still be checked), unless it does not parse.
+    pub fn load_all(path: &Path, errors: &mut ConfigErrors) -> Option<Self> {
+        let file = path.display().to_string();
+        let text = read_text(path).map_err(|e| errors.push(e)).ok()?;
+        let mut c = parse_toml_all::<Self>(&text, &file, errors)?;
+        c.robot = path.parent().unwrap_or(Path::new("")).join(&c.robot);
+        c.check(&mut errors.file(file));
+        Some(c)
     }
 
-    /// Every problem, each naming its field; the ranges are documented beside each key in
-    /// `deploy/dinova/planner.toml`.
-    pub fn errors(&self) -> Vec<String> {
-        let mut e = Vec::new();
-        let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
-            rgf_controller::config::check_range(&mut e, v, (lo, lo_open, hi), name, unit)
-        };
+    /// Every problem, each naming `file` and its field.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigErrors> {
+        let mut all = ConfigErrors::new();
+        self.check(&mut all.file(file));
+        all.into_result(())
+    }
+
+    /// Every problem, added to `e`, each naming its field; the ranges are documented beside
+    /// each key in `deploy/dinova/planner.toml`.
+    pub fn check(&self, e: &mut FileErrors<'_>) {
         let c = &self.cycle;
-        range(c.rate_hz, 0.1, false, 100.0, "cycle.rate_hz", "Hz");
-        range(
+        e.range(c.rate_hz, (0.1, false, 100.0), "cycle.rate_hz", "Hz");
+        e.range(
             c.subgoal_validity_s,
-            0.0,
-            true,
-            10.0,
+            (0.0, true, 10.0),
             "cycle.subgoal_validity_s",
             "s",
         );
-        range(
+        e.range(
             c.state_timeout_s,
-            0.0,
-            true,
-            10.0,
+            (0.0, true, 10.0),
             "cycle.state_timeout_s",
             "s",
         );
-        range(
+        e.range(
             c.candidate_timeout_s,
-            0.0,
-            false,
-            3600.0,
+            (0.0, false, 3600.0),
             "cycle.candidate_timeout_s",
             "s",
         );
-        range(
+        e.range(
             c.obstacle_timeout_s,
-            0.0,
-            true,
-            10.0,
+            (0.0, true, 10.0),
             "cycle.obstacle_timeout_s",
             "s",
         );
         let n = &self.nlp;
         let pi = std::f64::consts::PI;
-        range(n.angle[0], -pi, false, pi, "nlp.angle[0]", "rad");
-        range(n.angle[1], -pi, false, pi, "nlp.angle[1]", "rad");
-        range(
+        e.range(n.angle[0], (-pi, false, pi), "nlp.angle[0]", "rad");
+        e.range(n.angle[1], (-pi, false, pi), "nlp.angle[1]", "rad");
+        e.range(
             n.align_tolerance,
-            0.0,
-            false,
-            pi,
+            (0.0, false, pi),
             "nlp.align_tolerance",
             "rad",
         );
-        range(
+        e.range(
             n.position_tolerance,
-            0.0,
-            false,
-            1.0,
+            (0.0, false, 1.0),
             "nlp.position_tolerance",
             "m",
         );
-        range(
+        e.range(
             n.clearance_tolerance,
-            0.0,
-            false,
-            1.0,
+            (0.0, false, 1.0),
             "nlp.clearance_tolerance",
             "m",
         );
         for (i, l) in n.collision_links.iter().enumerate() {
-            range(
+            e.range(
                 l.radius,
-                0.0,
-                true,
-                2.0,
+                (0.0, true, 2.0),
                 &format!("nlp.collision_links[{i}].radius"),
                 "m",
             );
         }
-        if n.angle[0] > n.angle[1] {
-            e.push(format!(
-                "nlp.angle = [{}, {}]: the minimum must not exceed the maximum",
+        e.check(
+            n.angle[0].is_nan() || n.angle[1].is_nan() || n.angle[0] <= n.angle[1],
+            "nlp.angle",
+            format!(
+                "[{}, {}]: the minimum must not exceed the maximum",
                 n.angle[0], n.angle[1]
-            ));
-        }
-        if !(1..=64).contains(&self.solver.threads) {
-            e.push(format!(
-                "solver.threads = {} must be in 1..=64",
-                self.solver.threads
-            ));
-        }
-        if !(3..=50).contains(&n.waypoints) {
-            e.push(format!("nlp.waypoints = {} must be in 3..=50", n.waypoints));
-        }
-        if !(1..=16).contains(&n.max_obstacles) {
-            e.push(format!(
-                "nlp.max_obstacles = {} must be in 1..=16 (the NLP's limit)",
-                n.max_obstacles
-            ));
-        }
-        if n.collision_links.is_empty() {
-            e.push("nlp.collision_links: at least one link must be kept clear".into());
-        }
+            ),
+        );
+        e.check(
+            (1..=64).contains(&self.solver.threads),
+            "solver.threads",
+            format!("{} must be in 1..=64", self.solver.threads),
+        );
+        e.check(
+            (3..=50).contains(&n.waypoints),
+            "nlp.waypoints",
+            format!("{} must be in 3..=50", n.waypoints),
+        );
+        e.check(
+            (1..=16).contains(&n.max_obstacles),
+            "nlp.max_obstacles",
+            format!("{} must be in 1..=16 (the NLP's limit)", n.max_obstacles),
+        );
+        e.check(
+            !n.collision_links.is_empty(),
+            "nlp.collision_links",
+            "at least one link must be kept clear",
+        );
         let s = &self.solver;
-        if !(1..=10_000).contains(&s.time_budget_ms) {
-            e.push(format!(
-                "solver.time_budget_ms = {} must be in 1..=10000 ms",
-                s.time_budget_ms
-            ));
-        }
-        if !(1..=10_000).contains(&s.max_iter) {
-            e.push(format!(
-                "solver.max_iter = {} must be in 1..=10000",
-                s.max_iter
-            ));
-        }
-        if let Err(m) = self.safety.validate() {
-            e.push(m);
-        }
+        e.check(
+            (1..=10_000).contains(&s.time_budget_ms),
+            "solver.time_budget_ms",
+            format!("{} must be in 1..=10000 ms", s.time_budget_ms),
+        );
+        e.check(
+            (1..=10_000).contains(&s.max_iter),
+            "solver.max_iter",
+            format!("{} must be in 1..=10000", s.max_iter),
+        );
+        self.safety.check(e);
         if let Some(r) = &self.recovery {
-            r.errors(&mut e);
+            r.check(e);
         }
         let token = |t: &str| {
             !t.is_empty()
                 && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
                 && !t.starts_with(|c: char| c.is_ascii_digit())
         };
-        if !token(&self.ros.namespace) {
-            e.push(format!(
-                "ros.namespace = {:?} must be a ROS 2 name token (letters, digits, _)",
+        e.check(
+            token(&self.ros.namespace),
+            "ros.namespace",
+            format!(
+                "{:?} must be a ROS 2 name token (letters, digits, _)",
                 self.ros.namespace
-            ));
-        }
+            ),
+        );
         for (i, p) in self.ros.peers.iter().enumerate() {
-            if !token(p) {
-                e.push(format!("ros.peers[{i}] = {p:?} must be a ROS 2 name token"));
-            }
+            e.check(
+                token(p),
+                format!("ros.peers[{i}]"),
+                format!("{p:?} must be a ROS 2 name token"),
+            );
         }
-        if self.ros.domain_id > 232 {
-            e.push(format!(
-                "ros.domain_id = {} must be in 0..=232",
-                self.ros.domain_id
-            ));
-        }
-        e
+        e.check(
+            self.ros.domain_id <= 232,
+            "ros.domain_id",
+            format!("{} must be in 0..=232", self.ros.domain_id),
+        );
     }
 
-    /// What the robot model must have for this config: the end-effector frame and every
-    /// collision link (field names as in `planner.toml`).
-    pub fn model_errors(
+    /// What the robot model must have for this config, added to `e`: the end-effector frame
+    /// and every collision link (field names as in `planner.toml`).
+    pub fn check_model(
         &self,
         model: &rgf_controller::model::Model<9>,
         model_file: &str,
-    ) -> Vec<String> {
-        let mut e = Vec::new();
-        if model.frame_index(&self.nlp.ee_frame).is_none() {
-            e.push(format!(
-                "nlp.ee_frame = {:?} is not a frame of the robot model {model_file}",
+        e: &mut FileErrors<'_>,
+    ) {
+        e.check(
+            model.frame_index(&self.nlp.ee_frame).is_some(),
+            "nlp.ee_frame",
+            format!(
+                "{:?} is not a frame of the robot model {model_file}",
                 self.nlp.ee_frame
-            ));
-        }
+            ),
+        );
         for (i, l) in self.nlp.collision_links.iter().enumerate() {
-            if model.frame_index(&l.link).is_none() {
-                e.push(format!(
-                    "nlp.collision_links[{i}].link = {:?} is not a frame of the robot model {model_file}",
+            e.check(
+                model.frame_index(&l.link).is_some(),
+                format!("nlp.collision_links[{i}].link"),
+                format!(
+                    "{:?} is not a frame of the robot model {model_file}",
                     l.link
-                ));
-            }
+                ),
+            );
         }
-        e
     }
 
     /// The receding-horizon planner's config.
@@ -418,8 +403,11 @@ mod tests {
         );
         assert_ne!(bad, text);
         let c: NodeConfig = toml::from_str(&bad).unwrap();
-        let e = c.validate().unwrap_err();
-        assert!(e.contains("safety.moving_obstacle_horizon_s"), "{e}");
+        let e = c.validate("planner.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "planner.toml: safety.moving_obstacle_horizon_s: -1 must be in [0, 10] s"
+        );
         let unknown = text.replace("moving_obstacle_horizon_s", "horizon_s");
         assert!(toml::from_str::<NodeConfig>(&unknown).is_err());
     }

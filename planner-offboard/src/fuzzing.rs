@@ -32,10 +32,13 @@ pub fn planner_scenario_toml(data: &[u8]) {
         return;
     };
     if let Ok(c) = toml::from_str::<NodeConfig>(text) {
-        let _ = c.errors();
+        let _ = c.validate("fuzz.toml");
     }
     if let Ok(s) = Scenario::from_toml_str(text, "fuzz.toml") {
-        assert!(s.errors().is_empty(), "scenario accepted with errors");
+        assert!(
+            s.validate("fuzz.toml").is_ok(),
+            "scenario accepted with errors"
+        );
     }
 }
 

@@ -1,5 +1,6 @@
 #![allow(clippy::needless_range_loop)]
 use clap::{Parser, Subcommand};
+use rgf_controller::config::ConfigErrors;
 use rgf_planner::controller_kin::ControllerKin;
 use rgf_planner::{problem, solution_line, Solver, SqpSettings};
 use std::io::Write;
@@ -244,17 +245,9 @@ fn print_text(text: &str) -> Option<ExitCode> {
 /// `rgf-planner check-config`: every error of planner.toml and of the robot model, and
 /// what planner.toml needs from the model.
 fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
-    let mut errors = Vec::new();
-    let cfg = match rgf_planner::config::NodeConfig::load_all(file) {
-        Ok(c) => Some(c),
-        Err(e) => {
-            errors.extend(e);
-            // Range errors do not hide the model checks: parse again without them.
-            std::fs::read_to_string(file)
-                .ok()
-                .and_then(|t| rgf_planner::config::NodeConfig::parse(&t, file).ok())
-        }
-    };
+    let mut errors = ConfigErrors::new();
+    // Range errors do not hide the model checks: the config is kept whatever they are.
+    let cfg = rgf_planner::config::NodeConfig::load_all(file, &mut errors);
     // The model planner.toml's `robot` names, unless --robot overrides it.
     let Some(model_path) = robot
         .map(Path::to_path_buf)
@@ -263,17 +256,22 @@ fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
         return report_errors(file, &errors);
     };
     let model_file = model_path.display().to_string();
-    match &ControllerKin::load(&model_path) {
-        Ok(k) => {
-            if let Some(c) = &cfg {
-                errors.extend(
-                    c.model_errors(k.model(), &model_file)
-                        .into_iter()
-                        .map(|e| format!("{}: {e}", file.display())),
-                );
+    match rgf_controller::model::Model::<9>::load(&model_path) {
+        Ok(m) => match ControllerKin::new(m) {
+            Ok(k) => {
+                if let Some(c) = &cfg {
+                    c.check_model(
+                        k.model(),
+                        &model_file,
+                        &mut errors.file(file.display().to_string()),
+                    );
+                }
             }
-        }
-        Err(e) => errors.push(format!("robot model: {e}")),
+            Err(e) => errors
+                .file(&model_file)
+                .invalid("model.joints", e.to_string()),
+        },
+        Err(e) => errors.push(e.into()),
     }
     if errors.is_empty() {
         let c = cfg.expect("valid");
@@ -295,7 +293,7 @@ fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
 }
 
 /// Prints every error of `file` and says the planner will not start (exit 2).
-fn report_errors(file: &Path, errors: &[String]) -> ExitCode {
+fn report_errors(file: &Path, errors: &ConfigErrors) -> ExitCode {
     for e in errors {
         eprintln!("error: {e}");
     }

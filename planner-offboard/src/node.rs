@@ -110,7 +110,7 @@ const STOP_GRACE: Duration = Duration::from_secs(2);
 
 /// Runs the node until `--duration` elapses or `stop` is set (SIGINT/SIGTERM).
 pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
-    let cfg = NodeConfig::load(&args.config)?;
+    let cfg = NodeConfig::load(&args.config).map_err(|e| e.to_string())?;
     let ns = args.ns.clone().unwrap_or_else(|| cfg.ros.namespace.clone());
     let mut peers = cfg.ros.peers.clone();
     peers.extend(args.peers.iter().cloned());

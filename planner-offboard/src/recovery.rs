@@ -53,15 +53,22 @@ pub struct RecoveryConfig {
 }
 
 impl RecoveryConfig {
-    /// Every problem, each naming its field.
-    pub fn errors(&self, e: &mut Vec<String>) {
-        let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
-            rgf_controller::config::check_range(e, v, (lo, lo_open, hi), name, unit)
-        };
-        range(self.after_s, 0.0, true, 60.0, "recovery.after_s", "s");
-        range(self.peer_gap_m, 0.0, false, 5.0, "recovery.peer_gap_m", "m");
-        range(self.back_off_m, 0.0, true, 2.0, "recovery.back_off_m", "m");
-        range(self.yield_s, 0.0, true, 60.0, "recovery.yield_s", "s");
+    /// Every problem, added to `e`, each naming its field.
+    pub fn check(&self, e: &mut rgf_controller::config::FileErrors<'_>) {
+        e.range(self.after_s, (0.0, true, 60.0), "recovery.after_s", "s");
+        e.range(
+            self.peer_gap_m,
+            (0.0, false, 5.0),
+            "recovery.peer_gap_m",
+            "m",
+        );
+        e.range(
+            self.back_off_m,
+            (0.0, true, 2.0),
+            "recovery.back_off_m",
+            "m",
+        );
+        e.range(self.yield_s, (0.0, true, 60.0), "recovery.yield_s", "s");
     }
 }
 
@@ -321,16 +328,18 @@ mod tests {
             back_off_m: f64::NAN,
             yield_s: 1e9,
         };
-        let mut e = Vec::new();
-        bad.errors(&mut e);
+        let mut e = rgf_controller::config::ConfigErrors::new();
+        bad.check(&mut e.file("planner.toml"));
         for f in ["after_s", "peer_gap_m", "back_off_m", "yield_s"] {
             assert!(
-                e.iter().any(|m| m.contains(&format!("recovery.{f}"))),
-                "{e:?}"
+                e.iter().any(|m| m
+                    .to_string()
+                    .starts_with(&format!("planner.toml: recovery.{f}: "))),
+                "{e}"
             );
         }
-        let mut ok = Vec::new();
-        cfg().errors(&mut ok);
-        assert!(ok.is_empty(), "{ok:?}");
+        let mut ok = rgf_controller::config::ConfigErrors::new();
+        cfg().check(&mut ok.file("planner.toml"));
+        assert!(ok.is_empty(), "{ok}");
     }
 }

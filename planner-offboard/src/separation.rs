@@ -27,15 +27,14 @@ pub struct SafetyConfig {
 }
 
 impl SafetyConfig {
-    /// Checks the values (the message names the field).
-    pub fn validate(&self) -> Result<(), String> {
-        let h = self.moving_obstacle_horizon_s;
-        if !(h.is_finite() && (0.0..=10.0).contains(&h)) {
-            return Err(format!(
-                "safety.moving_obstacle_horizon_s = {h} must be in [0, 10]"
-            ));
-        }
-        Ok(())
+    /// Every problem, added to `e`, each naming its field.
+    pub fn check(&self, e: &mut rgf_controller::config::FileErrors<'_>) {
+        e.range(
+            self.moving_obstacle_horizon_s,
+            (0.0, false, 10.0),
+            "safety.moving_obstacle_horizon_s",
+            "s",
+        );
     }
 }
 

@@ -96,7 +96,7 @@ fn huge_timeouts_and_gains_are_refused() {
             "controller.toml",
             "subgoal_timeout_s = 1.0",
             "subgoal_timeout_s = 1e300",
-            "loop.subgoal_timeout_s = 1e300",
+            "loop.subgoal_timeout_s: 1e300",
         ),
         (
             "controller.toml",
@@ -195,7 +195,8 @@ fn a_duplicated_urdf_joint_is_refused() {
 }
 
 #[test]
-fn a_continuous_joint_under_finite_hal_limits_is_refused() {
+fn a_continuous_arm_joint_is_refused() {
+    // The arm driver takes its position limits from the URDF: a continuous joint has none.
     let s = ScratchDeploy::new("continuous");
     s.edit(
         "dingo_kinova.urdf",
@@ -205,9 +206,8 @@ fn a_continuous_joint_under_finite_hal_limits_is_refused() {
     controller_refuses(
         &s,
         &[
-            "hal.toml",
-            "kinova.position_min/max[0]",
-            "joint_1 is continuous",
+            "dingo_kinova.urdf: joint \"joint_1\" <limit>: the joint is continuous",
+            "needs finite ones",
         ],
     );
 }
@@ -241,7 +241,7 @@ fn every_bad_planner_value_is_refused() {
         (
             "angle = [0.0, 1.5707963267948966]",
             "angle = [2.0, 1.0]",
-            "nlp.angle = [2, 1]",
+            "nlp.angle: [2, 1]",
         ),
         (
             "radius = 0.5",
@@ -263,7 +263,7 @@ fn every_bad_planner_value_is_refused() {
         (
             "ee_frame = \"tool_frame\"",
             "ee_frame = \"tool\"",
-            "nlp.ee_frame = \"tool\" is not a frame of the robot model",
+            "nlp.ee_frame: \"tool\" is not a frame of the robot model",
         ),
     ] {
         let s = ScratchDeploy::new(&format!("planner-{}", field.len()));
@@ -317,7 +317,7 @@ fn scenario_starts_out_of_range_are_refused() {
         &[
             "deadlock-2.toml",
             "robot[0]",
-            "start[0] = -8.9",
+            "robot[0].start[0]: -8.9",
             "randomize.robot_xy_m",
         ],
     );
@@ -329,7 +329,10 @@ fn scenario_starts_out_of_range_are_refused() {
             "start = [-1.6, 0.0, 0.0]",
             "start = [-1.6, 0.0, 0.0]\narm = [0.0, 3.0, 1.3, 0.0, 0.0, 0.0]",
         )],
-        &["deadlock-2.toml", "robot[0]", "arm[1] = 3", "joint_2"],
+        &[
+            "deadlock-2.toml",
+            "robot[0].arm[1]: 3 is outside joint_2's limits",
+        ],
     );
 }
 
@@ -384,8 +387,8 @@ fn every_error_in_every_file_is_printed() {
             "controller.toml: loop.rate_hz",
             "controller.toml: loop.priority",
             "robot.toml: sphere[0].radius",
-            "hal.toml: hal config field `dingo.wheel_radius_m`",
-            "hal.toml: hal config field `kinova.command_timeout_s`",
+            "hal.toml: dingo.wheel_radius_m: must be > 0",
+            "hal.toml: kinova.command_timeout_s: must be at most 2 s",
         ],
     );
     assert!(err.contains("5 error(s)"), "{err}");
@@ -423,7 +426,7 @@ fn every_error_in_every_file_is_printed() {
         &[
             "solver.time_budget_ms",
             "nlp.max_obstacles",
-            "nlp.collision_links[1].link = \"wrist\"",
+            "nlp.collision_links[1].link: \"wrist\"",
         ],
     );
     assert!(err.contains("3 error(s)"), "{err}");
@@ -461,7 +464,7 @@ fn every_error_in_every_file_is_printed() {
             "sc.toml: robot[0]",
             "controller.toml: loop.priority",
             "robot.toml: sphere[0].radius",
-            "hal.toml: hal config field `dingo.wheel_radius_m`",
+            "hal.toml: dingo.wheel_radius_m: must be > 0",
             "planner.toml: solver.max_iter",
             "--threads",
         ],

@@ -26,14 +26,26 @@ use rgf_hal::{BodyTwist, Clock, Lifecycle, Time, WallClock};
 const MARK: &str = "RGF-VCAN-RESULT";
 
 fn hal_config() -> HalConfig {
-    // The arm's acceleration limits come from robot.toml (only the base is used here).
+    // The drivers' limits come from the robot model (robot.toml and its URDF; embedded: the
+    // VM has no checkout).
     let robot = rgf_controller::config::RobotConfig::from_toml_str(
         include_str!("../../deploy/dinova/robot.toml"),
         "robot.toml",
     )
     .unwrap();
-    let arm: [f64; 6] = robot.limits.acceleration[3..9].try_into().unwrap();
-    HalConfig::from_toml_str(include_str!("../../deploy/dinova/hal.toml"), arm).unwrap()
+    let model = rgf_controller::model::Model::<9>::from_urdf_str(
+        include_str!("../../deploy/dinova/dingo_kinova.urdf"),
+        "dingo_kinova.urdf",
+        &robot,
+        "robot.toml",
+    )
+    .unwrap();
+    HalConfig::from_toml_str(
+        include_str!("../../deploy/dinova/hal.toml"),
+        "hal.toml",
+        &rgf_controller::app::model_limits(&model),
+    )
+    .unwrap()
 }
 
 /// Runs inside the VM only.

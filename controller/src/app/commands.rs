@@ -30,8 +30,10 @@ pub fn check_config(file: &std::path::Path) -> ExitCode {
 pub fn record_fault_after_exit(file: &std::path::Path) -> ExitCode {
     let loaded = match crate::rt::config::ControllerConfig::load(file) {
         Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: {e}");
+        Err(errors) => {
+            for e in &errors {
+                eprintln!("error: {e}");
+            }
             return ExitCode::from(2);
         }
     };

@@ -8,12 +8,13 @@ pub mod commands;
 mod drive;
 pub mod run;
 
+use crate::config::{ConfigError, ConfigErrors, FileErrors, RobotConfig};
 use crate::fabrics::Fabric;
 use crate::model::Model;
 use crate::rt::config::{ControllerConfig, LoadedConfig, LoopConfig};
 use crate::rt::input::InputLimits;
 use crate::rt::{CommandLimits, Controller};
-use rgf_hal::config::HalConfig;
+use rgf_hal::config::{HalConfig, ModelLimits};
 use std::path::Path;
 
 /// Everything a controller process needs, validated.
@@ -31,46 +32,44 @@ impl Setup {
     /// Loads `controller.toml` and the robot and HAL configs it names; every error in
     /// every file, each naming its file and field. An error in `controller.toml` does not
     /// hide those of the files it names (when their paths can still be read from it).
-    pub fn load(path: &Path) -> Result<Self, Vec<String>> {
-        let mut errors = Vec::new();
-        let (loaded, robot_path, hal_path) = match ControllerConfig::load_all(path) {
-            Ok((l, e)) => {
-                errors.extend(e);
+    pub fn load(path: &Path) -> Result<Self, ConfigErrors> {
+        let mut errors = ConfigErrors::new();
+        let (loaded, robot_path, hal_path) = match ControllerConfig::load_all(path, &mut errors) {
+            Ok(l) => {
                 let (r, h) = (l.robot_path.clone(), l.hal_path.clone());
                 (Some(l), r, h)
             }
-            Err((e, Some((r, h)))) => {
-                errors.push(e);
-                (None, r, h)
-            }
-            Err((e, None)) => return Err(vec![e]),
+            Err(Some((r, h))) => (None, r, h),
+            Err(None) => return Err(errors),
         };
         let model = match Model::<9>::load(&robot_path) {
             Ok(m) => Some(m),
             Err(e) => {
-                errors.push(e.to_string());
+                errors.push(e.into());
                 None
             }
         };
-        // The arm driver's acceleration limits are the model's (robot.toml is their only
-        // source); without a model, placeholder limits still let hal.toml be checked.
-        let arm_acceleration = model
-            .as_ref()
-            .map(arm_acceleration)
-            .unwrap_or([1.0; rgf_hal::ARM_DOF]);
+        // The drivers' acceleration and arm position limits are the model's (robot.toml and
+        // the URDF are their only source); without a model, placeholders still let hal.toml
+        // be checked.
+        let limits = model.as_ref().map_or(ModelLimits::unknown(), model_limits);
         let hal_file = hal_path.display().to_string();
-        let hal = match HalConfig::load_all(&hal_path, arm_acceleration) {
+        let hal = match HalConfig::load(&hal_path, &limits) {
             Ok(h) => Some(h),
             Err(es) => {
-                errors.extend(es.iter().map(|e| format!("{hal_file}: {e}")));
+                errors.append(es);
                 None
             }
         };
-        if let (Some(m), Some(h)) = (&model, &hal) {
-            errors.extend(cross_check(m, h, &hal_file));
+        if let Some(m) = &model {
+            let files = ModelFiles::of(&robot_path);
+            model_fits_drivers(m, &files, &mut errors);
+            if let Some(h) = &hal {
+                cross_check(m, h, &files, &mut errors.file(&hal_file));
+            }
         }
         if let (Some(l), Some(h)) = (&loaded, &hal) {
-            errors.extend(rate_fits_driver_timeouts(l, h, &path.display().to_string()));
+            rate_fits_driver_timeouts(l, h, &mut errors.file(path.display().to_string()));
         }
         match (loaded, model, hal) {
             (Some(loaded), Some(model), Some(hal)) if errors.is_empty() => {
@@ -175,9 +174,37 @@ impl Setup {
     }
 }
 
-/// The arm joints' acceleration limits of the model (DoF 3..9, joint_1..joint_6), rad/s².
-pub fn arm_acceleration(m: &Model<9>) -> [f64; rgf_hal::ARM_DOF] {
-    core::array::from_fn(|i| m.acceleration_limit()[3 + i])
+/// What the drivers take from the model: the base's and the arm's acceleration limits
+/// (robot.toml, DoF 0..3 and 3..9) and the arm joints' position limits (the URDF's).
+pub fn model_limits(m: &Model<9>) -> ModelLimits {
+    let a = m.acceleration_limit();
+    ModelLimits {
+        base_acceleration: core::array::from_fn(|i| a[i]),
+        arm_acceleration: core::array::from_fn(|i| a[3 + i]),
+        arm_position_min: core::array::from_fn(|i| m.lower()[3 + i]),
+        arm_position_max: core::array::from_fn(|i| m.upper()[3 + i]),
+    }
+}
+
+/// The robot model's two files, for errors about values that come from them.
+struct ModelFiles {
+    /// robot.toml.
+    robot: String,
+    /// The URDF it names.
+    urdf: String,
+}
+
+impl ModelFiles {
+    fn of(robot: &Path) -> Self {
+        let urdf = RobotConfig::load(robot)
+            .map(|c| robot.parent().unwrap_or(Path::new(".")).join(c.model.urdf))
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|_| "the URDF".into());
+        Self {
+            robot: robot.display().to_string(),
+            urdf,
+        }
+    }
 }
 
 /// The model's arm joint names (DoF 3..9), as the HAL's ROS 2 driver knows them without
@@ -187,51 +214,126 @@ pub fn arm_joint_names(m: &Model<9>) -> [String; rgf_hal::ARM_DOF] {
 }
 
 /// One control period must be shorter than the drivers' command timeouts, or they stop
-/// the robot between two ticks.
-fn rate_fits_driver_timeouts(l: &LoadedConfig, h: &HalConfig, file: &str) -> Vec<String> {
+/// the robot between two ticks (`e`: controller.toml's errors).
+fn rate_fits_driver_timeouts(l: &LoadedConfig, h: &HalConfig, e: &mut FileErrors<'_>) {
     let period = 1.0 / l.config.rt.rate_hz;
-    let mut e = Vec::new();
     for (t, name) in [
         (h.dingo.command_timeout_s, "dingo.command_timeout_s"),
         (h.kinova.command_timeout_s, "kinova.command_timeout_s"),
     ] {
-        if period.is_finite() && period >= t {
-            e.push(format!(
-                "{file}: loop.rate_hz = {} gives a period of {period} s, not shorter than hal.toml's {name} = {t} s (the driver would stop between ticks)",
+        e.check(
+            !(period.is_finite() && period >= t),
+            "loop.rate_hz",
+            format!(
+                "{} gives a period of {period} s, not shorter than hal.toml's {name} = {t} s (the driver would stop between ticks)",
                 l.config.rt.rate_hz
-            ));
-        }
+            ),
+        );
     }
-    e
 }
 
-/// The HAL's own limits must not be looser than the robot model's (the model is the
-/// source of truth; the HAL may only be stricter).
-fn cross_check(m: &Model<9>, h: &HalConfig, file: &str) -> Vec<String> {
-    let mut e = Vec::new();
+/// The drivers' own velocity limits in `hal.toml` must not be looser than the robot
+/// model's, axis by axis (the model is the source of truth; the HAL may only be stricter):
+/// `kinova.max_velocity` per joint, and `dingo.max_velocity`, the base driver's body-frame
+/// limits, against the URDF's base_x, base_y, base_yaw (the frames agree at yaw 0). `e`:
+/// hal.toml's errors.
+fn cross_check(m: &Model<9>, h: &HalConfig, files: &ModelFiles, e: &mut FileErrors<'_>) {
+    let v = m.velocity_limit();
+    let urdf = &files.urdf;
+    for (k, (hal, unit)) in h
+        .dingo
+        .max_velocity
+        .iter()
+        .zip(["m/s", "m/s", "rad/s"])
+        .enumerate()
+    {
+        let name = &m.joint_names()[k];
+        e.check(
+            *hal <= v[k] + 1e-9,
+            format!("dingo.max_velocity[{k}]"),
+            format!(
+                "{hal} {unit} exceeds the URDF velocity limit {} {unit} of {name} ({urdf}): the base \
+                 driver's body-frame limit may only be stricter than the model's",
+                v[k]
+            ),
+        );
+    }
     for i in 0..6 {
         let dof = 3 + i;
         let name = &m.joint_names()[dof];
-        if !(m.lower()[dof].is_finite() && m.upper()[dof].is_finite()) {
-            e.push(format!(
-                "{file}: kinova.position_min/max[{i}] are finite but the URDF joint {name} is continuous: \
-                 the fabric would plan past the driver's limits (give the URDF joint <limit>s, type revolute)"
-            ));
-        }
-        if h.kinova.max_velocity[i] > m.velocity_limit()[dof] + 1e-9 {
-            e.push(format!(
-                "{file}: kinova.max_velocity[{i}] = {} exceeds the URDF velocity limit {} of {name}",
-                h.kinova.max_velocity[i],
-                m.velocity_limit()[dof]
-            ));
-        }
-        if h.kinova.position_min[i] < m.lower()[dof] - 1e-9
-            || h.kinova.position_max[i] > m.upper()[dof] + 1e-9
-        {
-            e.push(format!(
-                "{file}: kinova.position_min/max[{i}] are wider than the URDF limits of {name}"
-            ));
-        }
+        e.check(
+            h.kinova.max_velocity[i] <= v[dof] + 1e-9,
+            format!("kinova.max_velocity[{i}]"),
+            format!(
+                "{} exceeds the URDF velocity limit {} of {name} ({urdf})",
+                h.kinova.max_velocity[i], v[dof]
+            ),
+        );
     }
-    e
+}
+
+/// What the drivers need of the values they take from the model (errors in the model's
+/// files): the arm joints' position limits finite (the arm driver's own limits; a
+/// continuous joint has none) and within ±10 rad, the base's acceleration limits (the base
+/// driver's ramp) at most 20 m/s², rad/s².
+fn model_fits_drivers(m: &Model<9>, files: &ModelFiles, errors: &mut ConfigErrors) {
+    for i in 0..6 {
+        let dof = 3 + i;
+        let name = &m.joint_names()[dof];
+        let (lo, hi) = (m.lower()[dof], m.upper()[dof]);
+        let field = format!("joint \"{name}\" <limit>");
+        let reason = if !(lo.is_finite() && hi.is_finite()) {
+            "the joint is continuous, but the arm driver takes its position limits from the URDF \
+             and needs finite ones (give the joint <limit lower upper>, type revolute)"
+                .to_owned()
+        } else if lo.abs() > 10.0 || hi.abs() > 10.0 {
+            format!("[{lo}, {hi}] rad: the arm driver's position limits must be within ±10 rad")
+        } else {
+            continue;
+        };
+        errors.push(ConfigError::Invalid {
+            file: files.urdf.clone(),
+            field,
+            reason,
+        });
+    }
+    let a = m.acceleration_limit();
+    let mut e = errors.file(&files.robot);
+    for k in 0..3 {
+        e.check(
+            a[k] <= 20.0,
+            format!("limits.acceleration[{k}]"),
+            format!(
+                "{} is the base driver's ramp rate ({}): at most 20 m/s², rad/s²",
+                a[k],
+                m.joint_names()[k]
+            ),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn model_limits_are_the_deployed_models() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/dinova/robot.toml");
+        let m = Model::<9>::load(&p).unwrap();
+        // The HAL's fixture for its own tests is the deployed model's values.
+        assert_eq!(model_limits(&m), ModelLimits::dinova());
+        let s = Setup::load(&p.with_file_name("controller.toml")).unwrap();
+        assert_eq!(
+            s.hal.kinova.position_min.as_slice(),
+            &m.lower().as_slice()[3..]
+        );
+        assert_eq!(
+            s.hal.kinova.position_max.as_slice(),
+            &m.upper().as_slice()[3..]
+        );
+        assert_eq!(
+            s.hal.dingo.max_acceleration.as_slice(),
+            &m.acceleration_limit().as_slice()[..3]
+        );
+    }
 }

@@ -175,11 +175,13 @@ pub(super) fn mock_robot(args: &RunArgs, setup: &Setup) -> Result<Option<MockRob
     if let Some(q) = args.mock_arm {
         hal.mock.arm.initial_positions = q;
         let errors: Vec<String> = hal
-            .errors()
+            .validate("hal.toml")
+            .err()
             .into_iter()
+            .flatten()
             .filter(|e| {
-                matches!(e, rgf_hal::config::ConfigError::Invalid { field, .. }
-                    if *field == "mock.arm.initial_positions")
+                e.field()
+                    .is_some_and(|f| f.starts_with("mock.arm.initial_positions"))
             })
             .map(|e| e.to_string())
             .collect();
@@ -302,7 +304,7 @@ pub(super) fn drive_real(
     use rgf_hal::cmd_vel::CmdVelBase;
     use rgf_hal::config::BaseDriver;
     use rgf_hal::dingo::{DingoBase, DingoParams};
-    use rgf_hal::kinova::{KinovaArm, KinovaParams};
+    use rgf_hal::kinova::{CommandMode, KinovaArm, KinovaParams};
     use rgf_hal::BaseArm;
     let hal = &setup.hal;
     let (arm, arm_link) = KinovaArm::new(KinovaParams::from_config(&hal.kinova));
@@ -311,17 +313,16 @@ pub(super) fn drive_real(
     let now = move || clock.now();
     if !args.json {
         println!(
-            "arm: ros2_kortex, joint states {} → {} {}",
+            "arm: ros2_kortex, joint states {} → {:?} {}",
             arm_side.joint_state_topic,
             hal.kinova.command_mode,
-            if hal.kinova.command_mode == "velocity" {
-                &arm_side.velocity_topic
-            } else {
-                &arm_side.trajectory_topic
+            match hal.kinova.command_mode {
+                CommandMode::Velocity => &arm_side.velocity_topic,
+                CommandMode::Trajectory => &arm_side.trajectory_topic,
             }
         );
     }
-    match hal.base.driver() {
+    match hal.base.driver {
         BaseDriver::Can => {
             if !args.json {
                 println!("base: Dingo over SocketCAN {}", hal.dingo.interface);

@@ -194,7 +194,7 @@ fn main() -> ExitCode {
             let setup = match rgf_controller::app::Setup::load(&path) {
                 Ok(s) => s,
                 Err(e) => {
-                    eprintln!("error: {}", e.join("\n"));
+                    eprintln!("error: {e}");
                     return ExitCode::from(2);
                 }
             };

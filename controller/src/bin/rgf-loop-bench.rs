@@ -62,7 +62,7 @@ fn print(
 fn main() {
     let cli = Cli::parse();
     let setup = Setup::load(&cli.config).unwrap_or_else(|e| {
-        eprintln!("error: {}", e.join("\n"));
+        eprintln!("error: {e}");
         std::process::exit(2)
     });
     let rt = setup_realtime(setup.loaded.config.rt.priority, true);

@@ -501,9 +501,9 @@ fn finite<const R: usize>(v: &SVector<f64, R>) -> bool {
 }
 
 impl Fabric {
-    /// A fabric with validated parameters.
+    /// A fabric with validated parameters (the error: every bad one, one per line).
     pub fn new(params: FabricParams) -> Result<Self, String> {
-        params.validate()?;
+        params.validate().map_err(|e| e.to_string())?;
         Ok(Self { params })
     }
 

@@ -195,27 +195,19 @@ impl FabricParams {
         }
     }
 
-    /// Checks every number; returns the first bad field's name.
-    pub fn validate(&self) -> Result<(), String> {
-        match self.errors().into_iter().next() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+    /// Checks every number: every bad field, each named (as in controller.toml's
+    /// `[fabrics]`, the file being `<fabric parameters>`).
+    pub fn validate(&self) -> Result<(), crate::config::ConfigErrors> {
+        let mut all = crate::config::ConfigErrors::new();
+        self.check(&mut all.file("<fabric parameters>"));
+        all.into_result(())
     }
 
-    /// Every out-of-range parameter, each message naming its `fabrics.` key. The ranges
-    /// are physical: gains beyond them would make one 5 ms substep meaningless.
-    pub fn errors(&self) -> Vec<String> {
-        let mut e = Vec::new();
+    /// Every out-of-range parameter, added to `e`, each naming its `fabrics.` key. The
+    /// ranges are physical: gains beyond them would make one 5 ms substep meaningless.
+    pub fn check(&self, e: &mut crate::config::FileErrors<'_>) {
         let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str| {
-            let above = if lo_open { v > lo } else { v >= lo };
-            if !(v.is_finite() && above && v <= hi) {
-                let l = if lo_open { "(" } else { "[" };
-                e.push(format!(
-                    "fabrics.{name} = {} must be in {l}{lo}, {hi}]",
-                    crate::config::show_number(v)
-                ));
-            }
+            e.range(v, (lo, lo_open, hi), &format!("fabrics.{name}"), "")
         };
         range(self.base_inertia, 0.0, true, 1e3, "base_inertia");
         for (b, n) in [
@@ -262,20 +254,22 @@ impl FabricParams {
             (&self.self_collision, "self_collision"),
             (&self.limit, "limit"),
         ] {
-            if b.support.is_nan() || b.support <= 0.0 {
-                e.push(format!(
-                    "fabrics.{n}.support = {} must be > 0 (inf for unbounded)",
-                    b.support
-                ));
-            }
-            if !(0..=8).contains(&b.geometry_power) || !(0..=8).contains(&b.energy_power) {
-                e.push(format!("fabrics.{n}: powers must be in 0..=8"));
-            }
+            e.check(
+                !(b.support.is_nan() || b.support <= 0.0),
+                format!("fabrics.{n}.support"),
+                format!("{} must be > 0 (inf for unbounded)", b.support),
+            );
+            e.check(
+                (0..=8).contains(&b.geometry_power) && (0..=8).contains(&b.energy_power),
+                format!("fabrics.{n}.geometry_power/energy_power"),
+                "must be in 0..=8",
+            );
         }
-        if self.curvature_sign != 1.0 && self.curvature_sign != -1.0 {
-            e.push("fabrics.curvature_sign must be +1 or -1".into());
-        }
-        e
+        e.check(
+            self.curvature_sign == 1.0 || self.curvature_sign == -1.0,
+            "fabrics.curvature_sign",
+            "must be +1 or -1",
+        );
     }
 }
 

@@ -156,6 +156,62 @@ pub enum ModelError {
     },
 }
 
+impl From<ModelError> for ConfigError {
+    /// A model error as the configuration error of the file and field it names.
+    fn from(e: ModelError) -> Self {
+        let invalid = |file: String, field: String, reason: String| ConfigError::Invalid {
+            file,
+            field,
+            reason,
+        };
+        match e {
+            ModelError::Config(e) => e,
+            ModelError::Urdf { file, message } => ConfigError::Parse {
+                file,
+                field: None,
+                message: format!("URDF does not parse: {message}"),
+            },
+            ModelError::MissingLink { file, field, name } => {
+                invalid(file, field, format!("no link named \"{name}\" in the URDF"))
+            }
+            ModelError::MissingJoint { file, field, name } => invalid(
+                file,
+                field,
+                format!("no joint named \"{name}\" in the URDF"),
+            ),
+            ModelError::DofCount {
+                file,
+                expected,
+                found,
+            } => invalid(
+                file,
+                "model.joints".into(),
+                format!("has {found} joints, this controller is compiled for {expected} DoF"),
+            ),
+            ModelError::Invalid {
+                file,
+                field,
+                message,
+            }
+            | ModelError::Chain {
+                file,
+                field,
+                message,
+            } => invalid(file, field, message),
+            ModelError::Capacity {
+                file,
+                field,
+                found,
+                capacity,
+            } => invalid(
+                file,
+                field,
+                format!("{found} exceed the compiled capacity of {capacity}"),
+            ),
+        }
+    }
+}
+
 /// The immutable robot model with `N` degrees of freedom.
 #[derive(Debug, Clone)]
 pub struct Model<const N: usize> {

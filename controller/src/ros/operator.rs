@@ -88,11 +88,10 @@ impl std::fmt::Debug for OperatorLink {
     }
 }
 
-fn mapping(name: &str) -> ServiceMapping {
-    if name == "cyclone" {
-        ServiceMapping::Cyclone
-    } else {
-        ServiceMapping::Enhanced
+fn mapping(m: rgf_hal::config::ServiceMapping) -> ServiceMapping {
+    match m {
+        rgf_hal::config::ServiceMapping::Cyclone => ServiceMapping::Cyclone,
+        rgf_hal::config::ServiceMapping::Enhanced => ServiceMapping::Enhanced,
     }
 }
 
@@ -106,11 +105,10 @@ fn reply(ok: bool, message: impl Into<String>) -> TriggerResponse {
 impl OperatorLink {
     /// Subscribes and offers the services on `node`.
     pub fn new(node: &mut RosNode, cfg: &OperatorConfig) -> Result<Self, String> {
-        let m = mapping(&cfg.service_mapping);
-        let estop_qos = if cfg.estop_qos == "latched" {
-            qos::latched(1)
-        } else {
-            qos::sensor(1)
+        let m = mapping(cfg.service_mapping);
+        let estop_qos = match cfg.estop_qos {
+            rgf_hal::config::EstopQos::Latched => qos::latched(1),
+            rgf_hal::config::EstopQos::BestEffort => qos::sensor(1),
         };
         let trigger = |node: &mut RosNode, name: &str| {
             node.server::<TriggerRequest, TriggerResponse>(

@@ -2,7 +2,7 @@
 //! parameters. Robot geometry and joint limits are not here: they come from the robot
 //! config it names (one source of truth).
 
-use crate::config::{read_text, ConfigError};
+use crate::config::{parse_toml, parse_toml_all, read_text, ConfigError, ConfigErrors, FileErrors};
 use crate::fabrics::FabricParams;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -143,10 +143,6 @@ impl Default for RosConfig {
     }
 }
 
-/// A `controller.toml` that did not parse: its error, and the robot and HAL config paths
-/// when they could still be read from it.
-pub type Unparsed = (String, Option<(PathBuf, PathBuf)>);
-
 /// A loaded controller config with its paths resolved.
 #[derive(Debug, Clone)]
 pub struct LoadedConfig {
@@ -161,183 +157,176 @@ pub struct LoadedConfig {
 }
 
 impl ControllerConfig {
-    /// Parses TOML text; `file` names it in errors.
-    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let c = Self::parse(text, file)?;
-        match c.errors().into_iter().next() {
-            Some(message) => Err(ConfigError::Parse {
-                file: file.into(),
-                message,
-            }),
-            None => Ok(c),
-        }
+    /// Parses and checks TOML text; `file` names it in errors. Every error: the parse
+    /// errors ([`parse_toml_all`]) and every out-of-range field.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigErrors> {
+        let mut all = ConfigErrors::new();
+        let Some(c) = parse_toml_all::<Self>(text, file, &mut all) else {
+            return Err(all);
+        };
+        c.check(&mut all.file(file));
+        all.into_result(c)
     }
 
-    /// Parses TOML text without the range checks ([`ControllerConfig::errors`]).
+    /// Parses TOML text without the range checks ([`ControllerConfig::check`]).
     pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse {
-            file: file.into(),
-            message: e.to_string().trim_end().to_owned(),
-        })
+        parse_toml(text, file)
     }
 
-    /// Reads and validates a file, resolving the paths it names.
-    pub fn load(path: &Path) -> Result<LoadedConfig, ConfigError> {
+    /// Reads and checks a file, resolving the paths it names.
+    pub fn load(path: &Path) -> Result<LoadedConfig, ConfigErrors> {
         let text = read_text(path)?;
         let config = Self::from_toml_str(&text, &path.display().to_string())?;
         Ok(LoadedConfig::resolve(config, path))
     }
 
-    /// Reads a file and reports every problem at once: `Ok` with the parsed config and its
-    /// range errors (each `file: field ...`), or `Err` when it does not parse, with the
-    /// `robot` and `hal` paths when they could still be read from the TOML (so the files
-    /// they name can be checked too).
-    pub fn load_all(path: &Path) -> Result<(LoadedConfig, Vec<String>), Unparsed> {
+    /// Reads a file and adds every problem of it to `errors`: `Ok` with the parsed config
+    /// (whatever its range errors), or `Err` when it does not parse, with the `robot` and
+    /// `hal` paths when they could still be read from the TOML (so the files they name can
+    /// be checked too).
+    pub fn load_all(
+        path: &Path,
+        errors: &mut ConfigErrors,
+    ) -> Result<LoadedConfig, Option<(PathBuf, PathBuf)>> {
         let file = path.display().to_string();
-        let text = read_text(path).map_err(|e| (e.to_string(), None))?;
-        match Self::parse(&text, &file) {
-            Ok(c) => {
-                let errors = c
-                    .errors()
-                    .into_iter()
-                    .map(|e| format!("{file}: {e}"))
-                    .collect();
-                Ok((LoadedConfig::resolve(c, path), errors))
-            }
+        let text = match read_text(path) {
+            Ok(t) => t,
             Err(e) => {
+                errors.push(e);
+                return Err(None);
+            }
+        };
+        match parse_toml_all::<Self>(&text, &file, errors) {
+            Some(c) => {
+                c.check(&mut errors.file(&file));
+                Ok(LoadedConfig::resolve(c, path))
+            }
+            None => {
                 let dir = path.parent().unwrap_or(Path::new("."));
-                let named = text.parse::<toml::Table>().ok().and_then(|t| {
+                Err(text.parse::<toml::Table>().ok().and_then(|t| {
                     let robot = t.get("robot")?.as_str()?;
                     let hal = t.get("hal")?.as_str()?;
                     Some((dir.join(robot), dir.join(hal)))
-                });
-                Err((e.to_string(), named))
+                }))
             }
         }
     }
 
-    /// Checks every number; the message names the field. The first problem, if any.
-    pub fn validate(&self) -> Result<(), String> {
-        match self.errors().into_iter().next() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+    /// Every problem, each naming `file` and its field.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigErrors> {
+        let mut all = ConfigErrors::new();
+        self.check(&mut all.file(file));
+        all.into_result(())
     }
 
-    /// Every problem, each naming its field. The ranges are documented beside each key in
-    /// `deploy/dinova/controller.toml`.
-    pub fn errors(&self) -> Vec<String> {
-        let mut e = Vec::new();
-        let mut range = |v: f64, lo: f64, lo_open: bool, hi: f64, name: &str, unit: &str| {
-            crate::config::check_range(&mut e, v, (lo, lo_open, hi), name, unit)
-        };
+    /// Every problem, added to `e`, each naming its field. The ranges are documented beside
+    /// each key in `deploy/dinova/controller.toml`.
+    pub fn check(&self, e: &mut FileErrors<'_>) {
         let l = &self.rt;
-        range(l.rate_hz, 1.0, false, 1000.0, "loop.rate_hz", "Hz");
-        range(l.braking_lag_s, 0.0, false, 1.0, "loop.braking_lag_s", "s");
-        range(
+        e.range(l.rate_hz, (1.0, false, 1000.0), "loop.rate_hz", "Hz");
+        e.range(
+            l.braking_lag_s,
+            (0.0, false, 1.0),
+            "loop.braking_lag_s",
+            "s",
+        );
+        e.range(
             l.subgoal_timeout_s,
-            0.0,
-            true,
-            10.0,
+            (0.0, true, 10.0),
             "loop.subgoal_timeout_s",
             "s",
         );
-        range(
+        e.range(
             l.state_timeout_s,
-            0.0,
-            true,
-            1.0,
+            (0.0, true, 1.0),
             "loop.state_timeout_s",
             "s",
         );
-        range(
+        e.range(
             self.input.max_age_s,
-            0.0,
-            true,
-            10.0,
+            (0.0, true, 10.0),
             "input.max_age_s",
             "s",
         );
         let s = &self.supervision;
-        range(
+        e.range(
             s.panic_exit_s,
-            0.0,
-            true,
-            1.0,
+            (0.0, true, 1.0),
             "supervision.panic_exit_s",
             "s",
         );
-        range(
+        e.range(
             s.stop_grace_s,
-            0.1,
-            false,
-            30.0,
+            (0.1, false, 30.0),
             "supervision.stop_grace_s",
             "s",
         );
         let periods = l.braking_lag_s * l.rate_hz;
         let most = crate::rt::governor::HISTORY as f64;
-        if periods > most {
-            e.push(format!(
-                "loop.braking_lag_s: {} s is {periods:.0} control periods at {} Hz; the governor \
-                 models a lag of at most {most:.0} periods ({:.3} s at this rate)",
+        e.check(
+            periods.is_nan() || periods <= most,
+            "loop.braking_lag_s",
+            format!(
+                "{} s is {periods:.0} control periods at {} Hz; the governor models a lag of at \
+                 most {most:.0} periods ({:.3} s at this rate)",
                 l.braking_lag_s,
                 l.rate_hz,
                 most / l.rate_hz
-            ));
-        }
-        if !(1..=64).contains(&l.substeps) {
-            e.push(format!("loop.substeps = {} must be in 1..=64", l.substeps));
-        }
-        if !(1..=99).contains(&l.priority) {
-            e.push(format!("loop.priority = {} must be in 1..=99", l.priority));
-        }
-        if s.start_paused_after_fault && s.fault_marker.is_none() {
-            e.push(
-                "supervision.start_paused_after_fault = true needs supervision.fault_marker".into(),
-            );
-        }
-        if s.fault_marker
-            .as_ref()
-            .is_some_and(|p| p.as_os_str().is_empty())
-        {
-            e.push("supervision.fault_marker must not be empty".into());
-        }
+            ),
+        );
+        e.check(
+            (1..=64).contains(&l.substeps),
+            "loop.substeps",
+            format!("{} must be in 1..=64", l.substeps),
+        );
+        e.check(
+            (1..=99).contains(&l.priority),
+            "loop.priority",
+            format!("{} must be in 1..=99", l.priority),
+        );
+        e.check(
+            !(s.start_paused_after_fault && s.fault_marker.is_none()),
+            "supervision.start_paused_after_fault",
+            "true needs supervision.fault_marker",
+        );
+        e.check(
+            !s.fault_marker
+                .as_ref()
+                .is_some_and(|p| p.as_os_str().is_empty()),
+            "supervision.fault_marker",
+            "must not be empty",
+        );
         let i = &self.input;
         for k in 0..3 {
-            if !(i.workspace_min[k].is_finite()
-                && i.workspace_max[k].is_finite()
-                && i.workspace_min[k].abs() <= 1000.0
-                && i.workspace_max[k].abs() <= 1000.0
-                && i.workspace_min[k] < i.workspace_max[k])
-            {
-                e.push(format!(
-                    "input.workspace_min[{k}] = {} must be below input.workspace_max[{k}] = {}, both within ±1000 m",
+            e.check(
+                i.workspace_min[k].is_finite()
+                    && i.workspace_max[k].is_finite()
+                    && i.workspace_min[k].abs() <= 1000.0
+                    && i.workspace_max[k].abs() <= 1000.0
+                    && i.workspace_min[k] < i.workspace_max[k],
+                format!("input.workspace_min[{k}]"),
+                format!(
+                    "{} must be below input.workspace_max[{k}] = {}, both within ±1000 m",
                     i.workspace_min[k], i.workspace_max[k]
-                ));
-            }
+                ),
+            );
         }
-        if self.ros.namespace.is_empty()
-            || !self
-                .ros
-                .namespace
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_')
-            || self.ros.namespace.starts_with(|c: char| c.is_ascii_digit())
-        {
-            e.push(format!(
-                "ros.namespace = {:?} must be a ROS 2 name token (letters, digits, _; not starting with a digit)",
-                self.ros.namespace
-            ));
-        }
-        if self.ros.domain_id > 232 {
-            e.push(format!(
-                "ros.domain_id = {} must be in 0..=232",
-                self.ros.domain_id
-            ));
-        }
-        e.extend(self.fabrics.errors());
-        e
+        let ns = &self.ros.namespace;
+        e.check(
+            !ns.is_empty()
+                && ns.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                && !ns.starts_with(|c: char| c.is_ascii_digit()),
+            "ros.namespace",
+            format!(
+                "{ns:?} must be a ROS 2 name token (letters, digits, _; not starting with a digit)"
+            ),
+        );
+        e.check(
+            self.ros.domain_id <= 232,
+            "ros.domain_id",
+            format!("{} must be in 0..=232", self.ros.domain_id),
+        );
+        self.fabrics.check(e);
     }
 }
 

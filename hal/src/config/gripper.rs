@@ -2,7 +2,7 @@
 //! `control_msgs/action/GripperCommand` server, and the simulated one. Ranges are checked
 //! in [`HalConfig::gripper_errors`], every error at once, as for the other sections.
 
-use super::{at_most, check, pos, valid_topic, ConfigError, HalConfig};
+use super::{at_most, pos, valid_topic, FileErrors, HalConfig};
 use serde::Deserialize;
 
 /// The gripper through ros2_kortex (`gripper.driver = "kortex"`) or simulated (`"mock"`).
@@ -13,7 +13,7 @@ pub struct GripperConfig {
     /// `gen3_lite_2f_gripper_controller`); "mock": the simulated gripper of `[mock.gripper]`
     /// (e.g. a robot without its gripper). The controller builds no gripper yet (the task
     /// layer will); whatever this says, a mock robot is to get the mock gripper.
-    pub driver: String,
+    pub driver: GripperDriver,
     /// The action's name (absolute, or under the robot's namespace without a leading `/`).
     pub action: String,
     /// The finger joint in `kinova.joint_state_topic` (prefixed with `kinova.joint_prefix`),
@@ -37,25 +37,15 @@ pub struct GripperConfig {
     pub activate_timeout_s: f64,
 }
 
-/// The gripper driver choice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The gripper driver choice (`gripper.driver`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum GripperDriver {
     /// ros2_kortex's `GripperCommand` action ([`crate::gripper::KortexGripper`] + the
     /// controller's ROS 2 side).
     Kortex,
     /// The simulated gripper ([`crate::mock::gripper::MockGripper`]).
     Mock,
-}
-
-impl GripperConfig {
-    /// The validated driver choice.
-    pub fn driver(&self) -> GripperDriver {
-        if self.driver == "mock" {
-            GripperDriver::Mock
-        } else {
-            GripperDriver::Kortex
-        }
-    }
 }
 
 /// The simulated gripper: ros2_kortex's `GripperActionController` (position interface,
@@ -84,22 +74,14 @@ pub struct MockGripperConfig {
 
 impl HalConfig {
     /// Every out-of-range field of `[gripper]` and `[mock.gripper]`.
-    pub(super) fn gripper_errors(&self, e: &mut Vec<ConfigError>) {
+    pub(super) fn gripper_errors(&self, e: &mut FileErrors<'_>) {
         let g = &self.gripper;
-        check(
-            e,
-            g.driver == "kortex" || g.driver == "mock",
-            "gripper.driver",
-            "\"kortex\" or \"mock\"",
-        );
-        check(
-            e,
+        e.check(
             valid_topic(&g.action),
             "gripper.action",
             "a ROS 2 action name",
         );
-        check(
-            e,
+        e.check(
             !g.joint.is_empty()
                 && g.joint
                     .chars()
@@ -157,17 +139,15 @@ impl HalConfig {
             (m.state_period_s, "mock.gripper.state_period_s", 1.0, "s"),
         ];
         for (v, field, hi, unit) in positive.into_iter().chain(mock_positive) {
-            check(e, pos(v), field, "must be > 0");
+            e.check(pos(v), field, "must be > 0");
             at_most(e, &[v], hi, field, unit);
         }
-        check(
-            e,
+        e.check(
             m.latency_s >= 0.0 && m.latency_s < 1.0,
             "mock.gripper.latency_s",
             "0 <= latency < 1",
         );
-        check(
-            e,
+        e.check(
             (0.0..=1.0).contains(&m.initial_position),
             "mock.gripper.initial_position",
             "a stroke fraction in [0, 1]",
@@ -175,8 +155,7 @@ impl HalConfig {
         // Cross-checks, only when their inputs are valid (one bad value, one message).
         let closed_ok = pos(g.closed_position_rad) && g.closed_position_rad <= 3.2;
         if closed_ok && pos(m.goal_tolerance_rad) && pos(g.held_margin) {
-            check(
-                e,
+            e.check(
                 m.goal_tolerance_rad / g.closed_position_rad < g.held_margin,
                 "gripper.held_margin",
                 format!(
@@ -188,8 +167,7 @@ impl HalConfig {
         }
         if closed_ok && pos(g.goal_timeout_s) && pos(m.stall_timeout_s) && pos(m.speed_rad_s) {
             let stroke_s = g.closed_position_rad / m.speed_rad_s;
-            check(
-                e,
+            e.check(
                 m.stall_timeout_s + stroke_s < g.goal_timeout_s,
                 "mock.gripper.stall_timeout_s",
                 format!(
@@ -199,8 +177,7 @@ impl HalConfig {
             );
         }
         if pos(g.accept_timeout_s) && pos(g.goal_timeout_s) {
-            check(
-                e,
+            e.check(
                 g.accept_timeout_s < g.goal_timeout_s,
                 "gripper.accept_timeout_s",
                 "must be shorter than gripper.goal_timeout_s",
@@ -211,21 +188,13 @@ impl HalConfig {
 
 #[cfg(test)]
 mod tests {
-    use crate::config::tests::{deployed, robot_arm_acceleration};
-    use crate::config::{GripperDriver, HalConfig};
-
-    fn deployed_text() -> String {
-        std::fs::read_to_string(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../deploy/dinova/hal.toml"
-        ))
-        .unwrap()
-    }
+    use crate::config::tests::{deployed, deployed_text, errors_of};
+    use crate::config::{GripperDriver, HalConfig, ModelLimits};
 
     #[test]
     fn deployed_gripper_is_ros2_kortex_gen3_lite() {
         let g = deployed().gripper;
-        assert_eq!(g.driver(), GripperDriver::Kortex);
+        assert_eq!(g.driver, GripperDriver::Kortex);
         assert_eq!(g.action, "/gen3_lite_2f_gripper_controller/gripper_cmd");
         assert_eq!(g.joint, "right_finger_bottom_joint");
         assert_eq!(g.closed_position_rad, 0.81);
@@ -234,7 +203,6 @@ mod tests {
     #[test]
     fn every_gripper_error_at_once_each_named() {
         let text = deployed_text()
-            .replace("driver = \"kortex\"", "driver = \"robotiq\"")
             .replace("held_margin = 0.03", "held_margin = 0.005")
             .replace("goal_timeout_s = 5.0", "goal_timeout_s = -1.0")
             .replace("speed_rad_s = 0.6", "speed_rad_s = 0.0")
@@ -245,11 +213,11 @@ mod tests {
             );
         let p = std::env::temp_dir().join(format!("rgf-hal-gripper-{}.toml", std::process::id()));
         std::fs::write(&p, text).unwrap();
-        let errs = HalConfig::load_all(&p, robot_arm_acceleration()).unwrap_err();
+        let errs = HalConfig::load(&p, &ModelLimits::dinova()).unwrap_err();
         std::fs::remove_file(&p).unwrap();
+        let file = p.display().to_string();
         let all: Vec<String> = errs.iter().map(|e| e.to_string()).collect();
         for field in [
-            "gripper.driver",
             "gripper.action",
             "gripper.held_margin",
             "gripper.goal_timeout_s",
@@ -257,29 +225,28 @@ mod tests {
             "mock.gripper.initial_position",
         ] {
             assert!(
-                all.iter().any(|m| m.contains(&format!("`{field}`"))),
+                all.iter()
+                    .any(|m| m.starts_with(&format!("{file}: {field}: "))),
                 "{field} missing from {all:#?}"
             );
         }
         // One bad value, one message (no cross-check on top of a range error).
         assert_eq!(
             all.iter()
-                .filter(|m| m.contains("`gripper.goal_timeout_s`"))
+                .filter(|m| m.contains(" gripper.goal_timeout_s: "))
                 .count(),
             1,
             "{all:#?}"
         );
         let text =
             deployed_text().replace("closed_position_rad = 0.81", "closed_position_rad = 7.0");
-        let e = HalConfig::from_toml_str(&text, robot_arm_acceleration()).unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("`gripper.closed_position_rad`: must be at most 3.2"),
-            "{e}"
+        assert_eq!(
+            errors_of(&text),
+            ["hal.toml: gripper.closed_position_rad: must be at most 3.2 rad"]
         );
         // A missing section is refused by name.
         let text = deployed_text().replace("[mock.gripper]", "[mock.grabber]");
-        let e = HalConfig::from_toml_str(&text, robot_arm_acceleration()).unwrap_err();
-        assert!(e.to_string().contains("grabber"), "{e}");
+        let e = errors_of(&text);
+        assert!(e[0].contains("grabber"), "{e:?}");
     }
 }

@@ -12,7 +12,7 @@
 //!   `estop_topic`, which the operator's e-stop node (or a bridge from the MCU) must
 //!   publish. Turn the heartbeat on so that a dead e-stop publisher stops the robot too.
 
-use super::{check, valid_topic, ConfigError};
+use super::{valid_topic, FileErrors};
 use serde::Deserialize;
 
 /// `[operator]`.
@@ -24,7 +24,7 @@ pub struct OperatorConfig {
     /// The e-stop subscription's QoS: `"latched"` (reliable, transient-local: the last
     /// value on joining, Clearpath's latched convention) or `"best_effort"` (volatile,
     /// best effort: matches any publisher, no last value on joining).
-    pub estop_qos: String,
+    pub estop_qos: EstopQos,
     /// Any `std_msgs/Header` message here is a heartbeat of the operator station.
     pub heartbeat_topic: String,
     /// No heartbeat for this long (s) → stop. 0 = off; else (0, 10].
@@ -43,12 +43,32 @@ pub struct OperatorConfig {
     pub reset_service: String,
     /// The RPC-over-DDS mapping of the services: `"enhanced"` (rmw_fastrtps) or
     /// `"cyclone"` (rmw_cyclonedds).
-    pub service_mapping: String,
+    pub service_mapping: ServiceMapping,
+}
+
+/// The e-stop subscription's QoS (`operator.estop_qos`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstopQos {
+    /// `"latched"`: reliable, transient-local (the last value on joining).
+    Latched,
+    /// `"best_effort"`: volatile, best effort (matches any publisher).
+    BestEffort,
+}
+
+/// The RPC-over-DDS mapping of the services (`operator.service_mapping`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ServiceMapping {
+    /// `"enhanced"`: rmw_fastrtps' request/reply mapping.
+    Enhanced,
+    /// `"cyclone"`: rmw_cyclonedds' mapping.
+    Cyclone,
 }
 
 impl OperatorConfig {
     /// Every out-of-range field, appended to `e`.
-    pub fn check(&self, e: &mut Vec<ConfigError>) {
+    pub fn check(&self, e: &mut FileErrors<'_>) {
         let topics = [
             ("operator.estop_topic", &self.estop_topic, false),
             ("operator.heartbeat_topic", &self.heartbeat_topic, false),
@@ -59,8 +79,7 @@ impl OperatorConfig {
             ("operator.reset_service", &self.reset_service, false),
         ];
         for (field, name, may_be_empty) in topics {
-            check(
-                e,
+            e.check(
                 valid_topic(name) || (may_be_empty && name.is_empty()),
                 field,
                 if may_be_empty {
@@ -70,24 +89,11 @@ impl OperatorConfig {
                 },
             );
         }
-        check(
-            e,
-            self.estop_qos == "latched" || self.estop_qos == "best_effort",
-            "operator.estop_qos",
-            "\"latched\" or \"best_effort\"",
-        );
         let t = self.heartbeat_timeout_s;
-        check(
-            e,
+        e.check(
             t == 0.0 || (t.is_finite() && t > 0.0 && t <= 10.0),
             "operator.heartbeat_timeout_s",
             "0 (off) or in (0, 10] s",
-        );
-        check(
-            e,
-            self.service_mapping == "enhanced" || self.service_mapping == "cyclone",
-            "operator.service_mapping",
-            "\"enhanced\" or \"cyclone\"",
         );
     }
 

@@ -90,14 +90,14 @@ impl MockRobot {
 
 #[cfg(test)]
 mod tests {
-    use crate::config::HalConfig;
+    use crate::config::{HalConfig, ModelLimits};
     use crate::mock::MockRobot;
     use crate::{Clock, Lifecycle, Robot, SimClock};
     use std::time::Duration;
 
     fn robot(noisy: bool) -> MockRobot {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/hal.toml");
-        let mut cfg = HalConfig::from_file(path, [0.86, 0.43, 0.34, 0.86, 8.6, 8.6]).unwrap();
+        let mut cfg = HalConfig::load(path, &ModelLimits::dinova()).unwrap();
         if !noisy {
             cfg.mock.base.speed_noise_rpm = 0.0;
             cfg.mock.arm.position_noise_rad = 0.0;

@@ -13,6 +13,7 @@
 
 use clap::Parser;
 use rgf_controller::app::Setup;
+use rgf_controller::config::ConfigErrors;
 use rgf_controller::proxies::proxy_spheres;
 use rgf_planner::sim::{batch, dds, plot, record, run, Method, RunResult, Scenario, SimConfig};
 use std::path::PathBuf;
@@ -81,50 +82,40 @@ enum Transport {
 
 /// Every error of the scenario, the controller setup, the planner config and the
 /// arguments, each naming its file and field (or flag); the loaded pieces when none.
-fn load(a: &Args) -> Result<(Scenario, Setup, rgf_planner::config::NodeConfig), Vec<String>> {
-    let mut errors = Vec::new();
-    let scenario = Scenario::load_all(&a.scenario)
-        .map_err(|e| errors.extend(e))
+fn load(a: &Args) -> Result<(Scenario, Setup, rgf_planner::config::NodeConfig), ConfigErrors> {
+    let mut errors = ConfigErrors::new();
+    let scenario = Scenario::load(&a.scenario)
+        .map_err(|e| errors.append(e))
         .ok();
-    let setup = Setup::load(&a.config).map_err(|e| errors.extend(e)).ok();
-    let planner = rgf_planner::config::NodeConfig::load_all(&a.planner_config)
-        .map_err(|e| errors.extend(e))
+    let setup = Setup::load(&a.config).map_err(|e| errors.append(e)).ok();
+    let planner = rgf_planner::config::NodeConfig::load(&a.planner_config)
+        .map_err(|e| errors.append(e))
         .ok();
     if let (Some(s), Some(setup)) = (&scenario, &setup) {
-        let file = a.scenario.display();
-        errors.extend(
-            s.model_errors(&setup.model)
-                .into_iter()
-                .map(|m| format!("{file}: {m}")),
+        s.check_model(
+            &setup.model,
+            &mut errors.file(a.scenario.display().to_string()),
         );
     }
-    if !(1..=64).contains(&a.threads) {
-        errors.push(format!("--threads = {} must be in 1..=64", a.threads));
-    }
-    if a.batch == Some(0) {
-        errors.push("--batch = 0: at least one run".into());
-    }
-    if !(a.startup_timeout_s.is_finite() && (1.0..=600.0).contains(&a.startup_timeout_s)) {
-        errors.push(format!(
-            "--startup-timeout-s = {} must be in [1, 600] s",
-            a.startup_timeout_s
-        ));
-    }
-    if a.transport == Transport::Dds && a.mode == Method::RgfWaypoints {
-        errors.push("--mode rgf-waypoints has no deployed node: not with --transport dds".into());
-    }
+    let mut flags = errors.file("command line");
+    flags.check(
+        (1..=64).contains(&a.threads),
+        "--threads",
+        format!("{} must be in 1..=64", a.threads),
+    );
+    flags.check(a.batch != Some(0), "--batch", "0: at least one run");
+    flags.check(
+        a.startup_timeout_s.is_finite() && (1.0..=600.0).contains(&a.startup_timeout_s),
+        "--startup-timeout-s",
+        format!("{} must be in [1, 600] s", a.startup_timeout_s),
+    );
+    flags.check(
+        !(a.transport == Transport::Dds && a.mode == Method::RgfWaypoints),
+        "--mode",
+        "rgf-waypoints has no deployed node: not with --transport dds",
+    );
     match (scenario, setup, planner) {
-        (Some(s), Some(setup), Some(p)) if errors.is_empty() => {
-            let mut s = s;
-            if s.name.is_empty() {
-                s.name = a
-                    .scenario
-                    .file_stem()
-                    .map(|x| x.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-            }
-            Ok((s, setup, p))
-        }
+        (Some(s), Some(setup), Some(p)) if errors.is_empty() => Ok((s, setup, p)),
         _ => Err(errors),
     }
 }

@@ -10,6 +10,7 @@
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rgf_controller::config::{parse_toml_all, read_text, ConfigErrors, FileErrors};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -240,27 +241,16 @@ pub struct SphereSpec {
     pub radius: f64,
 }
 
-/// A scenario error naming the file and the field.
-#[derive(Debug, thiserror::Error)]
-#[error("{file}: {msg}")]
-pub struct ScenarioError {
-    file: String,
-    msg: String,
-}
-
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
 impl Scenario {
-    /// Reads, parses and validates a file.
-    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: file.clone(),
-            msg: e.to_string(),
-        })?;
-        let mut s = Self::from_toml_str(&text, &file)?;
+    /// Reads, parses and checks a file: every error, each naming the file and the field
+    /// (a file that does not parse gives its one parse error).
+    pub fn load(path: &Path) -> Result<Self, ConfigErrors> {
+        let text = read_text(path)?;
+        let mut s = Self::from_toml_str(&text, &path.display().to_string())?;
         if s.name.is_empty() {
             s.name = path
                 .file_stem()
@@ -270,57 +260,31 @@ impl Scenario {
         Ok(s)
     }
 
-    /// Reads and parses a file and reports every problem at once (each `file: field ...`);
-    /// a file that does not parse gives its one parse error.
-    pub fn load_all(path: &Path) -> Result<Self, Vec<String>> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| vec![format!("{file}: {e}")])?;
-        let s: Self = toml::from_str(&text)
-            .map_err(|e| vec![format!("{file}: {}", e.to_string().trim_end())])?;
-        let errors: Vec<String> = s
-            .errors()
-            .into_iter()
-            .map(|m| format!("{file}: {m}"))
-            .collect();
-        if errors.is_empty() {
-            Ok(s)
-        } else {
-            Err(errors)
-        }
+    /// Parses and checks TOML text; `file` names it in errors (see [`Scenario::load`]).
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigErrors> {
+        let mut all = ConfigErrors::new();
+        let Some(s) = parse_toml_all::<Self>(text, file, &mut all) else {
+            return Err(all);
+        };
+        s.check(&mut all.file(file));
+        all.into_result(s)
     }
 
-    /// Parses and validates TOML text; `file` names it in errors.
-    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
-        let s: Self = toml::from_str(text).map_err(|e| ScenarioError {
-            file: file.into(),
-            msg: e.to_string().trim_end().to_owned(),
-        })?;
-        if let Some(msg) = s.errors().into_iter().next() {
-            return Err(ScenarioError {
-                file: file.into(),
-                msg,
-            });
-        }
-        Ok(s)
+    /// Every problem, each naming `file` and its field.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigErrors> {
+        let mut all = ConfigErrors::new();
+        self.check(&mut all.file(file));
+        all.into_result(())
     }
 
-    /// Checks every value; the message names the field. The first problem, if any.
-    pub fn validate(&self) -> Result<(), String> {
-        match self.errors().into_iter().next() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
-    }
-
-    /// Every problem, each naming its field.
-    pub fn errors(&self) -> Vec<String> {
-        let mut e = Vec::new();
-        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
-            e.push(format!(
-                "duration_s = {} must be in (0, 3600]",
-                self.duration_s
-            ));
-        }
+    /// Every problem, added to `e`, each naming its field (one message per item: an item's
+    /// later checks are skipped once one failed).
+    pub fn check(&self, e: &mut FileErrors<'_>) {
+        e.check(
+            self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0,
+            "duration_s",
+            format!("{} must be in (0, 3600]", self.duration_s),
+        );
         let su = &self.success;
         for (v, n) in [
             (su.position_tolerance_m, "success.position_tolerance_m"),
@@ -328,14 +292,17 @@ impl Scenario {
             (su.stall_s, "success.stall_s"),
             (su.stall_speed_mps, "success.stall_speed_mps"),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                e.push(format!("{n} = {v} must be finite and > 0"));
-                continue;
-            }
+            e.check(
+                v.is_finite() && v > 0.0,
+                n,
+                format!("{v} must be finite and > 0"),
+            );
         }
-        if !(su.hold_s.is_finite() && su.hold_s >= 0.0) {
-            e.push(format!("success.hold_s = {} must be >= 0", su.hold_s));
-        }
+        e.check(
+            su.hold_s.is_finite() && su.hold_s >= 0.0,
+            "success.hold_s",
+            format!("{} must be >= 0", su.hold_s),
+        );
         let r = &self.randomize;
         for (v, n) in [
             (r.robot_xy_m, "randomize.robot_xy_m"),
@@ -345,175 +312,194 @@ impl Scenario {
             (r.person_speed_frac, "randomize.person_speed_frac"),
             (r.person_delay_s, "randomize.person_delay_s"),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                e.push(format!("{n} = {v} must be finite and >= 0"));
-                continue;
-            }
+            e.check(
+                v.is_finite() && v >= 0.0,
+                n,
+                format!("{v} must be finite and >= 0"),
+            );
         }
-        if r.person_speed_frac >= 1.0 {
-            e.push("randomize.person_speed_frac must be < 1".into());
-        }
-        if self.robots.is_empty() {
-            e.push("at least one [[robot]] is required".into());
-        }
-        if self.robots.len() > 8 {
-            e.push(format!(
+        e.check(
+            r.person_speed_frac.is_nan() || r.person_speed_frac < 1.0,
+            "randomize.person_speed_frac",
+            "must be < 1",
+        );
+        e.check(
+            !self.robots.is_empty(),
+            "robot",
+            "at least one [[robot]] is required",
+        );
+        e.check(
+            self.robots.len() <= 8,
+            "robot",
+            format!(
                 "at most 8 robots are supported, found {}",
                 self.robots.len()
-            ));
-        }
+            ),
+        );
         for (i, o) in self.objects.iter().enumerate() {
-            let f = |m: &str| format!("object[{i}] ({}): {m}", o.name);
-            if o.name.is_empty() {
-                e.push(format!("object[{i}].name must not be empty"));
-                continue;
-            }
-            if self.objects[..i].iter().any(|p| p.name == o.name) {
-                e.push(f("duplicate name"));
-                continue;
-            }
-            if !finite(&o.position) || !finite(&o.approach) || !finite(&o.free_axis) {
-                e.push(f("non-finite number"));
-                continue;
-            }
-            let a = Vector3::from(o.approach);
-            let x = Vector3::from(o.free_axis);
-            if a.norm() < 1e-9 || x.norm() < 1e-9 {
-                e.push(f("`approach` and `free_axis` must be non-zero"));
-                continue;
-            }
-            if (a.normalize().dot(&x.normalize())).abs() > 1e-3 {
-                e.push(f("`approach` and `free_axis` must be perpendicular"));
-                continue;
-            }
+            let at = |k: &str| format!("object[{i}].{k}");
+            let named = |m: &str| format!("{m} (object {:?})", o.name);
             let [a0, a1] = o.angle;
-            if !(finite(&o.angle) && 0.0 <= a0 && a0 <= a1 && a1 <= std::f64::consts::PI) {
-                e.push(f(&format!(
-                    "`angle` = [{a0}, {a1}]: need 0 <= min <= max <= pi"
-                )));
-                continue;
+            let (a, x) = (Vector3::from(o.approach), Vector3::from(o.free_axis));
+            let failed = if o.name.is_empty() {
+                Some((at("name"), "must not be empty".to_owned()))
+            } else if self.objects[..i].iter().any(|p| p.name == o.name) {
+                Some((at("name"), named("duplicate name")))
+            } else if !finite(&o.position) || !finite(&o.approach) || !finite(&o.free_axis) {
+                Some((format!("object[{i}]"), named("non-finite number")))
+            } else if a.norm() < 1e-9 || x.norm() < 1e-9 {
+                Some((
+                    at("approach/free_axis"),
+                    named("`approach` and `free_axis` must be non-zero"),
+                ))
+            } else if (a.normalize().dot(&x.normalize())).abs() > 1e-3 {
+                Some((
+                    at("approach/free_axis"),
+                    named("`approach` and `free_axis` must be perpendicular"),
+                ))
+            } else if !(finite(&o.angle) && 0.0 <= a0 && a0 <= a1 && a1 <= std::f64::consts::PI) {
+                Some((
+                    at("angle"),
+                    named(&format!("[{a0}, {a1}]: need 0 <= min <= max <= pi")),
+                ))
+            } else {
+                None
+            };
+            if let Some((field, reason)) = failed {
+                e.invalid(field, reason);
             }
         }
         for (i, rb) in self.robots.iter().enumerate() {
-            let f = |m: &str| format!("robot[{i}] ({}): {m}", rb.namespace);
-            if rb.namespace.is_empty()
+            let at = |k: &str| format!("robot[{i}].{k}");
+            let named = |m: &str| format!("{m} (robot {})", rb.namespace);
+            let failed = if rb.namespace.is_empty()
                 || !rb
                     .namespace
                     .chars()
                     .all(|c| c.is_ascii_alphanumeric() || c == '_')
             {
-                e.push(format!(
-                    "robot[{i}].namespace = {:?} must be a non-empty ROS name ([A-Za-z0-9_])",
-                    rb.namespace
-                ));
-                continue;
-            }
-            if self.robots[..i].iter().any(|p| p.namespace == rb.namespace) {
-                e.push(f("duplicate namespace"));
-                continue;
-            }
-            if !finite(&rb.start) || rb.arm.is_some_and(|a| !finite(&a)) {
-                e.push(f("non-finite number"));
-                continue;
-            }
-            if rb.start[0].abs() > 9.0 || rb.start[1].abs() > 9.0 {
-                e.push(f("`start` must be within ±9 m (the base joints' range)"));
-                continue;
-            }
-            if !self.objects.iter().any(|o| o.name == rb.object) {
-                e.push(f(&format!(
-                    "`object` = {:?} names no [[object]]",
-                    rb.object
-                )));
-                continue;
+                Some((
+                    at("namespace"),
+                    format!(
+                        "{:?} must be a non-empty ROS name ([A-Za-z0-9_])",
+                        rb.namespace
+                    ),
+                ))
+            } else if self.robots[..i].iter().any(|p| p.namespace == rb.namespace) {
+                Some((at("namespace"), named("duplicate namespace")))
+            } else if !finite(&rb.start) || rb.arm.is_some_and(|a| !finite(&a)) {
+                Some((format!("robot[{i}]"), named("non-finite number")))
+            } else if rb.start[0].abs() > 9.0 || rb.start[1].abs() > 9.0 {
+                Some((
+                    at("start"),
+                    named("must be within ±9 m (the base joints' range)"),
+                ))
+            } else if !self.objects.iter().any(|o| o.name == rb.object) {
+                Some((
+                    at("object"),
+                    named(&format!("{:?} names no [[object]]", rb.object)),
+                ))
+            } else {
+                None
+            };
+            if let Some((field, reason)) = failed {
+                e.invalid(field, reason);
             }
         }
         for (i, t) in self.tables.iter().enumerate() {
             if !(finite(&t.center) && finite(&t.size) && t.height.is_finite() && t.yaw.is_finite())
             {
-                e.push(format!("table[{i}]: non-finite number"));
-                continue;
-            }
-            if !(t.size[0] > 0.0 && t.size[1] > 0.0 && t.height > 0.0) {
-                e.push(format!("table[{i}]: `size` and `height` must be > 0"));
-                continue;
+                e.invalid(format!("table[{i}]"), "non-finite number");
+            } else if !(t.size[0] > 0.0 && t.size[1] > 0.0 && t.height > 0.0) {
+                e.invalid(
+                    format!("table[{i}].size/height"),
+                    "`size` and `height` must be > 0",
+                );
             }
         }
         for (i, p) in self.people.iter().enumerate() {
             if p.path.len() < 2 {
-                e.push(format!("person[{i}].path: at least two waypoints"));
+                e.invalid(format!("person[{i}].path"), "at least two waypoints");
                 continue;
             }
             if p.path.iter().any(|w| !finite(w)) {
-                e.push(format!("person[{i}].path: non-finite number"));
+                e.invalid(format!("person[{i}].path"), "non-finite number");
                 continue;
             }
+            let before = e.count();
             for (v, n) in [
                 (p.speed_mps, "speed_mps"),
                 (p.radius, "radius"),
                 (p.height, "height"),
             ] {
-                if !(v.is_finite() && v > 0.0) {
-                    e.push(format!("person[{i}].{n} = {v} must be finite and > 0"));
-                    continue;
-                }
+                e.check(
+                    v.is_finite() && v > 0.0,
+                    format!("person[{i}].{n}"),
+                    format!("{v} must be finite and > 0"),
+                );
+            }
+            if e.count() > before {
+                continue;
             }
             if p.height < 2.0 * p.radius {
-                e.push(format!("person[{i}]: height must be >= 2 radius"));
+                e.invalid(format!("person[{i}].height"), "must be >= 2 radius");
                 continue;
             }
             for (v, n) in [(p.laps, "laps"), (p.start_delay_s, "start_delay_s")] {
-                if !(v.is_finite() && v >= 0.0) {
-                    e.push(format!("person[{i}].{n} = {v} must be finite and >= 0"));
-                    continue;
-                }
+                e.check(
+                    v.is_finite() && v >= 0.0,
+                    format!("person[{i}].{n}"),
+                    format!("{v} must be finite and >= 0"),
+                );
             }
         }
         for (i, s) in self.spheres.iter().enumerate() {
-            if !(finite(&s.center) && s.radius.is_finite() && s.radius > 0.0) {
-                e.push(format!("sphere[{i}]: centre must be finite and radius > 0"));
-                continue;
-            }
+            e.check(
+                finite(&s.center) && s.radius.is_finite() && s.radius > 0.0,
+                format!("sphere[{i}]"),
+                "centre must be finite and radius > 0",
+            );
         }
-        e
     }
 
-    /// What the robot model says about this scenario: every robot's `arm` inside the arm
-    /// joints' limits, and every start (with `[randomize] robot_xy_m`) inside the base
-    /// joints' limits. Field names as in the scenario file.
-    pub fn model_errors(&self, model: &rgf_controller::model::Model<9>) -> Vec<String> {
-        let mut e = Vec::new();
+    /// What the robot model says about this scenario, added to `e`: every robot's `arm`
+    /// inside the arm joints' limits, and every start (with `[randomize] robot_xy_m`) inside
+    /// the base joints' limits. Field names as in the scenario file.
+    pub fn check_model(&self, model: &rgf_controller::model::Model<9>, e: &mut FileErrors<'_>) {
         let (lo, hi) = (model.lower(), model.upper());
         let r = self.randomize.robot_xy_m;
         for (i, rb) in self.robots.iter().enumerate() {
             for k in 0..2 {
                 let x = rb.start[k];
-                if x.is_finite() && (x - r < lo[k] || x + r > hi[k]) {
-                    e.push(format!(
-                        "robot[{i}] ({}): start[{k}] = {x} ± randomize.robot_xy_m {r} leaves the base joint {}'s range [{}, {}] m",
-                        rb.namespace,
+                e.check(
+                    !(x.is_finite() && (x - r < lo[k] || x + r > hi[k])),
+                    format!("robot[{i}].start[{k}]"),
+                    format!(
+                        "{x} ± randomize.robot_xy_m {r} leaves the base joint {}'s range [{}, {}] m (robot {})",
                         model.joint_names()[k],
                         lo[k],
-                        hi[k]
-                    ));
-                }
+                        hi[k],
+                        rb.namespace,
+                    ),
+                );
             }
             if let Some(arm) = rb.arm {
                 for (j, q) in arm.iter().enumerate() {
                     let d = 3 + j;
-                    if q.is_finite() && (*q < lo[d] || *q > hi[d]) {
-                        e.push(format!(
-                            "robot[{i}] ({}): arm[{j}] = {q} is outside {}'s limits [{}, {}] rad",
-                            rb.namespace,
+                    e.check(
+                        !(q.is_finite() && (*q < lo[d] || *q > hi[d])),
+                        format!("robot[{i}].arm[{j}]"),
+                        format!(
+                            "{q} is outside {}'s limits [{}, {}] rad (robot {})",
                             model.joint_names()[d],
                             lo[d],
-                            hi[d]
-                        ));
-                    }
+                            hi[d],
+                            rb.namespace,
+                        ),
+                    );
                 }
             }
         }
-        e
     }
 
     /// One seeded variation (every `[randomize]` range drawn from `seed`).
