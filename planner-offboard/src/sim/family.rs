@@ -19,6 +19,7 @@ use super::witness;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rgf_controller::model::Model;
+use rgf_hal::config::FileErrors;
 use serde::Deserialize;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -102,41 +103,40 @@ fn d_gap() -> [f64; 2] {
     [0.2, 0.5]
 }
 
-fn range_errors(e: &mut Vec<String>, name: &str, r: [f64; 2], lo: f64, hi: f64) {
-    if !(r[0].is_finite() && r[1].is_finite() && lo <= r[0] && r[0] <= r[1] && r[1] <= hi) {
-        e.push(format!(
-            "family.{name} = [{}, {}]: need {lo} <= min <= max <= {hi}",
-            r[0], r[1]
-        ));
-    }
+fn check_range(e: &mut FileErrors<'_>, name: &str, r: [f64; 2], lo: f64, hi: f64) {
+    e.check(
+        r[0].is_finite() && r[1].is_finite() && lo <= r[0] && r[0] <= r[1] && r[1] <= hi,
+        format!("family.{name}"),
+        format!("[{}, {}]: need {lo} <= min <= max <= {hi}", r[0], r[1]),
+    );
 }
 
 impl FamilySpec {
-    /// Every problem, each naming its field (`family.<key>`).
-    pub fn errors(&self) -> Vec<String> {
-        let mut e = Vec::new();
+    /// Every problem, added to `e`, each naming its field (`family.<key>`).
+    pub fn check(&self, e: &mut FileErrors<'_>) {
         let [n0, n1] = self.robots;
-        if !(1 <= n0 && n0 <= n1 && n1 <= 4) {
-            e.push(format!(
-                "family.robots = [{n0}, {n1}]: need 1 <= min <= max <= 4"
-            ));
-        }
-        range_errors(&mut e, "table_length_m", self.table_length_m, 0.6, 4.0);
-        range_errors(&mut e, "table_depth_m", self.table_depth_m, 0.4, 1.5);
-        range_errors(&mut e, "table_height_m", self.table_height_m, 0.2, 0.9);
-        range_errors(&mut e, "robot_spacing_m", self.robot_spacing_m, 0.6, 4.0);
-        range_errors(&mut e, "robot_standoff_m", self.robot_standoff_m, 0.5, 3.0);
-        range_errors(&mut e, "robot_heading_rad", self.robot_heading_rad, -PI, PI);
+        e.check(
+            1 <= n0 && n0 <= n1 && n1 <= 4,
+            "family.robots",
+            format!("[{n0}, {n1}]: need 1 <= min <= max <= 4"),
+        );
+        check_range(e, "table_length_m", self.table_length_m, 0.6, 4.0);
+        check_range(e, "table_depth_m", self.table_depth_m, 0.4, 1.5);
+        check_range(e, "table_height_m", self.table_height_m, 0.2, 0.9);
+        check_range(e, "robot_spacing_m", self.robot_spacing_m, 0.6, 4.0);
+        check_range(e, "robot_standoff_m", self.robot_standoff_m, 0.5, 3.0);
+        check_range(e, "robot_heading_rad", self.robot_heading_rad, -PI, PI);
         let depth = self.table_depth_m[0];
-        range_errors(&mut e, "object_inset_m", self.object_inset_m, 0.02, depth);
-        range_errors(&mut e, "object_lateral_m", self.object_lateral_m, -1.0, 1.0);
-        range_errors(&mut e, "object_height_m", self.object_height_m, 0.02, 0.4);
-        range_errors(&mut e, "object_angle", self.object_angle, 0.0, PI);
-        range_errors(&mut e, "person_gap_m", self.person_gap_m, 0.05, 2.0);
-        if self.candidate_sides.is_empty() {
-            e.push("family.candidate_sides must name at least one side".into());
-        }
-        e
+        check_range(e, "object_inset_m", self.object_inset_m, 0.02, depth);
+        check_range(e, "object_lateral_m", self.object_lateral_m, -1.0, 1.0);
+        check_range(e, "object_height_m", self.object_height_m, 0.02, 0.4);
+        check_range(e, "object_angle", self.object_angle, 0.0, PI);
+        check_range(e, "person_gap_m", self.person_gap_m, 0.05, 2.0);
+        e.check(
+            !self.candidate_sides.is_empty(),
+            "family.candidate_sides",
+            "must name at least one side",
+        );
     }
 
     /// One layout drawn from `rng` as a fixed scenario (with `base`'s name, duration and
@@ -232,7 +232,7 @@ impl FamilySpec {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xFA31_17D2_A3E5);
         for _ in 0..MAX_DRAWS {
             let fixed = self.layout(base, &mut rng);
-            if !fixed.errors().is_empty() {
+            if fixed.validate("(drawn layout)").is_err() {
                 continue;
             }
             let mut scene = fixed.instantiate(seed);
