@@ -134,7 +134,8 @@ fn main() -> ExitCode {
     };
     if a.check {
         // A family is checked by drawing the layout of --seed (witnesses and all).
-        let scene = match scenario.scene(&setup.model, a.seed) {
+        let scene = match scenario.scene(&setup.model, setup.hal.mock.arm.initial_positions, a.seed)
+        {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("rgf-sim: error: {}: {e}", a.scenario.display());
@@ -201,7 +202,8 @@ fn in_process(
         }
         None => {
             let proxies = proxy_spheres(&setup.model);
-            let scene = scenario.scene(&setup.model, a.seed)?;
+            let scene =
+                scenario.scene(&setup.model, setup.hal.mock.arm.initial_positions, a.seed)?;
             run::run(setup, &proxies, cfg, &scene, a.mode).map(|r| vec![r])
         }
     }
@@ -261,7 +263,11 @@ fn report(
         return ExitCode::from(2);
     };
     // The scene the first run ran in (it was drawn before, so it draws again).
-    let scene = match scenario.scene(&setup.model, first.seed) {
+    let scene = match scenario.scene(
+        &setup.model,
+        setup.hal.mock.arm.initial_positions,
+        first.seed,
+    ) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("rgf-sim: {e}");

@@ -34,7 +34,11 @@ pub fn run_batch(
                     break;
                 }
                 let r = scenario
-                    .scene(&setup.model, seed + k as u64)
+                    .scene(
+                        &setup.model,
+                        setup.hal.mock.arm.initial_positions,
+                        seed + k as u64,
+                    )
                     .and_then(|scene| run::run(setup, &proxies, cfg, &scene, mode));
                 if let Ok(mut o) = out.lock() {
                     o[k] = Some(r);

@@ -671,7 +671,11 @@ pub fn run_batch(
     (0..n)
         .map(|k| {
             let r = scenario
-                .scene(&setup.model, seed + k as u64)
+                .scene(
+                    &setup.model,
+                    setup.hal.mock.arm.initial_positions,
+                    seed + k as u64,
+                )
                 .and_then(|scene| run(&mut node, setup, cfg, opts, &scene, mode));
             done();
             r

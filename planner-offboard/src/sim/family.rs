@@ -226,9 +226,15 @@ impl FamilySpec {
     }
 
     /// The layout of `seed`: the first draw of the seed's stream in which every robot starts
-    /// clear of everything and has a witness grasp. An error says the family gave no such
+    /// clear of everything (its arm at `arm0`, hal.toml's mock start) and has a witness grasp. An error says the family gave no such
     /// layout in [`MAX_DRAWS`] draws.
-    pub fn draw(&self, base: &Scenario, model: &Model<9>, seed: u64) -> Result<Scene, String> {
+    pub fn draw(
+        &self,
+        base: &Scenario,
+        model: &Model<9>,
+        arm0: [f64; 6],
+        seed: u64,
+    ) -> Result<Scene, String> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xFA31_17D2_A3E5);
         for _ in 0..MAX_DRAWS {
             let fixed = self.layout(base, &mut rng);
@@ -236,7 +242,7 @@ impl FamilySpec {
                 continue;
             }
             let mut scene = fixed.instantiate(seed);
-            if let Some(w) = witness::for_scene(model, &scene, &mut rng) {
+            if let Some(w) = witness::for_scene(model, &scene, arm0, &mut rng) {
                 scene.witnesses = w;
                 return Ok(scene);
             }

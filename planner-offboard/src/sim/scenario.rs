@@ -527,15 +527,16 @@ impl Scenario {
     }
 
     /// The scene of `seed`: a family's drawn layout (with a witness grasp per robot,
-    /// checked on `model`), or this file's layout with its `[randomize]` jitter. An error
-    /// names the family and seed that gave no layout.
+    /// checked on `model`, the robots' arms starting at `arm0`), or this file's layout with
+    /// its `[randomize]` jitter. An error names the family and seed that gave no layout.
     pub fn scene(
         &self,
         model: &rgf_controller::model::Model<9>,
+        arm0: [f64; 6],
         seed: u64,
     ) -> Result<Scene, String> {
         match &self.family {
-            Some(f) => f.draw(self, model, seed),
+            Some(f) => f.draw(self, model, arm0, seed),
             None => Ok(self.instantiate(seed)),
         }
     }

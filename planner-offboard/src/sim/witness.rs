@@ -35,15 +35,21 @@ const TOL_P: f64 = 1e-3;
 const TOL_AXIS: f64 = 2e-3;
 
 /// Every robot's witness in `scene` (in robot order), or `None` when a robot starts in
-/// contact (its base spheres against the world at the start or the end, or against another
-/// robot's base spheres) or has no witness.
-pub fn for_scene(model: &Model<9>, scene: &Scene, rng: &mut ChaCha8Rng) -> Option<Vec<[f64; 9]>> {
+/// contact (its spheres, at its start with its arm at `arm0` unless the scene gives one,
+/// against the world at the start or the end, or against another robot's) or has no
+/// witness.
+pub fn for_scene(
+    model: &Model<9>,
+    scene: &Scene,
+    arm0: [f64; 6],
+    rng: &mut ChaCha8Rng,
+) -> Option<Vec<[f64; 9]>> {
     let (start, end) = (World::at(scene, 0.0), World::at(scene, scene.duration_s));
     let mut data = Data::new(model);
     let bases: Vec<Vec<(Vector3<f64>, f64)>> = scene
         .robots
         .iter()
-        .map(|r| base_spheres(model, &mut data, r.start))
+        .map(|r| start_spheres(model, &mut data, r.start, r.arm.unwrap_or(arm0)))
         .collect();
     for (i, b) in bases.iter().enumerate() {
         let clear_of_world = b
@@ -68,18 +74,23 @@ pub fn for_scene(model: &Model<9>, scene: &Scene, rng: &mut ChaCha8Rng) -> Optio
         .collect()
 }
 
-/// The spheres (world centre, radius) on frames that only the base joints move, with the
-/// base at `start` and the arm anywhere.
-fn base_spheres(model: &Model<9>, data: &mut Data<9>, start: [f64; 3]) -> Vec<(Vector3<f64>, f64)> {
+/// Every collision sphere (world centre, radius) with the base at `start` and the arm at
+/// `arm`.
+fn start_spheres(
+    model: &Model<9>,
+    data: &mut Data<9>,
+    start: [f64; 3],
+    arm: [f64; 6],
+) -> Vec<(Vector3<f64>, f64)> {
     let mut q = SVector::<f64, 9>::zeros();
     q.fixed_rows_mut::<3>(0).copy_from_slice(&start);
+    q.fixed_rows_mut::<6>(3).copy_from_slice(&arm);
     kinematics::forward(model, data, &q, &SVector::zeros());
     kinematics::spheres(model, data);
     model
         .spheres()
         .iter()
         .enumerate()
-        .filter(|(_, s)| model.frames()[s.frame].dof_mask & !0b111 == 0)
         .map(|(i, s)| (data.spheres[i].p, s.radius))
         .collect()
 }
@@ -220,6 +231,9 @@ mod tests {
             .instantiate(1)
     }
 
+    /// hal.toml's mock arm start.
+    const ARM0: [f64; 6] = [0.0, -0.28, 1.3, 0.0, 0.0, 0.0];
+
     const TABLE: &str = r#"
         [[table]]
         center = [0.0, 0.0]
@@ -242,7 +256,7 @@ mod tests {
         let sc = scene(&text);
         let m = model();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let w = for_scene(&m, &sc, &mut rng).expect("a near-edge object has a witness");
+        let w = for_scene(&m, &sc, ARM0, &mut rng).expect("a near-edge object has a witness");
         let q = SVector::<f64, 9>::from(w[0]);
         let mut d = Data::new(&m);
         kinematics::forward(&m, &mut d, &q, &SVector::zeros());
@@ -286,11 +300,11 @@ mod tests {
         );
         let m = model();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        assert!(for_scene(&m, &scene(&text), &mut rng).is_none());
+        assert!(for_scene(&m, &scene(&text), ARM0, &mut rng).is_none());
         let buried = format!(
             "{TABLE}\n[[object]]\nname = \"o\"\nposition = [0.0, -0.2, 0.30]\napproach = [0.0, 1.0, 0.0]\nfree_axis = [0.0, 0.0, 1.0]\nangle = [0.0, 3.14]\n"
         );
-        assert!(for_scene(&m, &scene(&buried), &mut rng).is_none());
+        assert!(for_scene(&m, &scene(&buried), ARM0, &mut rng).is_none());
     }
 
     /// A robot that starts inside the table is no layout at all.
@@ -302,6 +316,6 @@ mod tests {
         );
         let m = model();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        assert!(for_scene(&m, &scene(&text), &mut rng).is_none());
+        assert!(for_scene(&m, &scene(&text), ARM0, &mut rng).is_none());
     }
 }
