@@ -10,7 +10,6 @@ pub mod config;
 pub mod fabrics;
 pub mod fault_marker;
 pub mod fuzzing;
-pub mod golden;
 pub mod kinematics;
 pub mod logging;
 pub mod model;
@@ -20,7 +19,6 @@ pub mod proxies;
 pub mod ros;
 pub mod rt;
 pub mod safety;
-pub mod scenario;
 pub mod sd_notify;
 pub mod supervisor;
 

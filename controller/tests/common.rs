@@ -1,4 +1,6 @@
-//! Helpers shared by the controller's integration tests.
+//! Helpers shared by the controller's integration tests (and rgf-testkit's, which include
+//! this file with `#[path]`: its paths are relative to either crate's folder, both one level
+//! below the repository root).
 #![allow(dead_code)]
 
 use rgf_controller::model::Model;

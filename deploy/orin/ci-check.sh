@@ -7,8 +7,9 @@
 #      subgoal, ROS 2 off (--no-ros: qemu-user has no IP_MULTICAST_IF, so no DDS context);
 #      checks final_ee_error_m < 0.01 and stop_reason == "duration" from its --json output;
 #   4. times the fabric step under emulation (rgf-bench fabrics; informational);
-#   5. runs rgf-controller's kinematics/fabrics/config unit and integration tests compiled
-#      for aarch64 under the qemu runner of .cargo/config.toml.
+#   5. runs rgf-controller's kinematics/fabrics/config unit and integration tests and
+#      rgf-testkit's golden test compiled for aarch64 under the qemu runner of
+#      .cargo/config.toml.
 # Prints the time of each step. Fails on any failure. Honours CARGO_TARGET_DIR.
 # Env: RGF_ORIN_SKIP_TESTS=1 skips step 5 (a quick local check).
 set -euo pipefail
@@ -92,16 +93,21 @@ PY
 done_step "fabric step bench"
 
 if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
-    step "rgf-controller tests for $TARGET under qemu"
+    step "rgf-controller and rgf-testkit tests for $TARGET under qemu"
     # Library unit tests (kinematics, fabrics, rt, config, ROS 2 message encoding: no DDS
-    # context) and the integration tests on the robot model, the golden fabrics files
-    # (testdata/, found by absolute path) and check-config (its aarch64 binary started
-    # through qemu). The binaries have no unit tests: not built, to save their LTO links.
-    # RGF_ORIN_TEST_ARGS replaces the selection.
+    # context) and the integration tests on the robot model and check-config (its aarch64
+    # binary started through qemu); then rgf-testkit's check against the golden fabrics
+    # files (testdata/, found by absolute path), on the same build of the controller. The
+    # binaries have no unit tests: not built, to save their LTO links.
+    # RGF_ORIN_TEST_ARGS replaces the controller's selection, RGF_ORIN_TESTKIT_ARGS
+    # rgf-testkit's.
     # shellcheck disable=SC2086
     RGF_EXE_RUNNER="qemu-aarch64-static -L /usr/aarch64-linux-gnu" \
         cargo test -p rgf-controller --target "$TARGET" --release \
-        ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test golden --test model_errors --test no_alloc --test check_config}
+        ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test model_errors --test no_alloc --test check_config}
+    # shellcheck disable=SC2086
+    cargo test -p rgf-testkit --target "$TARGET" --release \
+        ${RGF_ORIN_TESTKIT_ARGS:---test golden}
     done_step "aarch64 tests"
 fi
 

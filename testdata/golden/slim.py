@@ -6,7 +6,7 @@
 SRC_DIR holds the full `rgf-fabrics-golden/1` files (golden_free.json, golden_obst2.json,
 golden_obst5_orient.json, 3-6 MB each); OUT_DIR defaults to this script's folder. Kept: the
 whole `format`, `config` and `stats`, every sample and every rollout; dropped: the fields
-`rgf_controller::golden::Golden` does not read — per sample everything but q, qdot, goal,
+`rgf_testkit::golden::Golden` does not read — per sample everything but q, qdot, goal,
 obstacles, qddot, qddot_lu and cutoff (so the `debug` internals, fk, qddot_raw, ...), per
 rollout record everything but k, q and qdot. Numbers are written back with Python's
 shortest round-trip repr, i.e. as the same decimal strings the reference wrote.

@@ -487,7 +487,7 @@ fn degenerate_golden_files_are_refused() {
     let f = golden_with(&s, |_| {});
     let (code, out, err) = run(
         "rgf-bench",
-        "rgf-controller",
+        "rgf-testkit",
         &["golden", &f, "--urdf-dir", dir],
         &s.dir,
     );
@@ -508,7 +508,7 @@ fn degenerate_golden_files_are_refused() {
         let f = golden_with(&s, edit);
         let (code, out, err) = run(
             "rgf-bench",
-            "rgf-controller",
+            "rgf-testkit",
             &["golden", &f, "--urdf-dir", dir],
             &s.dir,
         );

@@ -6,12 +6,14 @@
 //! reference's, or a URDF whose sha256 differs from the recorded one is an error, so a
 //! file is never half-understood.
 
-use crate::config::{LimitsSection, ModelSection, RobotConfig, SelfCollisionSection, SphereConfig};
-use crate::fabrics::{
+use nalgebra::{SVector, Vector3};
+use rgf_controller::config::{
+    LimitsSection, ModelSection, RobotConfig, SelfCollisionSection, SphereConfig,
+};
+use rgf_controller::fabrics::{
     AttractorTask, Fabric, FabricData, FabricParams, Goal, Obstacle, Shape, State, TaskMap,
 };
-use crate::model::Model;
-use nalgebra::{SVector, Vector3};
+use rgf_controller::model::Model;
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use std::path::Path;

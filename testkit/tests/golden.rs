@@ -1,9 +1,11 @@
 //! Golden check against the reference fabrics package (fabrics 0.10.0): every sample's q̈
 //! and every rollout, with the reference-compatible options.
 
+// The controller's test helpers (repository paths, the deploy model), shared.
+#[path = "../../controller/tests/common.rs"]
 mod common;
 
-use rgf_controller::golden::{Golden, ROLLOUT_TOL, SAMPLE_TOL};
+use rgf_testkit::golden::{Golden, ROLLOUT_TOL, SAMPLE_TOL};
 
 fn golden(name: &str) -> Golden {
     Golden::load(

@@ -7,9 +7,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::SVector;
 use rand::SeedableRng;
 use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal, Obstacle, State};
-use rgf_controller::golden::Golden;
 use rgf_controller::model::Model;
-use rgf_controller::scenario;
+use rgf_testkit::golden::Golden;
+use rgf_testkit::scenario;
 use std::hint::black_box;
 use std::path::Path;
 

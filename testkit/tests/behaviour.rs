@@ -15,6 +15,8 @@
 //! 0.35 m horizontally of the arm's base axis (poses folded against the body, which are
 //! not what an end-effector goal is for); no other filtering.
 
+// The controller's test helpers (repository paths, the deploy model), shared.
+#[path = "../../controller/tests/common.rs"]
 mod common;
 
 use nalgebra::{Matrix3, SVector, Vector3};
@@ -23,7 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal, Obstacle, Shape, State};
 use rgf_controller::kinematics;
 use rgf_controller::model::Model;
-use rgf_controller::scenario;
+use rgf_testkit::scenario;
 
 const DT: f64 = 0.01;
 type V9 = SVector<f64, 9>;

@@ -2,13 +2,13 @@
 //! obstacles placed near the straight tool-to-goal path (the golden files' recipe), plus
 //! a kinematic double-integrator rollout.
 
-use crate::fabrics::{
-    Command, Fabric, FabricData, Goal, LeafId, Obstacle, Shape, State, StepError,
-};
-use crate::kinematics::{self, Data};
-use crate::model::Model;
 use nalgebra::{SVector, Vector3};
 use rand::Rng;
+use rgf_controller::fabrics::{
+    Command, Fabric, FabricData, Goal, LeafId, Obstacle, Shape, State, StepError,
+};
+use rgf_controller::kinematics::{self, Data};
+use rgf_controller::model::Model;
 
 /// A random configuration: base in [-1, 1]² × [-π, π], arm joints in 90 % of their range.
 pub fn random_q<const N: usize>(model: &Model<N>, rng: &mut impl Rng) -> SVector<f64, N> {

@@ -1,7 +1,7 @@
 //! Tuning aid: reach times and success of a parameter set on the standard scenes, so the
 //! reference's defaults and ours can be compared on the same seeds.
 //!
-//! `cargo run --release -p rgf-controller --example tune -- [reference|default|ours-ref-spheres]
+//! `cargo run --release -p rgf-testkit --example tune -- [reference|default|ours-ref-spheres]
 //!  [--seeds N] [--params FILE.toml] [--duration S]`
 //!
 //! * `reference`: the golden files' 8 link-origin spheres with `FabricParams::reference()`;
@@ -18,9 +18,9 @@
 use nalgebra::{SVector, Vector3};
 use rand::SeedableRng;
 use rgf_controller::fabrics::{Fabric, FabricData, FabricParams, Goal};
-use rgf_controller::golden::Golden;
 use rgf_controller::model::Model;
-use rgf_controller::scenario;
+use rgf_testkit::golden::Golden;
+use rgf_testkit::scenario;
 use std::path::Path;
 
 #[derive(serde::Deserialize)]
