@@ -1,4 +1,4 @@
-//! Progress of the long runs (`rgf-bench safety`, `rgf-sim --batch`, `rgf-planner bench`):
+//! Progress of the long runs (`rgf-bench safety`, `rgf-sim --batch`, `rgf-planner-bench`):
 //! one bar on stderr, drawn only when stderr is a terminal (indicatif hides it otherwise,
 //! so logs and CI output stay clean). Never used on the real-time path.
 

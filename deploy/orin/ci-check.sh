@@ -97,8 +97,9 @@ if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
     # Library unit tests (kinematics, fabrics, rt, config, ROS 2 message encoding: no DDS
     # context) and the integration tests on the robot model and check-config (its aarch64
     # binary started through qemu); then rgf-testkit's check against the golden fabrics
-    # files (testdata/, found by absolute path), on the same build of the controller. The
-    # binaries have no unit tests: not built, to save their LTO links.
+    # files (testdata/, found by absolute path), without its feature `planner` as
+    # build.sh builds rgf-bench. The binaries have no unit tests: not built, to save their
+    # LTO links.
     # RGF_ORIN_TEST_ARGS replaces the controller's selection, RGF_ORIN_TESTKIT_ARGS
     # rgf-testkit's.
     # shellcheck disable=SC2086
@@ -106,7 +107,7 @@ if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
         cargo test -p rgf-controller --target "$TARGET" --release \
         ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test model_errors --test no_alloc --test check_config}
     # shellcheck disable=SC2086
-    cargo test -p rgf-testkit --target "$TARGET" --release \
+    cargo test -p rgf-testkit --no-default-features --target "$TARGET" --release \
         ${RGF_ORIN_TESTKIT_ARGS:---test golden}
     done_step "aarch64 tests"
 fi

@@ -1,5 +1,12 @@
 //! A counting global allocator, shared by every zero-allocation test and benchmark.
 //! Install it in a binary or test with `#[global_allocator] static A: CountingAlloc = CountingAlloc;`.
+//!
+//! Here, not in rgf-testkit with the rest of the test tooling: the planner's solver reads
+//! [`count`] at run time (`rgf_planner::sqp::Solution::iteration_allocations`, 0 unless the
+//! process installed the allocator, as `rgf-planner-bench` does), so the counter must be in
+//! a crate below the planner; the HAL is the lowest, and its own zero-allocation test
+//! (`tests/mock_hal.rs`) uses it too. Nothing in it is test-only apart: the per-thread count
+//! ([`count_this_thread`]) is kept by the allocator itself.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

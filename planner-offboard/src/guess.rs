@@ -8,7 +8,8 @@ use nalgebra::Vector3;
 /// An arm posture (joint_1..joint_6) that, with the base at the origin facing +x, puts the
 /// tool at (`REACH_XY`, 0.725) with tool x = world z and tool z = world +x: the side-grasp
 /// reaching posture (the same data the shared reference solver uses; see the test
-/// `reach_posture_is_a_side_grasp` for its check against our kinematics).
+/// `guess::reach_posture_is_a_side_grasp` in rgf-testkit's `tests/planner_oracle.rs` for its
+/// check against independent kinematics).
 pub const ARM_REACH: [f64; 6] = [0.2787, -0.0301, 0.9368, 1.0967, 0.6581, 0.381];
 /// Tool position of [`ARM_REACH`] in the base frame (x, y).
 pub const REACH_XY: [f64; 2] = [0.6, 0.1];
@@ -83,61 +84,5 @@ pub fn straight_line(nlp: &GraspNlp, qt: &Config, x: &mut [f64]) {
         for j in 0..NQ {
             x[NQ * (t - 1) + j] = nlp.q0[j] + (qt[j] - nlp.q0[j]) * a;
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::kin::{ChainModel, Kinematics, DINOVA_URDF};
-
-    fn upright_far_side(angle: [f64; 2]) -> GraspNlp {
-        // Robot at x = −1.6 facing +x; an upright object at the origin whose candidate
-        // approaches from the far side (z_g = −x, free axis x_g = +z).
-        let v = serde_json::json!({
-            "format": "rgf-grasp-problem/1", "waypoints": 5,
-            "q_start": [-1.6, 0.0, 0.0, 0.0, -0.28, 1.3, 0.0, 0.0, 0.0],
-            "grasp": {"position": [0.0, 0.0, 0.55],
-                      "orientation": [0.0, -std::f64::consts::FRAC_1_SQRT_2, 0.0, std::f64::consts::FRAC_1_SQRT_2],
-                      "align_axis": "x", "approach_axis": "z", "angle": angle},
-            "collision_links": [{"link": "chassis_link", "radius": 0.6}],
-            "obstacles": []
-        });
-        let p: crate::problem::Problem = serde_json::from_value(v).unwrap();
-        let kin = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
-        GraspNlp::new(&p, &kin).unwrap()
-    }
-
-    #[test]
-    fn facing_theta_turns_the_grasp_to_the_robots_side() {
-        let nlp = upright_far_side([0.0, std::f64::consts::PI]);
-        assert!((nlp.z_g - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-9);
-        let th = facing_theta(&nlp);
-        // Independent check: the approach must point from the robot (−x) toward the object.
-        let u = rotated_approach(&nlp, th);
-        assert!(u.x > 0.99, "θ = {th}, approach {u}");
-        // Within the interval only: with [0, 1] rad the best is the bound itself.
-        let nlp = upright_far_side([0.0, 1.0]);
-        let th = facing_theta(&nlp);
-        assert!((th.abs() - 1.0).abs() < 0.09, "θ = {th}");
-        assert!(th.cos() >= 1.0f64.cos() - 1e-9);
-    }
-
-    #[test]
-    fn reach_posture_is_a_side_grasp() {
-        let mut m = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
-        let mut q = [0.0; NQ];
-        q[3..].copy_from_slice(&ARM_REACH);
-        m.update(&q);
-        let f = m.frame_index("tool_frame").unwrap();
-        let (mut p, mut j) = (Vector3::zeros(), crate::kin::Jac3::zeros());
-        m.point(f, &mut p, &mut j);
-        let r = m.rotation(f);
-        assert!(
-            (p - Vector3::new(REACH_XY[0], REACH_XY[1], 0.725)).norm() < 0.02,
-            "{p}"
-        );
-        assert!(r.column(0).dot(&Vector3::z()) > 0.99);
-        assert!(r.column(2).dot(&Vector3::x()) > 0.99);
     }
 }

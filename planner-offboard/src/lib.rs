@@ -4,13 +4,14 @@
 //! Layering (as Clarabel's): problem data ([`problem`], [`nlp`]) → settings
 //! ([`sqp::SqpSettings`]) → solver ([`sqp::Solver`], QPs in [`qp`]) → solution with status
 //! ([`sqp::Solution`]). [`receding::RecedingPlanner`] is the API the ROS 2 node and the
-//! simulator call; [`bench`](mod@bench) runs the benchmark over a problem folder.
+//! simulator call. The benchmark over a problem folder (`rgf-planner-bench`) and the
+//! independent kinematics it and the tests check answers with (`ChainModel`) are in
+//! rgf-testkit.
 
 // Numeric kernels index several arrays in lockstep (blocks, joints, rows); range loops are clearer there.
 #![allow(clippy::needless_range_loop)]
 
 pub use rgf_hal::alloc_count;
-pub mod bench;
 pub mod config;
 pub mod controller_kin;
 pub mod cycle;
@@ -27,6 +28,7 @@ pub mod separation;
 pub mod sim;
 pub mod sqp;
 pub mod start_check;
+pub mod stdout;
 
 pub use problem::{Problem, SolutionLine, Status};
 pub use receding::{Plan, RecedingPlanner};

@@ -1,8 +1,8 @@
 #![allow(clippy::needless_range_loop)]
 use clap::{Parser, Subcommand};
 use rgf_planner::controller_kin::ControllerKin;
+use rgf_planner::stdout::print_line;
 use rgf_planner::{problem, solution_line, Solver, SqpSettings};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -46,36 +46,6 @@ enum Cmd {
         /// names, the one `rgf-planner node` uses.
         #[arg(long)]
         robot: Option<PathBuf>,
-    },
-    /// Benchmark over a folder; prints a summary JSON.
-    Bench {
-        /// Folder with single_*.json and seq_*.json.
-        #[arg(long)]
-        dir: PathBuf,
-        /// Reference cold results (ipopt_ref.py output .jsonl, its --log .tsv beside it).
-        #[arg(long)]
-        ref_cold: Option<PathBuf>,
-        /// Reference warm results (.jsonl with .tsv beside it).
-        #[arg(long)]
-        ref_warm: Option<PathBuf>,
-        /// Best-known objectives (results/*_multistart.tsv).
-        #[arg(long)]
-        best: Option<PathBuf>,
-        /// Solve each problem K times and keep the fastest.
-        #[arg(long, default_value_t = 1)]
-        repeat: usize,
-        /// Write all solution lines here.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Cold multi-start: stop after this many starts solved.
-        #[arg(long)]
-        enough_solved: Option<usize>,
-        /// Worker threads for the cold multi-start.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// QP Hessian model: exact (default), bfgs, cost.
-        #[arg(long)]
-        hessian: Option<String>,
     },
 }
 
@@ -157,86 +127,6 @@ fn main() -> ExitCode {
                 }
             }
             ExitCode::SUCCESS
-        }
-        Cmd::Bench {
-            dir,
-            ref_cold,
-            ref_warm,
-            best,
-            repeat,
-            out,
-            enough_solved,
-            threads,
-            hessian,
-        } => {
-            let mut settings = SqpSettings::default();
-            if let Some(k) = enough_solved {
-                settings.enough_solved = k;
-            }
-            if let Some(t) = threads {
-                settings.threads = t;
-            }
-            match hessian.as_deref() {
-                None | Some("exact") => {}
-                Some("bfgs") => settings.hessian = rgf_planner::sqp::HessianMode::BlockBfgs,
-                Some("cost") => settings.hessian = rgf_planner::sqp::HessianMode::CostOnly,
-                Some(h) => {
-                    eprintln!("error: --hessian {h}: expected exact, bfgs or cost");
-                    return ExitCode::from(2);
-                }
-            }
-            let a0 = rgf_planner::alloc_count::count();
-            let opt = rgf_planner::bench::BenchOptions {
-                dir,
-                ref_cold,
-                ref_warm,
-                best,
-                repeat,
-                out,
-                settings,
-            };
-            match rgf_planner::bench::run(&opt) {
-                Ok((summary, _)) => {
-                    let mut summary = summary;
-                    summary["allocations_total"] =
-                        serde_json::json!(rgf_planner::alloc_count::count() - a0);
-                    let text = serde_json::to_string_pretty(&summary).expect("json");
-                    if let Some(code) = print_text(&text) {
-                        return code;
-                    }
-                    let wrong = summary["wrong_answers"].as_u64().unwrap_or(u64::MAX);
-                    if wrong > 0 {
-                        eprintln!(
-                            "error: {wrong} wrong answers (solved with max_violation > tolerance)"
-                        );
-                        return ExitCode::from(1);
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(2)
-                }
-            }
-        }
-    }
-}
-
-/// Prints one JSON line on stdout; `Some(exit code)` when stdout is gone (a closed pipe,
-/// e.g. `| head -1`: exit 0 quietly) or failed.
-fn print_line<T: serde::Serialize>(v: &T) -> Option<ExitCode> {
-    print_text(&serde_json::to_string(v).expect("serializable"))
-}
-
-/// Prints `text` and a newline on stdout (see [`print_line`]).
-fn print_text(text: &str) -> Option<ExitCode> {
-    let mut out = std::io::stdout().lock();
-    match writeln!(out, "{text}").and_then(|()| out.flush()) {
-        Ok(()) => None,
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Some(ExitCode::SUCCESS),
-        Err(e) => {
-            eprintln!("error: stdout: {e}");
-            Some(ExitCode::FAILURE)
         }
     }
 }

@@ -256,44 +256,6 @@ impl<K: Kinematics + Clone + Send> RecedingPlanner<K> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kin::{ChainModel, Jac3, DINOVA_URDF};
-
-    const SEQ: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../testdata/planner-set/dev/seq_00.json"
-    );
-
-    /// Drives a recorded sequence through the library API; every subgoal is FK(q_T) and
-    /// later cycles are warm-started.
-    #[test]
-    fn follows_a_sequence() {
-        let (probs, _) =
-            crate::problem::parse_problems(&std::fs::read_to_string(SEQ).unwrap()).unwrap();
-        let mut cfg = PlannerConfig::default();
-        cfg.settings.time_budget = Duration::from_secs(2); // shared CI machines
-        let mut planner = RecedingPlanner::dinova(cfg).unwrap();
-        let mut check = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
-        let ee = check.frame_index("tool_frame").unwrap();
-        let mut warm = 0;
-        for p in probs.iter().take(6) {
-            let cand = GraspCandidate {
-                position: p.grasp.position,
-                orientation: p.grasp.orientation,
-                approach: None,
-            };
-            let sub = planner
-                .update(&CurrentConfig { q: p.q_start }, &cand, &p.obstacles)
-                .unwrap();
-            check.update(&sub.q_final);
-            let (mut pe, mut j) = (Vector3::zeros(), Jac3::zeros());
-            check.point(ee, &mut pe, &mut j);
-            assert!((pe - sub.ee_position).norm() < 1e-9);
-            assert!((pe - Vector3::from(p.grasp.position)).norm() < 1e-4);
-            assert_eq!(sub.waypoints[0], p.q_start);
-            warm += sub.warm_started as usize;
-        }
-        assert!(warm >= 4, "warm-started cycles: {warm}");
-    }
 
     #[test]
     fn too_many_obstacles_is_an_error() {

@@ -1,11 +1,11 @@
-//! Dev problems end to end: solved answers verified by an independent recomputation, infeasible
-//! ones refused, the CLI's output checked by the planner set's independent checker (if python3
-//! and numpy are available; CI requires them), and allocations inside the SQP iterations counted.
+//! Dev problems end to end: blocked and infeasible ones, the CLI's output checked by the
+//! planner set's independent checker (if python3 and numpy are available; CI requires them),
+//! allocations inside the SQP iterations counted, the settings reaching the solver. Solved
+//! answers verified by an independent recomputation (rgf-testkit's `ChainModel`) are
+//! rgf-testkit's `tests/planner_oracle.rs`.
 
 use rgf_planner::alloc_count::{count, CountingAlloc};
-use rgf_planner::bench::independent_violation;
 use rgf_planner::controller_kin::ControllerKin;
-use rgf_planner::kin::{ChainModel, DINOVA_URDF};
 use rgf_planner::problem::parse_problems;
 use rgf_planner::{Problem, Solver, SqpSettings, Status};
 use std::path::Path;
@@ -31,35 +31,6 @@ fn solver() -> Solver<ControllerKin> {
         ..SqpSettings::default()
     };
     Solver::new(ControllerKin::dinova().unwrap(), settings)
-}
-
-#[test]
-fn feasible_singles_solve_to_the_best_known_objective() {
-    let mut s = solver();
-    let mut check = ChainModel::from_urdf_str(DINOVA_URDF).unwrap();
-    // best-known objectives from the planner set's results/dev_multistart.tsv (for the
-    // blocked single_006: the reference's cold objective; its best known is 0.295693)
-    for (name, best) in [
-        ("single_000.json", 0.326412),
-        ("single_002.json", 0.274339),
-        ("single_006.json", 0.353173),
-    ] {
-        let p = &load(name)[0];
-        let sol = s.solve(p, None).unwrap();
-        assert_eq!(sol.status, Status::Solved, "{name}");
-        let mv = independent_violation(&mut check, p, &sol);
-        assert!(mv <= 1e-6, "{name}: independent max violation {mv}");
-        assert!(
-            (mv - sol.max_violation).abs() < 1e-9,
-            "{name}: reported {} vs {mv}",
-            sol.max_violation
-        );
-        assert!(
-            sol.objective <= best * 1.01,
-            "{name}: objective {} vs best known {best}",
-            sol.objective
-        );
-    }
 }
 
 #[test]

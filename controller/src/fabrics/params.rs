@@ -281,7 +281,7 @@ impl FabricParams {
 
 impl Default for FabricParams {
     /// Our tuned controller (see deploy/dinova/controller.toml `[fabrics]` and
-    /// controller/examples/tune.rs for the measurements behind each value): metric
+    /// testkit/examples/tune.rs for the measurements behind each value): metric
     /// distances with finite support (far leaves cost nothing and do not bias paths), a
     /// barrier geometry 4× the reference's (gain 2 on 1/x², against 0.5 on 1/x⁵ of the
     /// normalized distance, which is either too soft far out or too late close in), an

@@ -1,4 +1,5 @@
-//! Benchmark over a folder of problems (`single_*.json`, `seq_*.json`), beside a reference.
+//! The planner benchmark (`rgf-planner-bench`) over a folder of problems (`single_*.json`,
+//! `seq_*.json`), beside a reference.
 //!
 //! Modes: singles cold; sequence steps cold; sequence steps warm (step 0 cold, each later step
 //! warm-started from the previous answer when it solved). Success = status solved with an
@@ -6,10 +7,13 @@
 //! Reference results are read from `ipopt_ref.py` output (`.jsonl`) and its `--log` `.tsv`
 //! (file and step of each line), produced in the same session.
 
-use crate::kin::{ChainModel, DINOVA_URDF};
-use crate::nlp::GraspNlp;
-use crate::problem::{parse_problems, Problem, Status};
-use crate::sqp::{Solution, Solver, SqpSettings};
+use crate::chain::ChainModel;
+use rgf_planner::controller_kin::ControllerKin;
+use rgf_planner::kin::DINOVA_URDF;
+use rgf_planner::nlp::GraspNlp;
+use rgf_planner::problem::{parse_problems, Problem, Status};
+use rgf_planner::sqp::{Solution, Solver, SqpSettings};
+use rgf_planner::WarmStart;
 use serde_json::{json, Value};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -126,7 +130,8 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
 }
 
-/// Independent recomputation of the max violation with this crate's own URDF model.
+/// Independent recomputation of the max violation with [`ChainModel`] (not the solver's
+/// model).
 pub fn independent_violation(checker: &mut ChainModel, p: &Problem, sol: &Solution) -> f64 {
     let Ok(nlp) = GraspNlp::new(p, checker) else {
         return f64::INFINITY;
@@ -145,7 +150,7 @@ pub fn independent_violation(checker: &mut ChainModel, p: &Problem, sol: &Soluti
 }
 
 struct Runner {
-    solver: Solver<crate::controller_kin::ControllerKin>,
+    solver: Solver<ControllerKin>,
     checker: ChainModel,
     repeat: usize,
     out: Vec<String>,
@@ -155,7 +160,7 @@ impl Runner {
     fn run(
         &mut self,
         p: &Problem,
-        warm: Option<&crate::WarmStart>,
+        warm: Option<&WarmStart>,
         file: &str,
         step: usize,
         kind: &str,
@@ -172,7 +177,7 @@ impl Runner {
         }
         let s = best.expect("repeat >= 1");
         let mv = independent_violation(&mut self.checker, p, &s);
-        let mut line = serde_json::to_value(crate::solution_line(&s)).expect("serializable");
+        let mut line = serde_json::to_value(rgf_planner::solution_line(&s)).expect("serializable");
         line["problem_file"] = json!(file);
         line["step"] = json!(step);
         self.out.push(line.to_string());
@@ -212,7 +217,7 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
     let model = ChainModel::from_urdf_str(DINOVA_URDF).map_err(|e| e.to_string())?;
     let mut r = Runner {
         solver: Solver::new(
-            crate::controller_kin::ControllerKin::dinova().map_err(|e| e.to_string())?,
+            ControllerKin::dinova().map_err(|e| e.to_string())?,
             opt.settings.clone(),
         ),
         checker: model,
@@ -220,7 +225,7 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
         out: Vec::new(),
     };
     let mut recs = Vec::new();
-    let bar = rgf_controller::progress::bar("rgf-planner bench", files.len() as u64, "files");
+    let bar = rgf_controller::progress::bar("rgf-planner-bench", files.len() as u64, "files");
     for f in &files {
         bar.inc(1);
         let name = f.file_name().expect("file").to_string_lossy().into_owned();
@@ -235,7 +240,7 @@ pub fn run(opt: &BenchOptions) -> Result<(Value, Vec<Record>), String> {
                 let kind = if k == 0 { "seq0" } else { "seq_cold" };
                 recs.push(r.run(p, None, &name, k, kind).0);
             }
-            let mut warm: Option<crate::WarmStart> = None;
+            let mut warm: Option<WarmStart> = None;
             for (k, p) in probs.iter().enumerate() {
                 if k == 0 {
                     let (_, s) = r.run(p, None, &name, k, "seq0_warm_run");
