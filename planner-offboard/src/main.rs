@@ -8,9 +8,6 @@ use std::process::ExitCode;
 
 mod node;
 
-#[global_allocator]
-static ALLOC: rgf_planner::alloc_count::CountingAlloc = rgf_planner::alloc_count::CountingAlloc;
-
 #[derive(Parser)]
 #[command(
     name = "rgf-planner",

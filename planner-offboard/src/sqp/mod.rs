@@ -72,7 +72,8 @@ pub struct Solution {
     /// Data to warm-start the next solve.
     pub warm: WarmStart,
     /// Allocations counted inside the SQP iterations of this solve (needs
-    /// [`crate::alloc_count::CountingAlloc`] as the global allocator; else 0).
+    /// [`crate::alloc_count::CountingAlloc`] as the global allocator, as rgf-testkit's
+    /// `rgf-planner-bench` and the allocation test install it; else 0).
     pub iteration_allocations: u64,
     /// Of those, inside Clarabel's `solve` and data updates.
     pub qp_allocations: u64,
