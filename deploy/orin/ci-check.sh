@@ -7,8 +7,9 @@
 #      subgoal, ROS 2 off (--no-ros: qemu-user has no IP_MULTICAST_IF, so no DDS context);
 #      checks final_ee_error_m < 0.01 and stop_reason == "duration" from its --json output;
 #   4. times the fabric step under emulation (rgf-bench fabrics; informational);
-#   5. runs rgf-controller's kinematics/fabrics/config unit and integration tests compiled
-#      for aarch64 under the qemu runner of .cargo/config.toml.
+#   5. runs rgf-controller's kinematics/fabrics/config unit and integration tests and
+#      rgf-testkit's golden test compiled for aarch64 under the qemu runner of
+#      .cargo/config.toml.
 # Prints the time of each step. Fails on any failure. Honours CARGO_TARGET_DIR.
 # Env: RGF_ORIN_SKIP_TESTS=1 skips step 5 (a quick local check).
 set -euo pipefail
@@ -92,21 +93,26 @@ PY
 done_step "fabric step bench"
 
 if [ "${RGF_ORIN_SKIP_TESTS:-0}" != 1 ]; then
-    step "rgf-controller tests for $TARGET under qemu"
+    step "rgf-controller and rgf-testkit tests for $TARGET under qemu"
     # Library unit tests (kinematics, fabrics, rt, config, the ROS 2 conversions: no DDS
-    # context) and the integration tests on the robot model, the golden fabrics files
-    # (testdata/, found by absolute path) and check-config (its aarch64 binary started
-    # through qemu). The binaries have no unit tests: not built, to save their LTO links.
-    # RGF_ORIN_TEST_ARGS replaces the selection.
+    # context) and the integration tests on the robot model and check-config (its aarch64
+    # binary started through qemu); then rgf-testkit's check against the golden fabrics
+    # files (testdata/, found by absolute path), without its feature `planner` as
+    # build.sh builds rgf-bench. The binaries have no unit tests: not built, to save their
+    # LTO links.
+    # RGF_ORIN_TEST_ARGS replaces the controller's selection, RGF_ORIN_TESTKIT_ARGS
+    # rgf-testkit's.
     # shellcheck disable=SC2086
     RGF_EXE_RUNNER="qemu-aarch64-static -L /usr/aarch64-linux-gnu" \
         cargo test -p rgf-controller --target "$TARGET" --release \
-        ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test golden --test model_errors --test no_alloc --test check_config}
+        ${RGF_ORIN_TEST_ARGS:---lib --test kinematics --test model_errors --test no_alloc --test check_config}
+    # shellcheck disable=SC2086
+    cargo test -p rgf-testkit --no-default-features --target "$TARGET" --release \
+        ${RGF_ORIN_TESTKIT_ARGS:---test golden}
     # The ROS 2 messages' CDR encoding and the drivers' ROS 2 halves (rgf-ros's unit tests,
     # no DDS context): byte order and alignment are what differ on the target.
     if [ -z "${RGF_ORIN_TEST_ARGS:-}" ]; then
-        RGF_EXE_RUNNER="qemu-aarch64-static -L /usr/aarch64-linux-gnu" \
-            cargo test -p rgf-ros --target "$TARGET" --release --lib
+        cargo test -p rgf-ros --target "$TARGET" --release --lib
     fi
     done_step "aarch64 tests"
 fi

@@ -490,7 +490,7 @@ fn degenerate_golden_files_are_refused() {
     let f = golden_with(&s, |_| {});
     let (code, out, err) = run(
         "rgf-bench",
-        "rgf-controller",
+        "rgf-testkit",
         &["golden", &f, "--urdf-dir", dir],
         &s.dir,
     );
@@ -511,7 +511,7 @@ fn degenerate_golden_files_are_refused() {
         let f = golden_with(&s, edit);
         let (code, out, err) = run(
             "rgf-bench",
-            "rgf-controller",
+            "rgf-testkit",
             &["golden", &f, "--urdf-dir", dir],
             &s.dir,
         );

@@ -4,7 +4,7 @@
 //!
 //! - the tool frame is at the grasp point, its x axis along the candidate's free axis, and
 //!   its approach axis turned about that free axis by an angle inside the candidate's
-//!   interval (the simulator's success test: [`super::score`]), and
+//!   interval (the simulator's success test, `sim/score.rs`), and
 //! - every collision sphere of the robot model keeps [`MARGIN_M`] from every exact shape of
 //!   the scene's world at the end of the run (tables, static spheres, people where they
 //!   stop), and no self-collision pair of the model overlaps.
