@@ -5,6 +5,9 @@
 //! Strict: an unknown configuration key, a parameter expression other than the
 //! reference's, or a URDF whose sha256 differs from the recorded one is an error, so a
 //! file is never half-understood.
+//!
+//! Why over 600 lines: one file format — its strict reading, the fabric it rebuilds and the
+//! comparison — kept together (moved as is from the controller crate).
 
 use nalgebra::{SVector, Vector3};
 use rgf_controller::config::{

@@ -5,7 +5,8 @@
 //! seeded variation as a concrete [`Scene`].
 //!
 //! Why over 600 lines: the scenario format is one schema — its types, every field's check and the
-//! seeded instantiation (about 790 lines of code, the rest unit tests).
+//! seeded instantiation (about 820 lines of code with the `[family]` checks, the rest unit
+//! tests; the family draw itself is in `family.rs`).
 
 use super::family::FamilySpec;
 use nalgebra::{Matrix3, Rotation3, Vector3};
