@@ -4,10 +4,12 @@
 //! answers verified by an independent recomputation (rgf-testkit's `ChainModel`) are
 //! rgf-testkit's `tests/planner_oracle.rs`.
 
+mod common;
+
+use common::{load, solver, DATA};
 use rgf_planner::alloc_count::{count, CountingAlloc};
 use rgf_planner::controller_kin::ControllerKin;
-use rgf_planner::problem::parse_problems;
-use rgf_planner::{Problem, Solver, SqpSettings, Status};
+use rgf_planner::{Solver, SqpSettings, Status};
 use std::path::Path;
 use std::process::Command;
 
@@ -16,23 +18,6 @@ static ALLOC: CountingAlloc = CountingAlloc;
 
 /// The planner set (a copy in the repository: `testdata/PROVENANCE.md`).
 const SET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/planner-set");
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/planner-set/dev");
-
-fn load(name: &str) -> Vec<Problem> {
-    parse_problems(&std::fs::read_to_string(format!("{DATA}/{name}")).unwrap())
-        .unwrap()
-        .0
-}
-
-/// Generous budget: CI machines are shared, and these tests check answers, not speed.
-fn solver() -> Solver<ControllerKin> {
-    let settings = SqpSettings {
-        time_budget: std::time::Duration::from_secs(2),
-        ..SqpSettings::default()
-    };
-    Solver::new(ControllerKin::dinova().unwrap(), settings)
-}
-
 #[test]
 fn blocked_single_rotates_the_grasp() {
     let p = &load("single_006.json")[0];

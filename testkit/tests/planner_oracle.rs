@@ -3,6 +3,9 @@
 //! rgf-testkit these were the planner's own tests, in the modules named here (the unit
 //! tests of `controller_kin`, `guess` and `receding`, and `tests/dev_problems.rs`).
 
+#[path = "../../planner-offboard/tests/common/mod.rs"]
+mod common;
+
 use rgf_planner::kin::DINOVA_URDF;
 use rgf_testkit::chain::ChainModel;
 
@@ -155,28 +158,9 @@ mod receding {
 /// Dev problems solved, verified by an independent recomputation of the max violation.
 mod dev_problems {
     use super::*;
-    use rgf_planner::controller_kin::ControllerKin;
-    use rgf_planner::problem::parse_problems;
-    use rgf_planner::{Problem, Solver, SqpSettings, Status};
+    use crate::common::{load, solver};
+    use rgf_planner::Status;
     use rgf_testkit::planner_bench::independent_violation;
-
-    /// The planner set's dev problems (a copy in the repository: `testdata/PROVENANCE.md`).
-    const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/planner-set/dev");
-
-    fn load(name: &str) -> Vec<Problem> {
-        parse_problems(&std::fs::read_to_string(format!("{DATA}/{name}")).unwrap())
-            .unwrap()
-            .0
-    }
-
-    /// Generous budget: CI machines are shared, and these tests check answers, not speed.
-    fn solver() -> Solver<ControllerKin> {
-        let settings = SqpSettings {
-            time_budget: std::time::Duration::from_secs(2),
-            ..SqpSettings::default()
-        };
-        Solver::new(ControllerKin::dinova().unwrap(), settings)
-    }
 
     #[test]
     fn feasible_singles_solve_to_the_best_known_objective() {
