@@ -180,3 +180,36 @@ fn config_file_errors_name_the_file() {
         .to_string();
     assert_has(&msg, &["bad.toml", "urdf"]);
 }
+
+/// Bad values come all at once: two bad spheres and a bad acceleration are three errors,
+/// each with its file and field, as `check-config` prints them (not the first only).
+#[test]
+fn every_bad_value_is_reported() {
+    let mut cfg = config();
+    cfg.spheres[0].radius = -1.0;
+    cfg.spheres[3].radius = 9.0;
+    cfg.limits.acceleration[4] = f64::NAN;
+    let e = build9(&urdf(), &cfg).expect_err("must be refused");
+    let all: Vec<String> = e
+        .into_config_errors()
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    assert_eq!(all.len(), 3, "{all:#?}");
+    assert_has(
+        &all.join("\n"),
+        &[
+            "sphere[0].radius",
+            "sphere[3].radius",
+            "limits.acceleration[4]",
+        ],
+    );
+    assert!(all.iter().all(|m| m.contains("robot.toml")), "{all:#?}");
+    // One bad value is still its own error (not a list of one).
+    let mut cfg = config();
+    cfg.spheres[2].radius = 0.0;
+    assert!(matches!(
+        build9(&urdf(), &cfg),
+        Err(ModelError::Invalid { .. })
+    ));
+}

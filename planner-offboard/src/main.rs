@@ -158,7 +158,11 @@ fn check_config(file: &Path, robot: Option<&Path>) -> ExitCode {
                 .file(&model_file)
                 .invalid("model.joints", e.to_string()),
         },
-        Err(e) => errors.push(e.into()),
+        Err(e) => {
+            for e in e.into_config_errors() {
+                errors.push(e);
+            }
+        }
     }
     if errors.is_empty() {
         let c = cfg.expect("valid");

@@ -45,7 +45,9 @@ impl Setup {
         let model = match Model::<9>::load(&robot_path) {
             Ok(m) => Some(m),
             Err(e) => {
-                errors.push(e.into());
+                for e in e.into_config_errors() {
+                    errors.push(e);
+                }
                 None
             }
         };

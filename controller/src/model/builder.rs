@@ -235,7 +235,9 @@ impl Builder<'_> {
             }
         }
 
-        // Limits.
+        // Limits and spheres: value errors are collected (every bad value is reported),
+        // structural ones above end the build at once.
+        let mut bad: Vec<ModelError> = Vec::new();
         let mut lower = SVector::<f64, N>::zeros();
         let mut upper = SVector::<f64, N>::zeros();
         let mut velocity = SVector::<f64, N>::zeros();
@@ -256,10 +258,9 @@ impl Builder<'_> {
                 upper[dof] = f64::INFINITY;
             } else {
                 if !lim.lower.is_finite() || !lim.upper.is_finite() {
-                    return Err(invalid(self.urdf_file, &field, "non-finite position limit"));
-                }
-                if lim.lower >= lim.upper {
-                    return Err(invalid(
+                    bad.push(invalid(self.urdf_file, &field, "non-finite position limit"));
+                } else if lim.lower >= lim.upper {
+                    bad.push(invalid(
                         self.urdf_file,
                         &field,
                         &format!("lower {} >= upper {}", lim.lower, lim.upper),
@@ -269,7 +270,7 @@ impl Builder<'_> {
                 upper[dof] = lim.upper;
             }
             if !(lim.velocity.is_finite() && lim.velocity > 0.0 && lim.velocity <= 20.0) {
-                return Err(invalid(
+                bad.push(invalid(
                     self.urdf_file,
                     &field,
                     &format!(
@@ -281,7 +282,7 @@ impl Builder<'_> {
             velocity[dof] = lim.velocity;
             let a = cfg.limits.acceleration[dof];
             if !(a.is_finite() && a > 0.0 && a <= 100.0) {
-                return Err(invalid(
+                bad.push(invalid(
                     file,
                     &format!("limits.acceleration[{dof}]"),
                     &format!("{a} must be in (0, 100] (m/s² or rad/s²)"),
@@ -303,14 +304,14 @@ impl Builder<'_> {
         for (i, s) in cfg.spheres.iter().enumerate() {
             let center = Vector3::from(s.center);
             if !finite3(&center) || center.norm() > 5.0 {
-                return Err(invalid(
+                bad.push(invalid(
                     file,
                     &format!("sphere[{i}].center"),
                     "must be finite and within 5 m of its link's origin",
                 ));
             }
             if !(s.radius.is_finite() && s.radius > 0.0 && s.radius <= 2.0) {
-                return Err(invalid(
+                bad.push(invalid(
                     file,
                     &format!("sphere[{i}].radius"),
                     &format!("{} must be in (0, 2] m", s.radius),
@@ -322,6 +323,12 @@ impl Builder<'_> {
                 center,
                 radius: s.radius,
             });
+        }
+
+        match bad.len() {
+            0 => {}
+            1 => return Err(bad.remove(0)),
+            _ => return Err(ModelError::Several(bad)),
         }
 
         // Self-collision pairs, expanded to sphere pairs.

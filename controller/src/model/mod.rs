@@ -78,6 +78,9 @@ pub struct SphereSpec {
 /// Errors while building a model. Each names the file and the field that broke it.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
+    /// Several bad values (limits, spheres), each its own error, one per line.
+    #[error("{}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n"))]
+    Several(Vec<ModelError>),
     /// The config file could not be read or parsed.
     #[error(transparent)]
     Config(#[from] ConfigError),
@@ -156,8 +159,19 @@ pub enum ModelError {
     },
 }
 
+impl ModelError {
+    /// Every error this one holds, as configuration errors naming their file and field.
+    pub fn into_config_errors(self) -> Vec<ConfigError> {
+        match self {
+            ModelError::Several(v) => v.into_iter().flat_map(Self::into_config_errors).collect(),
+            e => vec![e.into()],
+        }
+    }
+}
+
 impl From<ModelError> for ConfigError {
-    /// A model error as the configuration error of the file and field it names.
+    /// A model error as the configuration error of the file and field it names (of
+    /// [`ModelError::Several`], the first; [`ModelError::into_config_errors`] gives all).
     fn from(e: ModelError) -> Self {
         let invalid = |file: String, field: String, reason: String| ConfigError::Invalid {
             file,
@@ -165,6 +179,10 @@ impl From<ModelError> for ConfigError {
             reason,
         };
         match e {
+            ModelError::Several(v) => match v.into_iter().next() {
+                Some(first) => first.into(),
+                None => invalid(String::new(), String::new(), "no error".into()),
+            },
             ModelError::Config(e) => e,
             ModelError::Urdf { file, message } => ConfigError::Parse {
                 file,
