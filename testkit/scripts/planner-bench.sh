@@ -3,14 +3,15 @@
 #   testkit/scripts/planner-bench.sh [PLANNER_SET_DIR] [OUT_DIR] [REPEAT]
 # Needs: python3 with casadi + numpy (pip install casadi numpy), a release build of
 # rgf-planner-bench (cargo build -p rgf-testkit --bin rgf-planner-bench --release;
-# CARGO_TARGET_DIR honoured; RGF_PLANNER_BENCH_BIN names another binary).
+# CARGO_TARGET_DIR honoured; RGF_PLANNER_BENCH_BIN, or the older RGF_PLANNER_BIN, names
+# another binary).
 # Writes OUT_DIR/{ref_cold,ref_warm}.{jsonl,tsv}, OUT_DIR/planner.jsonl, OUT_DIR/summary.json.
 set -eu
 HERE=$(cd "$(dirname "$0")" && pwd)
 SET=${1:-$HERE/../../testdata/planner-set}
 OUT=${2:-/tmp/rgf-planner-bench}
 REPEAT=${3:-3}
-BIN=${RGF_PLANNER_BENCH_BIN:-${CARGO_TARGET_DIR:-$HERE/../../target}/release/rgf-planner-bench}
+BIN=${RGF_PLANNER_BENCH_BIN:-${RGF_PLANNER_BIN:-${CARGO_TARGET_DIR:-$HERE/../../target}/release/rgf-planner-bench}}
 mkdir -p "$OUT"
 rm -f "$OUT"/ref_cold.tsv "$OUT"/ref_warm.tsv
 cd "$SET"

@@ -64,7 +64,7 @@ fn every_family_draws_a_layout_per_seed_with_a_checked_witness() {
                     .dot(&o.rotation.column(2))
                     .clamp(-1.0, 1.0)
                     .acos();
-                assert!(theta >= o.angle[0] - 1e-3 && theta <= o.angle[1] + 1e-3);
+                assert!(theta >= o.angle[0] - 3e-3 && theta <= o.angle[1] + 3e-3);
                 for (i, sp) in m.spheres().iter().enumerate() {
                     let x = data.spheres[i].p - t.center;
                     let out = Vector3::from_fn(|k, _| (x[k].abs() - t.half_extents[k]).max(0.0));

@@ -293,12 +293,13 @@ impl Builder<'_> {
 
         // Spheres.
         if cfg.spheres.len() > MAX_SPHERES {
-            return Err(ModelError::Capacity {
+            bad.push(ModelError::Capacity {
                 file: file.into(),
                 field: "sphere".into(),
                 found: cfg.spheres.len(),
                 capacity: MAX_SPHERES,
             });
+            return Err(ModelError::all(bad));
         }
         let mut spheres = heapless::Vec::new();
         for (i, s) in cfg.spheres.iter().enumerate() {
@@ -325,10 +326,8 @@ impl Builder<'_> {
             });
         }
 
-        match bad.len() {
-            0 => {}
-            1 => return Err(bad.remove(0)),
-            _ => return Err(ModelError::Several(bad)),
+        if !bad.is_empty() {
+            return Err(ModelError::all(bad));
         }
 
         // Self-collision pairs, expanded to sphere pairs.

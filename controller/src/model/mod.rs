@@ -160,6 +160,16 @@ pub enum ModelError {
 }
 
 impl ModelError {
+    /// `errors` (at least one) as one error: a lone error as itself, several as
+    /// [`ModelError::Several`].
+    pub(crate) fn all(mut errors: Vec<ModelError>) -> Self {
+        if errors.len() == 1 {
+            errors.remove(0)
+        } else {
+            ModelError::Several(errors)
+        }
+    }
+
     /// Every error this one holds, as configuration errors naming their file and field.
     pub fn into_config_errors(self) -> Vec<ConfigError> {
         match self {
@@ -179,9 +189,10 @@ impl From<ModelError> for ConfigError {
             reason,
         };
         match e {
+            // Built only with two or more (a lone error is returned as itself).
             ModelError::Several(v) => match v.into_iter().next() {
                 Some(first) => first.into(),
-                None => invalid(String::new(), String::new(), "no error".into()),
+                None => invalid("robot.toml".into(), "model".into(), "invalid".into()),
             },
             ModelError::Config(e) => e,
             ModelError::Urdf { file, message } => ConfigError::Parse {

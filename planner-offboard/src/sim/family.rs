@@ -76,15 +76,18 @@ pub struct FamilySpec {
     pub table_depth_m: [f64; 2],
     /// Table height (m), 0.2..=0.9.
     pub table_height_m: [f64; 2],
-    /// Distance between neighbouring robots along the near side (m), 0.6..=4.
+    /// Distance between neighbouring robots along the near side (m), 0.7..=4 (two chassis
+    /// widths at least); the table is made long enough for the row (its length at least
+    /// the row's plus 0.4 m, at most 4 m).
     pub robot_spacing_m: [f64; 2],
     /// Base centre to the near edge (m), 0.5..=3.
     pub robot_standoff_m: [f64; 2],
     /// Heading relative to facing the table (rad), within ±π.
     pub robot_heading_rad: [f64; 2],
-    /// Grasp point in from the near edge (m), 0.02..=depth.
+    /// Grasp point in from the near edge (m), 0.02..=(the smallest depth − 0.02).
     pub object_inset_m: [f64; 2],
-    /// Grasp point along x from in front of its robot (m), within ±1.
+    /// Grasp point along x from in front of its robot (m), within ±1 (and kept 5 cm inside
+    /// the table's ends).
     pub object_lateral_m: [f64; 2],
     /// Grasp point above the table top (m), 0.02..=0.4.
     pub object_height_m: [f64; 2],
@@ -123,10 +126,19 @@ impl FamilySpec {
         check_range(e, "table_length_m", self.table_length_m, 0.6, 4.0);
         check_range(e, "table_depth_m", self.table_depth_m, 0.4, 1.5);
         check_range(e, "table_height_m", self.table_height_m, 0.2, 0.9);
-        check_range(e, "robot_spacing_m", self.robot_spacing_m, 0.6, 4.0);
+        check_range(e, "robot_spacing_m", self.robot_spacing_m, 0.7, 4.0);
+        let row = (self.robots[1].max(1) - 1) as f64 * self.robot_spacing_m[1];
+        e.check(
+            row + 0.4 <= 4.0,
+            "family.robot_spacing_m",
+            format!(
+                "{} robots {} m apart need a table over 4 m",
+                self.robots[1], self.robot_spacing_m[1]
+            ),
+        );
         check_range(e, "robot_standoff_m", self.robot_standoff_m, 0.5, 3.0);
         check_range(e, "robot_heading_rad", self.robot_heading_rad, -PI, PI);
-        let depth = self.table_depth_m[0];
+        let depth = self.table_depth_m[0] - 0.02;
         check_range(e, "object_inset_m", self.object_inset_m, 0.02, depth);
         check_range(e, "object_lateral_m", self.object_lateral_m, -1.0, 1.0);
         check_range(e, "object_height_m", self.object_height_m, 0.02, 0.4);
@@ -153,7 +165,7 @@ impl FamilySpec {
         let spacing = u(rng, self.robot_spacing_m);
         let (depth, height) = (u(rng, self.table_depth_m), u(rng, self.table_height_m));
         let row = spacing * (n as f64 - 1.0);
-        let length = u(rng, self.table_length_m).max(row + 0.4);
+        let length = u(rng, self.table_length_m).max(row + 0.4).min(4.0);
         let near = -0.5 * depth;
         let mut robots = Vec::with_capacity(n);
         let mut objects = Vec::with_capacity(n);
@@ -168,7 +180,7 @@ impl FamilySpec {
                 arm: None,
                 object: name.clone(),
             });
-            let inset = u(rng, self.object_inset_m).min(depth - 0.02);
+            let inset = u(rng, self.object_inset_m);
             let lateral = u(rng, self.object_lateral_m);
             let ox = (x + lateral).clamp(-0.5 * length + 0.05, 0.5 * length - 0.05);
             let side = self.candidate_sides[rng.random_range(0..self.candidate_sides.len())];
@@ -238,9 +250,11 @@ impl FamilySpec {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xFA31_17D2_A3E5);
         for _ in 0..MAX_DRAWS {
             let fixed = self.layout(base, &mut rng);
-            if fixed.validate("(drawn layout)").is_err() {
-                continue;
-            }
+            // A drawn layout that a scenario file could not hold is a bug in the draw, not
+            // a layout to skip.
+            fixed
+                .validate(&format!("{} (the layout of seed {seed})", base.name))
+                .map_err(|e| e.to_string())?;
             let mut scene = fixed.instantiate(seed);
             if let Some(w) = witness::for_scene(model, &scene, arm0, &mut rng) {
                 scene.witnesses = w;

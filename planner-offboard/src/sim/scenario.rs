@@ -332,6 +332,20 @@ impl Scenario {
         match &self.family {
             Some(f) => {
                 f.check(e);
+                let r = &self.randomize;
+                let jitter = [
+                    r.robot_xy_m,
+                    r.robot_yaw_rad,
+                    r.object_xy_m,
+                    r.object_yaw_rad,
+                    r.person_speed_frac,
+                    r.person_delay_s,
+                ];
+                e.check(
+                    jitter.iter().all(|v| *v == 0.0),
+                    "randomize",
+                    "a [family] file draws its whole layout per seed; [randomize] does not apply",
+                );
                 let own = [
                     ("robot", self.robots.len()),
                     ("table", self.tables.len()),

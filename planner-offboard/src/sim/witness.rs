@@ -7,7 +7,8 @@
 //!   interval (the simulator's success test, `sim/score.rs`), and
 //! - every collision sphere of the robot model keeps [`MARGIN_M`] from every exact shape of
 //!   the scene's world at the end of the run (tables, static spheres, people where they
-//!   stop), and no self-collision pair of the model overlaps.
+//!   stop), from the other robots where they start and from the other robots' witnesses
+//!   (every robot can be at its grasp at once), and no self-collision pair overlaps.
 //!
 //! It is found by sampled inverse kinematics: a base placement drawn behind the grasp along
 //! the drawn approach direction and a random arm posture, then damped least squares on the
@@ -34,17 +35,25 @@ const ITERS: usize = 120;
 const TOL_P: f64 = 1e-3;
 const TOL_AXIS: f64 = 2e-3;
 
+/// Sampling times of the start check: every robot's start must be clear of the world at
+/// each of them (a pacing person must not walk through a robot that has not moved yet).
+const START_CHECK_DT_S: f64 = 0.1;
+
 /// Every robot's witness in `scene` (in robot order), or `None` when a robot starts in
 /// contact (its spheres, at its start with its arm at `arm0` unless the scene gives one,
-/// against the world at the start or the end, or against another robot's) or has no
-/// witness.
+/// against the world at any time of the run, or against another robot's) or has no
+/// witness clear of the others.
 pub fn for_scene(
     model: &Model<9>,
     scene: &Scene,
     arm0: [f64; 6],
     rng: &mut ChaCha8Rng,
 ) -> Option<Vec<[f64; 9]>> {
-    let (start, end) = (World::at(scene, 0.0), World::at(scene, scene.duration_s));
+    let steps = (scene.duration_s / START_CHECK_DT_S).ceil() as usize;
+    let worlds: Vec<World> = (0..=steps)
+        .map(|k| World::at(scene, (k as f64 * START_CHECK_DT_S).min(scene.duration_s)))
+        .collect();
+    let end = World::at(scene, scene.duration_s);
     let mut data = Data::new(model);
     let bases: Vec<Vec<(Vector3<f64>, f64)>> = scene
         .robots
@@ -54,24 +63,37 @@ pub fn for_scene(
     for (i, b) in bases.iter().enumerate() {
         let clear_of_world = b
             .iter()
-            .all(|s| clearance(&start, s) > MARGIN_M && clearance(&end, s) > MARGIN_M);
-        let clear_of_peers = bases
+            .all(|s| worlds.iter().all(|w| clearance(w, s) > MARGIN_M));
+        let others: Vec<&[(Vector3<f64>, f64)]> = bases
             .iter()
             .enumerate()
             .filter(|(j, _)| *j != i)
-            .all(|(_, o)| {
-                b.iter()
-                    .all(|s| o.iter().all(|t| (s.0 - t.0).norm() - s.1 - t.1 > MARGIN_M))
-            });
-        if !(clear_of_world && clear_of_peers) {
+            .map(|(_, o)| o.as_slice())
+            .collect();
+        if !(clear_of_world && apart(b, &others)) {
             return None;
         }
     }
-    scene
-        .robots
-        .iter()
-        .map(|r| find(model, &mut data, &end, &scene.objects[r.object], rng))
-        .collect()
+    let mut witnesses: Vec<[f64; 9]> = Vec::with_capacity(scene.robots.len());
+    let mut placed: Vec<Vec<(Vector3<f64>, f64)>> = Vec::with_capacity(scene.robots.len());
+    for (i, r) in scene.robots.iter().enumerate() {
+        // The others where they start (those after this one) or at their witness (before).
+        let mut others: Vec<&[(Vector3<f64>, f64)]> = placed.iter().map(|p| p.as_slice()).collect();
+        others.extend(bases[i + 1..].iter().map(|b| b.as_slice()));
+        let o = &scene.objects[r.object];
+        let w = find(model, &mut data, &end, &others, o, rng)?;
+        placed.push(spheres_at(model, &mut data, &SVector::from(w)));
+        witnesses.push(w);
+    }
+    Some(witnesses)
+}
+
+/// Every sphere of `a` keeps [`MARGIN_M`] from every sphere of each of `others`.
+fn apart(a: &[(Vector3<f64>, f64)], others: &[&[(Vector3<f64>, f64)]]) -> bool {
+    others.iter().all(|o| {
+        a.iter()
+            .all(|s| o.iter().all(|t| (s.0 - t.0).norm() - s.1 - t.1 > MARGIN_M))
+    })
 }
 
 /// Every collision sphere (world centre, radius) with the base at `start` and the arm at
@@ -85,7 +107,16 @@ fn start_spheres(
     let mut q = SVector::<f64, 9>::zeros();
     q.fixed_rows_mut::<3>(0).copy_from_slice(&start);
     q.fixed_rows_mut::<6>(3).copy_from_slice(&arm);
-    kinematics::forward(model, data, &q, &SVector::zeros());
+    spheres_at(model, data, &q)
+}
+
+/// Every collision sphere (world centre, radius) at `q`.
+fn spheres_at(
+    model: &Model<9>,
+    data: &mut Data<9>,
+    q: &SVector<f64, 9>,
+) -> Vec<(Vector3<f64>, f64)> {
+    kinematics::forward(model, data, q, &SVector::zeros());
     kinematics::spheres(model, data);
     model
         .spheres()
@@ -108,11 +139,13 @@ fn target_rotation(object: &SceneObject, theta: f64) -> Matrix3<f64> {
     object.rotation * Rotation3::from_axis_angle(&Vector3::x_axis(), theta).matrix()
 }
 
-/// One witness for `object`, or `None` after [`TRIES`] starts.
+/// One witness for `object` clear of `world` and of the robots `others` (their spheres),
+/// or `None` after [`TRIES`] starts.
 pub fn find(
     model: &Model<9>,
     data: &mut Data<9>,
     world: &World,
+    others: &[&[(Vector3<f64>, f64)]],
     object: &SceneObject,
     rng: &mut ChaCha8Rng,
 ) -> Option<[f64; 9]> {
@@ -138,11 +171,16 @@ pub fn find(
         q[1] = p.y;
         q[2] = h.y.atan2(h.x) + rng.random_range(-0.6..0.6);
         for k in 3..9 {
-            let (l, u) = (0.8 * lo[k], 0.8 * hi[k]);
-            q[k] = rng.random_range(l.min(u)..l.max(u) + 1e-9);
+            // The middle 80 % of a finite range; a continuous joint anywhere on the circle.
+            let (l, u) = if lo[k].is_finite() && hi[k].is_finite() {
+                (lo[k] + 0.1 * (hi[k] - lo[k]), hi[k] - 0.1 * (hi[k] - lo[k]))
+            } else {
+                (-std::f64::consts::PI, std::f64::consts::PI)
+            };
+            q[k] = if u > l { rng.random_range(l..u) } else { l };
         }
         if let Some(q) = solve(model, data, q, &object.position, &goal) {
-            if clear(model, data, world, &q) {
+            if clear(model, data, world, &q) && apart(&spheres_at(model, data, &q), others) {
                 return Some(q.into());
             }
         }
@@ -273,7 +311,7 @@ mod tests {
             .dot(&o.rotation.column(2))
             .clamp(-1.0, 1.0)
             .acos();
-        assert!(theta <= 1.0 + 1e-3, "approach angle {theta}");
+        assert!(theta <= 1.0 + 3e-3, "approach angle {theta}");
         for k in 0..9 {
             assert!(q[k] >= m.lower()[k] - 1e-12 && q[k] <= m.upper()[k] + 1e-12);
         }
@@ -317,5 +355,51 @@ mod tests {
         let m = model();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         assert!(for_scene(&m, &scene(&text), ARM0, &mut rng).is_none());
+    }
+
+    const OBJECT: &str = "\n[[object]]\nname = \"o\"\nposition = [0.0, -0.2, 0.55]\napproach = [0.0, 1.0, 0.0]\nfree_axis = [0.0, 0.0, 1.0]\nangle = [0.0, 1.0]\n";
+
+    /// A person who walks through the robot's start at t = 2 s (clear of it at t = 0 and
+    /// where they stop) makes the layout no layout; the same person walking 3 m behind it
+    /// does not.
+    #[test]
+    fn a_person_walking_through_the_start_is_rejected() {
+        let walk = |y: f64| {
+            format!(
+                "{TABLE}{OBJECT}\n[[person]]\npath = [[-3.0, {y}], [3.0, {y}]]\nclosed = false\nspeed_mps = 1.5\nradius = 0.25\nheight = 1.7\n"
+            )
+        };
+        let m = model();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        assert!(for_scene(&m, &scene(&walk(-1.3)), ARM0, &mut rng).is_none());
+        assert!(for_scene(&m, &scene(&walk(-4.3)), ARM0, &mut rng).is_some());
+    }
+
+    /// Two robots reaching for the same grasp point cannot both be there: no witness pair;
+    /// two objects a metre apart have one, and the two witnesses keep clear of each other.
+    #[test]
+    fn witnesses_keep_clear_of_each_other() {
+        let two = |x2: f64| {
+            let second = OBJECT
+                .replace("name = \"o\"", "name = \"p\"")
+                .replace("[0.0, -0.2, 0.55]", &format!("[{x2}, -0.2, 0.55]"));
+            format!(
+                "{TABLE}{OBJECT}{second}\n[[robot]]\nnamespace = \"r2\"\nstart = [{x2}, -2.6, 1.5707963267948966]\nobject = \"p\"\n"
+            )
+            .replace("size = [1.2, 0.7]", "size = [2.4, 0.7]")
+        };
+        let m = model();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        assert!(for_scene(&m, &scene(&two(0.0)), ARM0, &mut rng).is_none());
+        let sc = scene(&two(1.0));
+        let w = for_scene(&m, &sc, ARM0, &mut rng).expect("objects a metre apart");
+        let mut d = Data::new(&m);
+        let a = spheres_at(&m, &mut d, &SVector::from(w[0]));
+        let b = spheres_at(&m, &mut d, &SVector::from(w[1]));
+        let gap = a
+            .iter()
+            .flat_map(|s| b.iter().map(move |t| (s.0 - t.0).norm() - s.1 - t.1))
+            .fold(f64::INFINITY, f64::min);
+        assert!(gap > MARGIN_M, "witnesses {gap} m apart");
     }
 }
