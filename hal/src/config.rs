@@ -18,7 +18,8 @@ mod base;
 pub use base::{BaseConfig, BaseDriver, DingoConfig, WheelConfig};
 mod error;
 pub use error::{
-    parse_toml, parse_toml_all, read_text, show_number, ConfigError, ConfigErrors, FileErrors,
+    parse_toml, parse_toml_all, read_text, show_number, validated, ConfigError, ConfigErrors,
+    FileErrors,
 };
 mod gripper;
 pub use gripper::{GripperConfig, GripperDriver, MockGripperConfig};
@@ -218,9 +219,7 @@ impl HalConfig {
 
     /// Every out-of-range field, each naming `file` and the field.
     pub fn validate(&self, file: &str) -> Result<(), ConfigErrors> {
-        let mut all = ConfigErrors::new();
-        self.check(&mut all.file(file));
-        all.into_result(())
+        validated(file, |e| self.check(e))
     }
 }
 

@@ -193,9 +193,7 @@ impl NodeConfig {
 
     /// Every problem, each naming `file` and its field.
     pub fn validate(&self, file: &str) -> Result<(), ConfigErrors> {
-        let mut all = ConfigErrors::new();
-        self.check(&mut all.file(file));
-        all.into_result(())
+        rgf_hal::config::validated(file, |e| self.check(e))
     }
 
     /// Every problem, added to `e`, each naming its field; the ranges are documented beside

@@ -184,6 +184,15 @@ impl ConfigErrors {
     }
 }
 
+/// Every problem `check` finds, each naming `file`: `Ok` when there is none. The one
+/// `validate` of every config type (hal.toml, controller.toml's sections, planner.toml,
+/// scenario files) is this over its own `check`.
+pub fn validated(file: &str, check: impl FnOnce(&mut FileErrors<'_>)) -> Result<(), ConfigErrors> {
+    let mut all = ConfigErrors::new();
+    check(&mut all.file(file));
+    all.into_result(())
+}
+
 impl fmt::Display for ConfigErrors {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         for (i, e) in self.0.iter().enumerate() {

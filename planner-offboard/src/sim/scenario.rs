@@ -278,9 +278,7 @@ impl Scenario {
 
     /// Every problem, each naming `file` and its field.
     pub fn validate(&self, file: &str) -> Result<(), ConfigErrors> {
-        let mut all = ConfigErrors::new();
-        self.check(&mut all.file(file));
-        all.into_result(())
+        rgf_hal::config::validated(file, |e| self.check(e))
     }
 
     /// Every problem, added to `e`, each naming its field (one message per item: an item's
