@@ -262,33 +262,36 @@ fn report(
         eprintln!("rgf-sim: no runs");
         return ExitCode::from(2);
     };
-    // The scene the first run ran in (it was drawn before, so it draws again).
-    let scene = match scenario.scene(
-        &setup.model,
-        setup.hal.mock.arm.initial_positions,
-        first.seed,
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("rgf-sim: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    if let Some(p) = &a.plot {
-        match plot::draw(p, &scene, first) {
-            Ok(()) => eprintln!("picture: {}", p.display()),
+    // The scene the first run ran in, for a picture or a recording (drawn again: a
+    // family's draw is deterministic per seed).
+    if a.plot.is_some() || a.record.is_some() {
+        let scene = match scenario.scene(
+            &setup.model,
+            setup.hal.mock.arm.initial_positions,
+            first.seed,
+        ) {
+            Ok(s) => s,
             Err(e) => {
-                eprintln!("rgf-sim: plot {}: {e}", p.display());
-                return ExitCode::from(1);
+                eprintln!("rgf-sim: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        if let Some(p) = &a.plot {
+            match plot::draw(p, &scene, first) {
+                Ok(()) => eprintln!("picture: {}", p.display()),
+                Err(e) => {
+                    eprintln!("rgf-sim: plot {}: {e}", p.display());
+                    return ExitCode::from(1);
+                }
             }
         }
-    }
-    if let Some(p) = &a.record {
-        match record::write(p, &setup.model, &scene, first) {
-            Ok(()) => eprintln!("recording: {}", p.display()),
-            Err(e) => {
-                eprintln!("rgf-sim: record {}: {e}", p.display());
-                return ExitCode::from(1);
+        if let Some(p) = &a.record {
+            match record::write(p, &setup.model, &scene, first) {
+                Ok(()) => eprintln!("recording: {}", p.display()),
+                Err(e) => {
+                    eprintln!("rgf-sim: record {}: {e}", p.display());
+                    return ExitCode::from(1);
+                }
             }
         }
     }
