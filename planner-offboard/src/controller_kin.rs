@@ -1,6 +1,6 @@
 //! [`Kinematics`] on the controller crate's model, so planner and controller agree on the robot.
 
-use crate::kin::{Config, Jac3, Kinematics, ModelError, JOINTS, NQ};
+use crate::kin::{Config, Jac3, KinError, Kinematics, JOINTS, NQ};
 use nalgebra::{Matrix3, SVector, Vector3};
 use rgf_controller::config::RobotConfig;
 use rgf_controller::kinematics::{self, AxisKin, Data, PointKin};
@@ -21,10 +21,10 @@ pub struct ControllerKin {
 
 impl ControllerKin {
     /// Wraps a model; its DoF order must be the planner's (base_x, base_y, base_yaw, joint_1..6).
-    pub fn new(model: Model<NQ>) -> Result<Self, ModelError> {
+    pub fn new(model: Model<NQ>) -> Result<Self, KinError> {
         for (k, name) in model.joint_names().iter().enumerate() {
             if name != JOINTS[k] {
-                return Err(ModelError::Controller(format!(
+                return Err(KinError::Controller(format!(
                     "DoF {k} is `{name}`, the planner expects `{}`",
                     JOINTS[k]
                 )));
@@ -40,21 +40,21 @@ impl ControllerKin {
     }
 
     /// Loads `robot.toml` (and the URDF it names).
-    pub fn load(path: &Path) -> Result<Self, ModelError> {
-        Self::new(Model::load(path).map_err(|e| ModelError::Controller(e.to_string()))?)
+    pub fn load(path: &Path) -> Result<Self, KinError> {
+        Self::new(Model::load(path).map_err(|e| KinError::Controller(e.to_string()))?)
     }
 
     /// The embedded deploy/dinova model.
-    pub fn dinova() -> Result<Self, ModelError> {
+    pub fn dinova() -> Result<Self, KinError> {
         let cfg = RobotConfig::from_toml_str(DINOVA_TOML, "deploy/dinova/robot.toml")
-            .map_err(|e| ModelError::Controller(e.to_string()))?;
+            .map_err(|e| KinError::Controller(e.to_string()))?;
         let m = Model::from_urdf_str(
             crate::kin::DINOVA_URDF,
             "deploy/dinova/dingo_kinova.urdf",
             &cfg,
             "deploy/dinova/robot.toml",
         )
-        .map_err(|e| ModelError::Controller(e.to_string()))?;
+        .map_err(|e| KinError::Controller(e.to_string()))?;
         Self::new(m)
     }
 

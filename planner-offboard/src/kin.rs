@@ -58,9 +58,10 @@ pub const JOINTS: [&str; NQ] = [
     "joint_6",
 ];
 
-/// Errors loading a robot model.
+/// Errors building the planner's kinematics from a robot model (the model's own errors,
+/// `rgf_controller::model::ModelError`, carried as text).
 #[derive(Debug, thiserror::Error)]
-pub enum ModelError {
+pub enum KinError {
     /// Controller model failed to load.
     #[error("robot model: {0}")]
     Controller(String),

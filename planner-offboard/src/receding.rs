@@ -17,7 +17,7 @@
 //! ```
 
 use crate::controller_kin::ControllerKin;
-use crate::kin::{Config, Kinematics, ModelError};
+use crate::kin::{Config, KinError, Kinematics};
 use crate::nlp::{Constraint, NlpError};
 use crate::problem::{
     AxisName, CollisionLink, Grasp, Obstacle, Problem, ProblemError, Status, PROBLEM_FORMAT,
@@ -162,7 +162,7 @@ pub struct RecedingPlanner<K: Kinematics = ControllerKin> {
 
 impl RecedingPlanner<ControllerKin> {
     /// A planner on the embedded deploy/dinova model.
-    pub fn dinova(cfg: PlannerConfig) -> Result<Self, ModelError> {
+    pub fn dinova(cfg: PlannerConfig) -> Result<Self, KinError> {
         Ok(Self::new(ControllerKin::dinova()?, cfg))
     }
 }
