@@ -51,47 +51,41 @@ struct Cli {
     /// Worker threads for the cold multi-start.
     #[arg(long)]
     threads: Option<usize>,
-    /// QP Hessian model: exact (default), bfgs, cost.
-    #[arg(long)]
-    hessian: Option<String>,
+    /// QP Hessian model.
+    #[arg(long, value_enum, default_value_t = Hessian::Exact)]
+    hessian: Hessian,
+}
+
+/// `--hessian`: the constraint-curvature model of the QP Hessian.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Hessian {
+    Exact,
+    Bfgs,
+    Cost,
 }
 
 fn main() -> ExitCode {
-    let Cli {
-        dir,
-        ref_cold,
-        ref_warm,
-        best,
-        repeat,
-        out,
-        enough_solved,
-        threads,
-        hessian,
-    } = Cli::parse();
+    let cli = Cli::parse();
     let mut settings = SqpSettings::default();
-    if let Some(k) = enough_solved {
+    if let Some(k) = cli.enough_solved {
         settings.enough_solved = k;
     }
-    if let Some(t) = threads {
+    if let Some(t) = cli.threads {
         settings.threads = t;
     }
-    match hessian.as_deref() {
-        None | Some("exact") => {}
-        Some("bfgs") => settings.hessian = rgf_planner::sqp::HessianMode::BlockBfgs,
-        Some("cost") => settings.hessian = rgf_planner::sqp::HessianMode::CostOnly,
-        Some(h) => {
-            eprintln!("error: --hessian {h}: expected exact, bfgs or cost");
-            return ExitCode::from(2);
-        }
+    match cli.hessian {
+        Hessian::Exact => {}
+        Hessian::Bfgs => settings.hessian = rgf_planner::sqp::HessianMode::BlockBfgs,
+        Hessian::Cost => settings.hessian = rgf_planner::sqp::HessianMode::CostOnly,
     }
     let a0 = count();
     let opt = BenchOptions {
-        dir,
-        ref_cold,
-        ref_warm,
-        best,
-        repeat,
-        out,
+        dir: cli.dir,
+        ref_cold: cli.ref_cold,
+        ref_warm: cli.ref_warm,
+        best: cli.best,
+        repeat: cli.repeat,
+        out: cli.out,
         settings,
     };
     match run(&opt) {
