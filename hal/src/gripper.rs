@@ -533,5 +533,68 @@ impl Gripper for KortexGripper {
     }
 }
 
+/// The gripper `hal.toml`'s `gripper.driver` names, as one type for the loop: the Gen3
+/// Lite's through ros2_kortex, or the simulated one (the mock robot, or a robot driven
+/// without its gripper).
+#[derive(Debug)]
+pub enum ConfiguredGripper {
+    /// `driver = "kortex"` (its link is served by the controller's ROS 2 thread).
+    Kortex(KortexGripper),
+    /// `driver = "mock"`, or the mock robot.
+    Mock(Box<crate::mock::gripper::MockGripper>),
+}
+
+impl ErrorType for ConfiguredGripper {
+    type Error = GripperError;
+}
+
+impl Lifecycle for ConfiguredGripper {
+    fn lifecycle_state(&self) -> LifecycleState {
+        match self {
+            Self::Kortex(g) => g.lifecycle_state(),
+            Self::Mock(g) => g.lifecycle_state(),
+        }
+    }
+    fn configure(&mut self, clock: &mut dyn Clock) -> Result<(), GripperError> {
+        match self {
+            Self::Kortex(g) => g.configure(clock),
+            Self::Mock(g) => g.configure(clock),
+        }
+    }
+    fn activate(&mut self, clock: &mut dyn Clock) -> Result<(), GripperError> {
+        match self {
+            Self::Kortex(g) => g.activate(clock),
+            Self::Mock(g) => g.activate(clock),
+        }
+    }
+    fn deactivate(&mut self, clock: &mut dyn Clock) -> Result<(), GripperError> {
+        match self {
+            Self::Kortex(g) => g.deactivate(clock),
+            Self::Mock(g) => g.deactivate(clock),
+        }
+    }
+    fn shutdown(&mut self, clock: &mut dyn Clock) -> Result<(), GripperError> {
+        match self {
+            Self::Kortex(g) => g.shutdown(clock),
+            Self::Mock(g) => g.shutdown(clock),
+        }
+    }
+}
+
+impl Gripper for ConfiguredGripper {
+    fn read(&mut self, now: Time) -> Result<GripperState, GripperError> {
+        match self {
+            Self::Kortex(g) => g.read(now),
+            Self::Mock(g) => g.read(now),
+        }
+    }
+    fn command(&mut self, now: Time, cmd: GripperCommand) -> Result<(), GripperError> {
+        match self {
+            Self::Kortex(g) => g.command(now, cmd),
+            Self::Mock(g) => g.command(now, cmd),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests;

@@ -9,8 +9,8 @@
 //! that never appears becomes the driver's accept timeout), polls the goal and result
 //! responses and the feedback without blocking, and forwards cancels. Everything the driver
 //! decides (held, timeouts, faults) is in [`rgf_hal::gripper::KortexGripper`]; this side
-//! only translates. Not yet served by the controller's bridge thread: the task layer that
-//! commands the gripper adds it there.
+//! only translates. The controller's bridge thread serves it through [`crate::hw`]
+//! (`Hardware::gripper`) when `gripper.driver = "kortex"`.
 
 use super::msgs::sensor_msgs::JointState;
 use super::node::{qos, RosNode, Subscription};

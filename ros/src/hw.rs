@@ -13,6 +13,8 @@
 //! * Base (`base.driver = "cmd_vel"`, Clearpath's stack): `geometry_msgs/Twist` out on
 //!   `base.cmd_vel_topic`, `nav_msgs/Odometry` in from `base.odom_topic` (yaw unwrapped to
 //!   a continuous angle, twist in the body frame), pushed into [`CmdVelLink`].
+//! * Gripper (`gripper.driver = "kortex"`): ros2_kortex's `GripperCommand` action and the
+//!   finger joint, through [`crate::gripper::GripperBridge`].
 //!
 //! Only the newest valid joint state / odometry of each pass is handed over (the bridge
 //! passes every ≤ 4 ms, so at most ~10 per 25 Hz tick reach the RT side's 31-slot queue).
@@ -89,6 +91,8 @@ pub struct Hardware {
     pub arm: Option<ArmSide>,
     /// The base, through Clearpath's cmd_vel (None: the base is on CAN, or the mock).
     pub base: Option<BaseSide>,
+    /// The gripper, through ros2_kortex (None: simulated, or the mock).
+    pub gripper: Option<crate::gripper::GripperSide>,
 }
 
 /// What the hardware side received, refused and published.
@@ -120,6 +124,9 @@ pub struct HwCounters {
     pub twists_published: u64,
     /// Publish errors.
     pub publish_errors: u64,
+    /// The gripper's action client (`gripper.driver = "kortex"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gripper: Option<crate::gripper::GripperCounters>,
 }
 
 /// Why a joint state was refused.
@@ -276,6 +283,7 @@ struct BaseIo {
 pub struct HwBridge {
     arm: Option<ArmIo>,
     base: Option<BaseIo>,
+    gripper: Option<crate::gripper::GripperBridge>,
     counters: HwCounters,
 }
 
@@ -284,6 +292,7 @@ impl std::fmt::Debug for HwBridge {
         f.debug_struct("HwBridge")
             .field("arm", &self.arm.is_some())
             .field("base", &self.base.is_some())
+            .field("gripper", &self.gripper)
             .field("counters", &self.counters)
             .finish()
     }
@@ -310,25 +319,36 @@ impl HwBridge {
                 yaw: YawUnwrap::default(),
             }),
         };
+        let gripper = match hw.gripper {
+            None => None,
+            Some(side) => Some(crate::gripper::GripperBridge::new(node, side)?),
+        };
         Ok(Self {
             arm,
             base,
+            gripper,
             counters: HwCounters::default(),
         })
     }
 
     /// Whether there is anything to serve.
     pub fn is_empty(&self) -> bool {
-        self.arm.is_none() && self.base.is_none()
+        self.arm.is_none() && self.base.is_none() && self.gripper.is_none()
     }
 
     /// What the drivers' topics have seen so far.
     pub fn counters(&self) -> HwCounters {
-        self.counters.clone()
+        let mut c = self.counters.clone();
+        c.gripper = self.gripper.as_ref().map(|g| g.counters());
+        c
     }
 
-    /// One pass: hand the newest state over, publish every pending command.
-    pub fn spin(&mut self, loop_now: &dyn Fn() -> Time) {
+    /// One pass: hand the newest state over, publish every pending command (`node`: the
+    /// node the topics are on, for the gripper's action client).
+    pub fn spin(&mut self, node: &RosNode, loop_now: &dyn Fn() -> Time) {
+        if let Some(g) = &mut self.gripper {
+            g.spin(node, loop_now);
+        }
         let c = &mut self.counters;
         if let Some(a) = &mut self.arm {
             let mut newest = None;

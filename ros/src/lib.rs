@@ -44,4 +44,8 @@ pub mod topics {
     pub const PLANNED_TRAJECTORY: &str = "planned_trajectory";
     /// Planner markers.
     pub const MARKERS: &str = "planner_markers";
+    /// Task layer → controller: `rgf_msgs/GripperCommand`.
+    pub const GRIPPER_COMMAND: &str = "gripper_command";
+    /// Controller → task layer: `rgf_msgs/GripperState`, every tick.
+    pub const GRIPPER_STATE: &str = "gripper_state";
 }

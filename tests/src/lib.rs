@@ -4,6 +4,7 @@
 pub mod fuzz;
 
 use rgf_controller::app::Setup;
+use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::{Fault, MockRobot};
 use rgf_hal::{Clock, ErrorType, Lifecycle, LifecycleState, Robot, RobotState, Time, ROBOT_DOF};
 use std::path::PathBuf;
@@ -50,6 +51,14 @@ pub fn python_peer(modules: &str, pip: &str) -> bool {
 /// The deploy setup (controller.toml and everything it names).
 pub fn setup() -> Setup {
     Setup::load(&repo("deploy/dinova/controller.toml")).expect("deploy config is valid")
+}
+
+/// The deploy HAL's mock gripper, configured and activated on `clock`.
+pub fn active_gripper(setup: &Setup, clock: &mut dyn Clock) -> MockGripper {
+    let mut g = MockGripper::from_config(&setup.hal);
+    g.configure(clock).expect("mock gripper configures");
+    g.activate(clock).expect("mock gripper activates");
+    g
 }
 
 /// The mock robot, with a fault injected at a given time and every command recorded.

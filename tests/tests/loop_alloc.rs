@@ -1,14 +1,16 @@
-//! Zero heap allocations per tick of the real-time loop (controller + mock HAL + input
-//! queue), proven with a counting global allocator. This file is its own test binary with a
+//! Zero heap allocations per tick of the real-time loop (controller + mock HAL + the
+//! gripper closing and opening on an object + input queue), proven with a counting global allocator. This file is its own test binary with a
 //! single test, so no other thread allocates meanwhile.
 
 use heapless::spsc::Queue;
 use rgf_controller::fabrics::{Obstacle, Shape};
 use rgf_controller::rt::{
-    run_loop, Controller, Input, ObstacleSet, RunOptions, Source, Subgoal, Telemetry,
+    run_loop, Controller, GripperRequest, Input, ObstacleSet, RunOptions, Source, Subgoal,
+    Telemetry,
 };
 use rgf_hal::alloc_count::{count, CountingAlloc};
 use rgf_hal::mock::MockRobot;
+use rgf_hal::GripperCommand;
 use rgf_hal::{Clock, Lifecycle, SimClock, Time};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -24,6 +26,8 @@ fn loop_ticks_do_not_allocate() {
     let mut clock = SimClock::default();
     robot.configure(&mut clock).unwrap();
     robot.activate(&mut clock).unwrap();
+    let mut gripper = rgf_system_tests::active_gripper(&s, &mut clock);
+    gripper.set_object(Some(0.04));
     let mut q: Queue<Input, 16> = Queue::new();
     let (mut tx, mut rx) = q.split();
     let mut tq: Queue<Telemetry, 64> = Queue::new();
@@ -38,6 +42,7 @@ fn loop_ticks_do_not_allocate() {
         }));
     }
     let mut tick = 0u64;
+    let mut held_ticks = 0u64;
     let (mut at_10, mut at_end) = (0, 0);
     let mut hook = |now: Time, _c: &mut Controller| {
         tick += 1;
@@ -50,7 +55,20 @@ fn loop_ticks_do_not_allocate() {
                 obstacles: obstacles.clone(),
             }));
         }
-        while trx.dequeue().is_some() {}
+        // The hand closes on its object and opens again, every 3 s.
+        if tick.is_multiple_of(75) {
+            let _ = tx.enqueue(Input::Gripper(GripperRequest {
+                seq: tick,
+                stamp: now,
+                command: GripperCommand {
+                    position: if tick.is_multiple_of(150) { 1.0 } else { 0.0 },
+                    max_effort: 0.5,
+                },
+            }));
+        }
+        while let Some(t) = trx.dequeue() {
+            held_ticks += u64::from(t.gripper.is_some_and(|g| g.held));
+        }
         if tick == 10 {
             at_10 = count();
         }
@@ -66,6 +84,7 @@ fn loop_ticks_do_not_allocate() {
     let rep = run_loop(
         &mut ctrl,
         &mut robot,
+        &mut gripper,
         &mut clock,
         &mut rx,
         Some(&mut ttx),
@@ -73,6 +92,11 @@ fn loop_ticks_do_not_allocate() {
         &opts,
     );
     assert_eq!(rep.stop_reason, "duration");
+    assert!(
+        held_ticks > 100,
+        "the hand held its object ({held_ticks} ticks)"
+    );
+    assert!(rep.gripper.commanded >= 9, "{:?}", rep.gripper);
     assert!(at_end > 0, "the run was shorter than 750 ticks");
     assert_eq!(
         at_end - at_10,

@@ -38,6 +38,7 @@ fn drive(
     let mut clock = SimClock::default();
     hw.configure(&mut clock).unwrap();
     hw.activate(&mut clock).unwrap();
+    let mut gripper = rgf_system_tests::active_gripper(&s, &mut clock);
     let t0 = clock.now();
     let mut modes = Vec::new();
     let mut hal_fault = None;
@@ -53,7 +54,7 @@ fn drive(
             }));
         }
         let mut it = inputs.into_iter();
-        loop_body(&mut ctrl, &mut hw, now, &mut || it.next());
+        loop_body(&mut ctrl, &mut hw, &mut gripper, now, &mut || it.next());
         modes.push(ctrl.mode());
         if ctrl.stop_reason().is_some() {
             hal_fault = ctrl.stop_reason().map(|r| r.to_string());

@@ -9,7 +9,7 @@ use rgf_controller::rt::{
 use rgf_hal::can::CanFrame;
 use rgf_hal::mock::Fault;
 use rgf_hal::{world_to_body, Clock, Lifecycle, SimClock, Time};
-use rgf_system_tests::{setup, Faulty};
+use rgf_system_tests::{active_gripper, setup, Faulty};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
@@ -46,8 +46,16 @@ fn run(robot: &mut Faulty, secs: f64, feed_until: f64) -> (LoopReport, Controlle
         stop: &stop,
         sim_time: true,
     };
+    let mut gripper = active_gripper(&s, &mut clock);
     let rep = run_loop(
-        &mut ctrl, robot, &mut clock, &mut rx, None, &mut hook, &opts,
+        &mut ctrl,
+        robot,
+        &mut gripper,
+        &mut clock,
+        &mut rx,
+        None,
+        &mut hook,
+        &opts,
     );
     (rep, ctrl, modes)
 }

@@ -7,16 +7,16 @@ use crate::app::Setup;
 use crate::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Source, Subgoal, Telemetry};
 use crate::supervisor;
 use heapless::spsc::Queue;
-use rgf_hal::{Clock, Robot, Time};
+use rgf_hal::{Clock, Gripper, Robot, Time};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// The loop with the ROS 2 bridge on a second thread; the bridge is up (its DDS threads
 /// started) before the RT setup, so none of them inherits SCHED_FIFO.
 #[cfg(feature = "ros2")]
-pub(super) fn drive_ros<R: Robot, C: Clock>(
+pub(super) fn drive_ros<R: Robot, G: Gripper, C: Clock>(
     mut ctrl: Controller,
-    mut robot: R,
+    mut rig: Rig<R, G>,
     mut clock: C,
     loop_now: &(dyn Fn() -> Time + Sync),
     args: &RunArgs,
@@ -81,7 +81,7 @@ pub(super) fn drive_ros<R: Robot, C: Clock>(
         realtime(args, setup);
         // Activation (the arm waits for its first joint state) and deactivation (the stop
         // commands) need the bridge running.
-        let result = start(&mut robot, &mut clock).and_then(|()| {
+        let result = rig.start(&mut clock).and_then(|()| {
             let until = args
                 .duration
                 .map(|d| clock.now() + Duration::from_secs_f64(d));
@@ -90,10 +90,11 @@ pub(super) fn drive_ros<R: Robot, C: Clock>(
                 stop,
                 sim_time: false,
             };
-            guarded(&mut robot, &mut clock, |robot, clock| {
+            guarded(&mut rig, &mut clock, |rig, clock| {
                 let report = run_loop(
                     &mut ctrl,
-                    robot,
+                    &mut rig.robot,
+                    &mut rig.gripper,
                     clock,
                     &mut rx,
                     Some(&mut tel_tx),
@@ -108,7 +109,7 @@ pub(super) fn drive_ros<R: Robot, C: Clock>(
             })
         });
         let finished = match &result {
-            Ok(_) => finish(&mut robot, &mut clock),
+            Ok(_) => rig.finish(&mut clock),
             Err(_) => Ok(()),
         };
         done.store(true, Ordering::Release);
@@ -132,9 +133,9 @@ struct Progress {
     clearance: f64,
 }
 
-pub(super) fn drive_local<R: Robot, C: Clock>(
+pub(super) fn drive_local<R: Robot, G: Gripper, C: Clock>(
     mut ctrl: Controller,
-    mut robot: R,
+    mut rig: Rig<R, G>,
     mut clock: C,
     args: &RunArgs,
     setup: &Setup,
@@ -166,7 +167,7 @@ pub(super) fn drive_local<R: Robot, C: Clock>(
                 std::thread::sleep(Duration::from_millis(20));
             });
         realtime(args, setup);
-        let report = start(&mut robot, &mut clock).and_then(|()| {
+        let report = rig.start(&mut clock).and_then(|()| {
             let start = clock.now();
             let until = args.duration.map(|d| start + Duration::from_secs_f64(d));
             let mut seq = 0u64;
@@ -214,10 +215,11 @@ pub(super) fn drive_local<R: Robot, C: Clock>(
                 stop,
                 sim_time: args.sim_time,
             };
-            guarded(&mut robot, &mut clock, |robot, clock| {
+            guarded(&mut rig, &mut clock, |rig, clock| {
                 let report = run_loop(
                     &mut ctrl,
-                    robot,
+                    &mut rig.robot,
+                    &mut rig.gripper,
                     clock,
                     &mut rx,
                     Some(&mut tel_tx),
@@ -238,7 +240,7 @@ pub(super) fn drive_local<R: Robot, C: Clock>(
         report
     })?;
     let mut report = report;
-    report.finish_error = finish(&mut robot, &mut clock).err();
+    report.finish_error = rig.finish(&mut clock).err();
     Ok(report)
 }
 

@@ -9,8 +9,10 @@ use crate::fault_marker::FaultMarker;
 use crate::rt::clock::{setup_realtime, MonotonicClock};
 use crate::rt::{Controller, LoopReport};
 use crate::supervisor;
+use rgf_hal::gripper::ConfiguredGripper;
+use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::MockRobot;
-use rgf_hal::{Clock, Robot, SimClock, Time};
+use rgf_hal::{Clock, Gripper, Robot, SimClock, Time};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -85,10 +87,14 @@ pub fn run(args: &RunArgs) -> ExitCode {
     ctrl.set_paused(paused);
     let report = match robot {
         Some(robot) => {
+            let rig = Rig {
+                robot,
+                gripper: mock_gripper(&setup),
+            };
             if args.sim_time {
                 drive(
                     ctrl,
-                    robot,
+                    rig,
                     SimClock::default(),
                     None,
                     args,
@@ -99,7 +105,7 @@ pub fn run(args: &RunArgs) -> ExitCode {
                 let clock = MonotonicClock::new();
                 let now = move || clock.now();
                 let loop_now: Option<&(dyn Fn() -> Time + Sync)> = ros.then_some(&now);
-                drive(ctrl, robot, clock, loop_now, args, &setup, Hw::default())
+                drive(ctrl, rig, clock, loop_now, args, &setup, Hw::default())
             }
         }
         None => drive_real(ctrl, args, &setup),
@@ -196,6 +202,11 @@ pub(super) fn mock_robot(args: &RunArgs, setup: &Setup) -> Result<Option<MockRob
     Ok(Some(robot))
 }
 
+/// The mock robot's gripper: the simulated one, whatever `gripper.driver` says.
+pub(super) fn mock_gripper(setup: &Setup) -> ConfiguredGripper {
+    ConfiguredGripper::Mock(Box::new(MockGripper::from_config(&setup.hal)))
+}
+
 /// Longest `--duration` (s): 31 years; beyond, time arithmetic would overflow.
 pub(super) const MAX_DURATION_S: f64 = 1e9;
 
@@ -254,18 +265,21 @@ pub(super) struct Ran {
 
 /// Runs the loop (`f`); a panic inside it (fabric, driver) is caught here and the HAL's
 /// stop path run: `deactivate` ramps to zero within the acceleration limits and disables.
-pub(super) fn guarded<R: Robot, C: Clock>(
-    robot: &mut R,
+pub(super) fn guarded<R: Robot, G: Gripper, C: Clock>(
+    rig: &mut Rig<R, G>,
     clock: &mut C,
-    f: impl FnOnce(&mut R, &mut C) -> Ran,
+    f: impl FnOnce(&mut Rig<R, G>, &mut C) -> Ran,
 ) -> Result<Ran, String> {
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(robot, clock))) {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(rig, clock))) {
         Ok(r) => Ok(r),
         Err(_) => {
-            let stop = match robot.deactivate(clock) {
+            let mut stop = match rig.robot.deactivate(clock) {
                 Ok(()) => "deactivated (ramped to zero)".to_string(),
                 Err(e) => format!("deactivate failed: {e}"),
             };
+            if let Err(e) = rig.gripper.deactivate(clock) {
+                stop.push_str(&format!("; gripper deactivate failed: {e}"));
+            }
             tracing::error!("fault: the loop panicked; drivers {stop}");
             Err(format!("the loop panicked; drivers {stop}"))
         }
@@ -309,9 +323,17 @@ pub(super) fn drive_real(
     let hal = &setup.hal;
     let (arm, arm_link) = KinovaArm::new(KinovaParams::from_config(&hal.kinova));
     let arm_side = ArmSide::from_config(arm_link, hal, &arm_joint_names(&setup.model));
+    let (gripper, gripper_side) = configured_gripper(hal);
     let clock = MonotonicClock::new();
     let now = move || clock.now();
     if !args.json {
+        match &gripper_side {
+            Some(g) => println!(
+                "gripper: ros2_kortex, action {} (finger joint {})",
+                g.action, g.joint
+            ),
+            None => println!("gripper: simulated (gripper.driver = \"mock\")"),
+        }
         println!(
             "arm: ros2_kortex, joint states {} → {:?} {}",
             arm_side.joint_state_topic,
@@ -332,10 +354,12 @@ pub(super) fn drive_real(
             let hw = Hardware {
                 arm: Some(arm_side),
                 base: None,
+                gripper: gripper_side,
             };
+            let robot = BaseArm::new(base, arm);
             drive(
                 ctrl,
-                BaseArm::new(base, arm),
+                Rig { robot, gripper },
                 clock,
                 Some(&now),
                 args,
@@ -355,10 +379,12 @@ pub(super) fn drive_real(
             let hw = Hardware {
                 arm: Some(arm_side),
                 base: Some(base_side),
+                gripper: gripper_side,
             };
+            let robot = BaseArm::new(base, arm);
             drive(
                 ctrl,
-                BaseArm::new(base, arm),
+                Rig { robot, gripper },
                 clock,
                 Some(&now),
                 args,
@@ -366,6 +392,27 @@ pub(super) fn drive_real(
                 hw,
             )
         }
+    }
+}
+
+/// The gripper `gripper.driver` names on the real robot, and the ROS 2 side that serves
+/// it (none for the simulated one).
+#[cfg(feature = "ros2")]
+fn configured_gripper(
+    hal: &rgf_hal::config::HalConfig,
+) -> (ConfiguredGripper, Option<rgf_ros::gripper::GripperSide>) {
+    use rgf_hal::config::GripperDriver;
+    use rgf_hal::gripper::{GripperParams, KortexGripper};
+    match hal.gripper.driver {
+        GripperDriver::Kortex => {
+            let (g, link) = KortexGripper::new(GripperParams::from_config(&hal.gripper));
+            let side = rgf_ros::gripper::GripperSide::from_config(link, hal);
+            (ConfiguredGripper::Kortex(g), Some(side))
+        }
+        GripperDriver::Mock => (
+            ConfiguredGripper::Mock(Box::new(MockGripper::from_config(hal))),
+            None,
+        ),
     }
 }
 
@@ -481,9 +528,9 @@ pub(super) fn print_report(r: &LoopReport) {
 
 /// Runs the loop; with `ros_clock` (the loop clock, readable from another thread) the ROS 2
 /// bridge runs beside it on its own, non-RT thread.
-pub(super) fn drive<R: Robot, C: Clock>(
+pub(super) fn drive<R: Robot, G: Gripper, C: Clock>(
     ctrl: Controller,
-    robot: R,
+    rig: Rig<R, G>,
     clock: C,
     ros_clock: Option<&(dyn Fn() -> Time + Sync)>,
     args: &RunArgs,
@@ -492,10 +539,10 @@ pub(super) fn drive<R: Robot, C: Clock>(
 ) -> Result<(Ran, Option<BridgeReport>), String> {
     #[cfg(feature = "ros2")]
     if let Some(loop_now) = ros_clock {
-        return drive_ros(ctrl, robot, clock, loop_now, args, setup, hw).map(|(r, b)| (r, Some(b)));
+        return drive_ros(ctrl, rig, clock, loop_now, args, setup, hw).map(|(r, b)| (r, Some(b)));
     }
     let _ = (ros_clock, hw);
-    drive_local(ctrl, robot, clock, args, setup).map(|r| (r, None))
+    drive_local(ctrl, rig, clock, args, setup).map(|r| (r, None))
 }
 
 pub(super) fn realtime(args: &RunArgs, setup: &Setup) {
@@ -508,16 +555,53 @@ pub(super) fn realtime(args: &RunArgs, setup: &Setup) {
     }
 }
 
-pub(super) fn start<R: Robot, C: Clock>(robot: &mut R, clock: &mut C) -> Result<(), String> {
-    robot
-        .configure(clock)
-        .map_err(|e| format!("configure: {e}"))?;
-    robot.activate(clock).map_err(|e| format!("activate: {e}"))
+/// The hardware the loop drives: the 9-DoF robot and its gripper.
+#[derive(Debug)]
+pub(super) struct Rig<R, G> {
+    pub(super) robot: R,
+    pub(super) gripper: G,
 }
 
-pub(super) fn finish<R: Robot, C: Clock>(robot: &mut R, clock: &mut C) -> Result<(), String> {
-    robot
-        .deactivate(clock)
-        .map_err(|e| format!("deactivate: {e}"))?;
-    robot.shutdown(clock).map_err(|e| format!("shutdown: {e}"))
+impl<R: Robot, G: Gripper> Rig<R, G> {
+    /// Configures and activates both; a gripper that fails to come up deactivates the
+    /// robot again (ramped to zero: it had not moved).
+    pub(super) fn start<C: Clock>(&mut self, clock: &mut C) -> Result<(), String> {
+        self.robot
+            .configure(clock)
+            .map_err(|e| format!("configure: {e}"))?;
+        self.gripper
+            .configure(clock)
+            .map_err(|e| format!("gripper configure: {e}"))?;
+        self.robot
+            .activate(clock)
+            .map_err(|e| format!("activate: {e}"))?;
+        if let Err(e) = self.gripper.activate(clock) {
+            let then = match self.robot.deactivate(clock) {
+                Ok(()) => String::new(),
+                Err(d) => format!("; then deactivate: {d}"),
+            };
+            return Err(format!("gripper activate: {e}{then}"));
+        }
+        Ok(())
+    }
+
+    /// Deactivates (the robot ramps to zero first; the hand keeps what it holds) and shuts
+    /// both down. Every step is tried; the first error is returned.
+    pub(super) fn finish<C: Clock>(&mut self, clock: &mut C) -> Result<(), String> {
+        let steps = [
+            self.robot
+                .deactivate(clock)
+                .map_err(|e| format!("deactivate: {e}")),
+            self.gripper
+                .deactivate(clock)
+                .map_err(|e| format!("gripper deactivate: {e}")),
+            self.robot
+                .shutdown(clock)
+                .map_err(|e| format!("shutdown: {e}")),
+            self.gripper
+                .shutdown(clock)
+                .map_err(|e| format!("gripper shutdown: {e}")),
+        ];
+        steps.into_iter().collect()
+    }
 }

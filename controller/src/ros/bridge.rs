@@ -93,6 +93,8 @@ pub struct BridgeReport {
     pub telemetry_samples: u64,
     /// Joint-state messages published.
     pub joint_states_published: u64,
+    /// Gripper-state messages published.
+    pub gripper_states_published: u64,
     /// Publish errors.
     pub publish_errors: u64,
     /// Seconds from start until the first subgoal arrived.
@@ -160,7 +162,7 @@ struct Bridge<'m> {
     cfg: BridgeConfig,
     model: &'m Model<ROBOT_DOF>,
     data: Data<ROBOT_DOF>,
-    _node: RosNode,
+    node: RosNode,
     subgoal_sub: Option<ros2_client::Subscription<SubgoalMsg>>,
     obstacles_sub: ros2_client::Subscription<ObstacleArray>,
     peer_subs: Vec<ros2_client::Subscription<CollisionSpheres>>,
@@ -169,6 +171,7 @@ struct Bridge<'m> {
     spheres_pub: ros2_client::Publisher<CollisionSpheres>,
     diag_pub: ros2_client::Publisher<DiagnosticArray>,
     hw: HwBridge,
+    gripper: super::gripper::GripperTopics,
     operator: OperatorLink,
     counters: Counters,
     latency: Histogram,
@@ -201,6 +204,7 @@ impl<'m> Bridge<'m> {
         }
         let mut node = RosNode::new(&cfg.namespace, "rgf_controller", cfg.domain_id)?;
         let hw = HwBridge::new(&mut node, hw)?;
+        let gripper = super::gripper::GripperTopics::new(&mut node)?;
         let operator = OperatorLink::new(&mut node, &cfg.operator)?;
         let subgoal_sub = match cfg.fixed_subgoal {
             None => Some(node.subscription::<SubgoalMsg>(topics::SUBGOAL, qos::reliable(10))?),
@@ -227,8 +231,9 @@ impl<'m> Bridge<'m> {
             spheres_pub: node.publisher(topics::COLLISION_SPHERES, qos::sensor(1))?,
             diag_pub: node.publisher(topics::DIAGNOSTICS, qos::reliable(10))?,
             hw,
+            gripper,
             operator,
-            _node: node,
+            node,
             subgoal_sub,
             obstacles_sub,
             peer_subs,
@@ -257,6 +262,7 @@ impl<'m> Bridge<'m> {
             subgoal_latency: Latency::of(&self.latency),
             telemetry_samples: self.telemetry_samples,
             joint_states_published: self.joint_states_published,
+            gripper_states_published: self.gripper.published,
             publish_errors: self.publish_errors,
             first_subgoal_s: self.first_subgoal_s,
             hardware: (!self.hw.is_empty()).then(|| self.hw.counters()),
@@ -288,7 +294,7 @@ impl<'m> Bridge<'m> {
         }
         while !done.load(Ordering::Acquire) {
             let _ = poll.poll(&mut events, Some(Duration::from_millis(4)));
-            self.hw.spin(loop_now);
+            self.hw.spin(&self.node, loop_now);
             self.operator.spin(tx, loop_now);
             self.take_inputs(tx, loop_now);
             self.send_fixed(tx, loop_now);
@@ -296,7 +302,7 @@ impl<'m> Bridge<'m> {
         }
         // The drivers' last commands (the stop at deactivation) go out too; DDS sends from
         // its own thread, so give it a moment before the node is dropped.
-        self.hw.spin(loop_now);
+        self.hw.spin(&self.node, loop_now);
         if !self.hw.is_empty() {
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -326,6 +332,8 @@ impl<'m> Bridge<'m> {
                 }
             }
         }
+        let map = TimeMap::new(system_now_ns(), loop_now());
+        self.gripper.take(tx, &map, &lim, &mut self.counters);
         while let Ok(Some((m, _))) = self.obstacles_sub.take() {
             let map = TimeMap::new(system_now_ns(), loop_now());
             self.counters.obstacles_received += 1;
@@ -403,6 +411,9 @@ impl<'m> Bridge<'m> {
             match self.joint_pub.publish(js) {
                 Ok(()) => self.joint_states_published += 1,
                 Err(_) => self.publish_errors += 1,
+            }
+            if !self.gripper.publish(&t, stamp) {
+                self.publish_errors += 1;
             }
             self.last = Some(t);
             newest = Some(t);

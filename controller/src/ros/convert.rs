@@ -100,6 +100,10 @@ pub struct Counters {
     pub peer_spheres_accepted: u64,
     /// Obstacle sets handed to the loop.
     pub obstacle_sets_sent: u64,
+    /// Gripper commands received.
+    pub gripper_commands_received: u64,
+    /// Gripper commands handed to the loop.
+    pub gripper_commands_accepted: u64,
     /// Rejected: NaN or ±∞.
     pub rejected_non_finite: u64,
     /// Rejected: stale or already expired.
@@ -114,6 +118,8 @@ pub struct Counters {
     pub rejected_bad_orientation: u64,
     /// Rejected: invalid obstacle.
     pub rejected_bad_obstacle: u64,
+    /// Rejected: a gripper value outside [0, 1].
+    pub rejected_out_of_range: u64,
     /// Rejected: too many obstacles.
     pub rejected_too_many: u64,
     /// Rejected: wrong frame.
@@ -134,6 +140,7 @@ impl Counters {
             Reject::Input(Rejection::OutOfWorkspace) => &mut self.rejected_out_of_workspace,
             Reject::Input(Rejection::BadOrientation) => &mut self.rejected_bad_orientation,
             Reject::Input(Rejection::BadObstacle) => &mut self.rejected_bad_obstacle,
+            Reject::Input(Rejection::OutOfRange) => &mut self.rejected_out_of_range,
             Reject::Future => &mut self.rejected_future,
             Reject::WrongFrame => &mut self.rejected_wrong_frame,
             Reject::TooMany => &mut self.rejected_too_many,
@@ -151,6 +158,7 @@ impl Counters {
             + self.rejected_out_of_workspace
             + self.rejected_bad_orientation
             + self.rejected_bad_obstacle
+            + self.rejected_out_of_range
             + self.rejected_too_many
             + self.rejected_wrong_frame
             + self.rejected_malformed
@@ -167,7 +175,7 @@ fn check_frame(frame: &str) -> Result<(), Reject> {
 
 /// The loop time of a stamp, refusing future and malformed stamps; stamps slightly in the
 /// future (within the tolerance) are taken as now.
-fn stamp_to_loop(t: builtin::Time, map: &TimeMap) -> Result<Time, Reject> {
+pub(super) fn stamp_to_loop(t: builtin::Time, map: &TimeMap) -> Result<Time, Reject> {
     if !t.is_valid() {
         return Err(Reject::Malformed);
     }

@@ -14,13 +14,16 @@
 //! | `ee_pose` | `geometry_msgs/PoseStamped` | best effort, keep-last 1 | out |
 //! | `collision_spheres` | `rgf_msgs/CollisionSpheres` | best effort, keep-last 1 | out |
 //! | `diagnostics` | `diagnostic_msgs/DiagnosticArray` | reliable, keep-last 10 | out |
+//! | `gripper_command` | `rgf_msgs/GripperCommand` | reliable, keep-last 10 | in |
+//! | `gripper_state` | `rgf_msgs/GripperState` | best effort, keep-last 1 | out |
 //!
 //! With `--hal dingo-kinova` the same thread also serves the drivers ([`rgf_ros::hw`]; topic names
 //! from `hal.toml`): the arm's `sensor_msgs/JointState` in (best effort) and
 //! `trajectory_msgs/JointTrajectory` or `std_msgs/Float64MultiArray` out (reliable), and
 //! with `base.driver = "cmd_vel"` `geometry_msgs/Twist` out (reliable) and
 //! `nav_msgs/Odometry` in (best effort). The gripper's `control_msgs/action/GripperCommand`
-//! client is [`rgf_ros::gripper`] (hal.toml `[gripper]`; not yet served by the bridge thread).
+//! client is [`rgf_ros::gripper`] (hal.toml `[gripper]`, `driver = "kortex"`), served by the same
+//! thread; the task layer's `gripper_command` / `gripper_state` are [`gripper`].
 //!
 //! Always, the operator's safety inputs ([`operator`], names from `hal.toml` `[operator]`):
 //! the e-stop `std_msgs/Bool` in (latched or best effort), an optional heartbeat
@@ -30,4 +33,5 @@
 
 pub mod bridge;
 pub mod convert;
+pub mod gripper;
 pub mod operator;

@@ -4,6 +4,7 @@
 
 use super::config::{InputConfig, LoopConfig};
 use super::governor::{Governor, GovernorConfig};
+use super::gripper::GripperLane;
 use super::input::{check_obstacles, check_subgoal, Input, InputLimits, Subgoal};
 use super::limits::CommandLimits;
 use super::operator::{HaltCause, OperatorGate};
@@ -13,7 +14,7 @@ use crate::fabrics::{self, Command, Fabric, FabricData, Goal, Obstacles, State, 
 use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::SVector;
-use rgf_hal::{ErrorKind, RobotState, Time, ROBOT_DOF};
+use rgf_hal::{ErrorKind, Gripper, GripperState, RobotState, Time, ROBOT_DOF};
 
 type V9 = SVector<f64, ROBOT_DOF>;
 
@@ -43,6 +44,8 @@ pub enum StopReason {
     Requested,
     /// The HAL failed to read or write.
     Hal(ErrorKind),
+    /// The gripper driver failed (a latched gripper fault, [`super::gripper`]).
+    Gripper(ErrorKind),
     /// The robot state was older than `loop.state_timeout_s`.
     StaleState,
     /// The robot state held NaN or ±∞.
@@ -55,6 +58,7 @@ impl core::fmt::Display for StopReason {
             StopReason::Duration => write!(f, "duration"),
             StopReason::Requested => write!(f, "requested"),
             StopReason::Hal(k) => write!(f, "hal: {k}"),
+            StopReason::Gripper(k) => write!(f, "gripper: {k}"),
             StopReason::StaleState => write!(f, "stale robot state"),
             StopReason::BadState => write!(f, "non-finite robot state"),
         }
@@ -106,6 +110,8 @@ pub struct Controller {
     paused: bool,
     /// The operator's safety inputs (e-stop, heartbeat, arm fault, pause/resume).
     pub operator: OperatorGate,
+    /// The gripper's requests and state ([`super::gripper`]).
+    pub gripper: GripperLane,
 }
 
 impl Controller {
@@ -156,6 +162,7 @@ impl Controller {
             ee_measured: nalgebra::Vector3::zeros(),
             paused: false,
             operator: OperatorGate::new(None),
+            gripper: GripperLane::default(),
         }
     }
 
@@ -189,6 +196,7 @@ impl Controller {
         self.paused = paused;
         if paused {
             self.subgoal = None;
+            self.gripper.drop_pending();
         }
     }
 
@@ -250,6 +258,12 @@ impl Controller {
                 Ok(()) if self.sources.accept(o.source, o.stamp, &o.obstacles) => {}
                 _ => self.stats.rejected_inputs += 1,
             },
+            Input::Gripper(r) => {
+                let open = !self.paused
+                    && self.operator.halted().is_none()
+                    && !matches!(self.mode, Mode::Stopping | Mode::Stopped);
+                self.gripper.accept(&r, now, &self.input_limits, open);
+            }
             Input::Stop => self.begin_stop(StopReason::Requested),
             Input::Operator { at, command } => {
                 let accel: [f64; ROBOT_DOF] = (*self.model.acceleration_limit()).into();
@@ -260,6 +274,7 @@ impl Controller {
                 }
                 if self.operator.halted().is_some() {
                     self.subgoal = None;
+                    self.gripper.drop_pending();
                 }
             }
         }
@@ -281,6 +296,28 @@ impl Controller {
         if self.mode != Mode::Stopped {
             self.mode = Mode::Stopping;
         }
+        self.gripper.drop_pending();
+    }
+
+    /// The gripper's part of a tick ([`super::gripper`]): the newest accepted request to
+    /// the driver, unless the robot is halted, paused or stopping (then it is dropped),
+    /// and the driver's state. A driver error starts the controlled stop.
+    pub fn gripper_pass<G: Gripper>(
+        &mut self,
+        g: &mut G,
+        now: Time,
+    ) -> Result<GripperState, ErrorKind> {
+        if self.paused
+            || self.operator.halted().is_some()
+            || matches!(self.mode, Mode::Stopping | Mode::Stopped)
+        {
+            self.gripper.drop_pending();
+        }
+        let r = self.gripper.pass(g, now);
+        if let Err(k) = r {
+            self.begin_stop(StopReason::Gripper(k));
+        }
+        r
     }
 
     /// Whether the robot is stopped for good.

@@ -65,6 +65,8 @@ pub enum Input {
     Subgoal(Subgoal),
     /// A new obstacle snapshot.
     Obstacles(ObstacleSet),
+    /// A gripper position and effort ([`super::gripper`]).
+    Gripper(super::gripper::GripperRequest),
     /// Stop: controlled deceleration, then leave the loop.
     Stop,
     /// An operator safety input, received (by the bridge) at `at` on the loop clock.
@@ -97,6 +99,9 @@ pub enum Rejection {
     /// An obstacle with a negative size or non-unit plane normal.
     #[error("invalid obstacle")]
     BadObstacle,
+    /// A gripper position or effort outside [0, 1].
+    #[error("gripper value outside [0, 1]")]
+    OutOfRange,
 }
 
 /// Limits an input must respect.

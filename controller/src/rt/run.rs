@@ -3,11 +3,12 @@
 //! simulated clock in tests (as fast as the CPU allows).
 
 use super::controller::{Controller, Mode, StopReason};
+use super::gripper::GripperStats;
 use super::input::Input;
 use super::operator::{HaltCause, HaltRecord};
 use heapless::spsc::{Consumer, Producer};
 use rgf_hal::error::Error as _;
-use rgf_hal::{Clock, ErrorKind, Robot, RobotState, Time, ROBOT_DOF};
+use rgf_hal::{Clock, ErrorKind, Gripper, GripperState, Robot, RobotState, Time, ROBOT_DOF};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -30,6 +31,10 @@ pub struct Telemetry {
     pub mode: Mode,
     /// Why halted by an operator input, if halted.
     pub halt: Option<HaltCause>,
+    /// The gripper's state this tick (none: its driver failed and the loop is stopping).
+    pub gripper: Option<GripperState>,
+    /// The last gripper request accepted ([`super::gripper`]).
+    pub gripper_seq: Option<u64>,
 }
 
 /// The operator inputs' part of the report.
@@ -94,6 +99,10 @@ pub struct LoopReport {
     pub sim_time: bool,
     /// Operator stops (e-stop, heartbeat, arm fault, pause) and resumes.
     pub operator: OperatorReport,
+    /// The gripper's requests and commands.
+    pub gripper: GripperStats,
+    /// The gripper's last state (none: never read, or its driver failed).
+    pub gripper_held_at_end: Option<bool>,
 }
 
 /// Options of one loop run.
@@ -118,14 +127,18 @@ pub struct BodyOutcome {
     pub read_error: Option<ErrorKind>,
     /// The HAL's write error, if any (the controller is stopping).
     pub write_error: Option<ErrorKind>,
+    /// The gripper's state, or its driver's error (the controller is stopping).
+    pub gripper: Result<GripperState, ErrorKind>,
 }
 
 /// The loop body, shared by [`run_loop`] and the simulator: the pending inputs in, read
-/// the HAL, one controller tick, write the command. A read or write error starts the
-/// controlled stop, exactly as on the robot. Allocation-free.
-pub fn loop_body<R: Robot>(
+/// the HAL, one controller tick, write the command, then the gripper's request out and its
+/// state in ([`Controller::gripper_pass`]). A read or write error, or a gripper fault,
+/// starts the controlled stop, exactly as on the robot. Allocation-free.
+pub fn loop_body<R: Robot, G: Gripper>(
     ctrl: &mut Controller,
     robot: &mut R,
+    gripper: &mut G,
     now: Time,
     inputs: &mut dyn FnMut() -> Option<Input>,
 ) -> BodyOutcome {
@@ -138,19 +151,23 @@ pub fn loop_body<R: Robot>(
     if let Some(k) = write_error {
         ctrl.begin_stop(StopReason::Hal(k));
     }
+    let gripper = ctrl.gripper_pass(gripper, now);
     BodyOutcome {
         state: read.as_ref().ok().copied(),
         command,
         read_error: read.err(),
         write_error,
+        gripper,
     }
 }
 
 /// Runs the loop until the controller is stopped. The HAL must be active; lifecycle
 /// transitions are the caller's. Allocation-free per tick.
-pub fn run_loop<R: Robot, C: Clock>(
+#[allow(clippy::too_many_arguments)]
+pub fn run_loop<R: Robot, G: Gripper, C: Clock>(
     ctrl: &mut Controller,
     robot: &mut R,
+    gripper: &mut G,
     clock: &mut C,
     inputs: &mut Consumer<'_, Input>,
     mut telemetry: Option<&mut Producer<'_, Telemetry>>,
@@ -179,7 +196,7 @@ pub fn run_loop<R: Robot, C: Clock>(
             }
         }
         hook(wake, ctrl);
-        let out = loop_body(ctrl, robot, wake, &mut || inputs.dequeue());
+        let out = loop_body(ctrl, robot, gripper, wake, &mut || inputs.dequeue());
         if let Some(s) = out.state {
             state = s;
         }
@@ -201,6 +218,8 @@ pub fn run_loop<R: Robot, C: Clock>(
                 min_clearance: ctrl.data.report.min_clearance,
                 mode: ctrl.mode(),
                 halt: ctrl.halted(),
+                gripper: out.gripper.ok(),
+                gripper_seq: ctrl.gripper.last_seq(),
             };
             if tx.enqueue(sample).is_err() {
                 ctrl.stats.telemetry_dropped += 1;
@@ -261,5 +280,7 @@ pub fn run_loop<R: Robot, C: Clock>(
             halted_subgoals: ctrl.operator.halted_subgoals,
             halted_at_end: ctrl.halted(),
         },
+        gripper: ctrl.gripper.stats,
+        gripper_held_at_end: ctrl.gripper.state().map(|g| g.held),
     }
 }

@@ -11,6 +11,7 @@ use crate::app::Setup;
 use crate::fabrics::Obstacles;
 use crate::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Source, Subgoal, Telemetry};
 use heapless::spsc::Queue;
+use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::{MockRobot, TrueState};
 use rgf_hal::{Clock, ErrorType, Lifecycle, LifecycleState, Robot, RobotState, SimClock, Time};
 use std::cell::RefCell;
@@ -122,10 +123,19 @@ pub fn run_traced(
     hal.mock.seed = hal_seed;
     hal.mock.arm.initial_positions = world.arm;
     let mut hw = MockRobot::from_config(&hal);
+    // The hand is in the loop as on the robot (it is not commanded here).
+    let mut gripper = MockGripper::from_config(&hal);
     let mut clock = SimClock::default();
     let setup_err = hw
         .configure(&mut clock)
         .and_then(|()| hw.activate(&mut clock))
+        .map_err(|e| e.to_string())
+        .and_then(|()| {
+            gripper
+                .configure(&mut clock)
+                .and_then(|()| gripper.activate(&mut clock))
+                .map_err(|e| format!("gripper: {e}"))
+        })
         .err();
     if let Some(e) = setup_err {
         return EpisodeResult {
@@ -199,6 +209,7 @@ pub fn run_traced(
         let rep = run_loop(
             &mut ctrl,
             &mut observed,
+            &mut gripper,
             &mut clock,
             &mut rx,
             Some(&mut ttx),

@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ObstacleArray.msg"
   "msg/CollisionSpheres.msg"
   "msg/GraspCandidate.msg"
+  "msg/GripperCommand.msg"
+  "msg/GripperState.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

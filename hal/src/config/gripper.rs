@@ -11,8 +11,9 @@ use serde::Deserialize;
 pub struct GripperConfig {
     /// "kortex": the `GripperCommand` action server `action` (ros2_kortex's
     /// `gen3_lite_2f_gripper_controller`); "mock": the simulated gripper of `[mock.gripper]`
-    /// (e.g. a robot without its gripper). The controller builds no gripper yet (the task
-    /// layer will); whatever this says, a mock robot is to get the mock gripper.
+    /// (e.g. a robot without its gripper). The controller drives it in its loop
+    /// (`rgf_controller::rt::gripper`); whatever this says, a mock robot gets the mock
+    /// gripper.
     pub driver: GripperDriver,
     /// The action's name (absolute, or under the robot's namespace without a leading `/`).
     pub action: String,

@@ -37,6 +37,7 @@ use rgf_controller::proxies::Proxy;
 use rgf_controller::ros::convert::{self, proxies_msg};
 use rgf_controller::rt::input::InputLimits;
 use rgf_controller::rt::{loop_body, Controller, Input, Source};
+use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Lifecycle, RobotState, SimClock, Time};
 use rgf_ros::msgs::rgf::{CollisionSpheres, Subgoal as SubgoalMsg};
@@ -102,6 +103,8 @@ impl SimConfig {
 struct Bot {
     ns: String,
     hw: MockRobot,
+    /// The hand, in the loop as on the robot.
+    gripper: MockGripper,
     ctrl: Controller,
     cycle: Option<PlannerCycle>,
     /// Ground truth: the measured state, its kinematics, the grasp check.
@@ -149,6 +152,11 @@ fn make_bots(
             .map_err(|e| format!("{}: mock configure: {e}", r.namespace))?;
         hw.activate(&mut clock)
             .map_err(|e| format!("{}: mock activate: {e}", r.namespace))?;
+        let mut gripper = MockGripper::from_config(&hal);
+        gripper
+            .configure(&mut clock)
+            .and_then(|()| gripper.activate(&mut clock))
+            .map_err(|e| format!("{}: mock gripper: {e}", r.namespace))?;
         hw.place_base(r.start);
         t_start = t_start.max(clock.now());
         let cycle = match mode {
@@ -166,6 +174,7 @@ fn make_bots(
         bots.push(Bot {
             ns: r.namespace.clone(),
             hw,
+            gripper,
             ctrl: setup.controller(),
             cycle,
             track: Track::new(&setup.model, r.object),
@@ -424,7 +433,9 @@ pub fn run(
             let mut inputs = controller_inputs(&mut bots, i, &world, &lim, now);
             let b = &mut bots[i];
             let w0 = Instant::now();
-            let out = loop_body(&mut b.ctrl, &mut b.hw, now, &mut || inputs.pop_front());
+            let out = loop_body(&mut b.ctrl, &mut b.hw, &mut b.gripper, now, &mut || {
+                inputs.pop_front()
+            });
             b.step_us.push(w0.elapsed().as_secs_f64() * 1e6);
             if let Some(s) = out.state {
                 b.state = s;

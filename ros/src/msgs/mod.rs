@@ -117,6 +117,14 @@ mod tests {
             sorted(fields("CollisionSpheres")),
             json_keys(serde_json::to_value(rgf::CollisionSpheres::default()).unwrap())
         );
+        assert_eq!(
+            sorted(fields("GripperCommand")),
+            json_keys(serde_json::to_value(rgf::GripperCommand::default()).unwrap())
+        );
+        assert_eq!(
+            sorted(fields("GripperState")),
+            json_keys(serde_json::to_value(rgf::GripperState::default()).unwrap())
+        );
         // Order: serialize to a field-order-preserving string and compare positions.
         for (name, text) in [
             (
@@ -130,6 +138,14 @@ mod tests {
             (
                 "CollisionSpheres",
                 serde_json::to_string(&rgf::CollisionSpheres::default()).unwrap(),
+            ),
+            (
+                "GripperCommand",
+                serde_json::to_string(&rgf::GripperCommand::default()).unwrap(),
+            ),
+            (
+                "GripperState",
+                serde_json::to_string(&rgf::GripperState::default()).unwrap(),
             ),
         ] {
             let pos: Vec<usize> = fields(name)

@@ -112,3 +112,37 @@ impl GraspCandidate {
     pub const AXIS_Z: u8 = 2;
 }
 ros_type!(GraspCandidate, "rgf_msgs", "GraspCandidate");
+
+/// `rgf_msgs/GripperCommand`: a gripper position and effort, task layer → controller.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GripperCommand {
+    /// stamp: when sent.
+    pub header: std_msgs::Header,
+    /// Strictly increasing.
+    pub seq: u64,
+    /// Stroke fraction, 0 open .. 1 closed.
+    pub position: f64,
+    /// Effort, 0 .. 1 of the rated effort.
+    pub max_effort: f64,
+}
+ros_type!(GripperCommand, "rgf_msgs", "GripperCommand");
+
+/// `rgf_msgs/GripperState`: the gripper as the loop read it, controller → task layer.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GripperState {
+    /// stamp: the tick it was read at.
+    pub header: std_msgs::Header,
+    /// Measured stroke fraction.
+    pub position: f64,
+    /// Commanded stroke fraction.
+    pub target: f64,
+    /// A command is being carried out.
+    pub moving: bool,
+    /// An object is held.
+    pub held: bool,
+    /// The driver faulted (the loop is stopping).
+    pub fault: bool,
+    /// The last accepted command's `seq` (0: none).
+    pub last_seq: u64,
+}
+ros_type!(GripperState, "rgf_msgs", "GripperState");

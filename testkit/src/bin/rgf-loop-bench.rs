@@ -9,6 +9,7 @@ use rgf_controller::app::Setup;
 use rgf_controller::rt::clock::{setup_realtime, MonotonicClock};
 use rgf_controller::rt::stats::Histogram;
 use rgf_controller::rt::{run_loop, Controller, Input, RunOptions, Subgoal};
+use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Lifecycle, Time};
 use std::path::PathBuf;
@@ -99,6 +100,13 @@ fn main() {
     let mut clock = MonotonicClock::new();
     robot.configure(&mut clock).expect("mock configures");
     robot.activate(&mut clock).expect("mock activates");
+    let mut gripper = MockGripper::from_config(&setup.hal);
+    gripper
+        .configure(&mut clock)
+        .expect("mock gripper configures");
+    gripper
+        .activate(&mut clock)
+        .expect("mock gripper activates");
     let mut q: Queue<Input, 16> = Queue::new();
     let (mut tx, mut rx) = q.split();
     let stop = AtomicBool::new(false);
@@ -117,7 +125,14 @@ fn main() {
         sim_time: false,
     };
     let rep = run_loop(
-        &mut ctrl, &mut robot, &mut clock, &mut rx, None, &mut hook, &opts,
+        &mut ctrl,
+        &mut robot,
+        &mut gripper,
+        &mut clock,
+        &mut rx,
+        None,
+        &mut hook,
+        &opts,
     );
     print(
         &cli,
