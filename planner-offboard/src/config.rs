@@ -8,6 +8,7 @@ use crate::receding::PlannerConfig;
 use crate::recovery::RecoveryConfig;
 use crate::separation::SafetyConfig;
 use crate::sqp::SqpSettings;
+use crate::task::TaskConfig;
 use rgf_controller::config::{
     parse_toml, parse_toml_all, read_text, ConfigError, ConfigErrors, FileErrors,
 };
@@ -40,6 +41,9 @@ pub struct NodeConfig {
     /// `[recovery]`; absent: none (an infeasible cycle sends nothing).
     #[serde(default)]
     pub recovery: Option<RecoveryConfig>,
+    /// `[task]`: the pick-and-place phases ([`crate::task`]); absent: grasp only.
+    #[serde(default)]
+    pub task: Option<TaskConfig>,
 }
 
 /// `[cycle]`.
@@ -297,6 +301,9 @@ impl NodeConfig {
         self.safety.check(e);
         if let Some(r) = &self.recovery {
             r.check(e);
+        }
+        if let Some(t) = &self.task {
+            t.check(e);
         }
         let token = |t: &str| {
             !t.is_empty()

@@ -29,6 +29,7 @@ pub mod sim;
 pub mod sqp;
 pub mod start_check;
 pub mod stdout;
+pub mod task;
 
 pub use problem::{Problem, SolutionLine, Status};
 pub use receding::{Plan, RecedingPlanner};

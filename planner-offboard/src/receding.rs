@@ -85,7 +85,7 @@ pub struct CurrentConfig {
 }
 
 /// Grasp candidate p⁻ from perception.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GraspCandidate {
     /// Grasp point (world, m).
     pub position: [f64; 3],

@@ -1,0 +1,378 @@
+//! The pick-and-place task: per object, the phases from approach to retreat, each a goal
+//! for the same grasp NLP, with the gripper commands between them.
+//!
+//! ```text
+//!            ┌──────────── retry (grasp_retries) ◀──────────┐
+//!            ▼                                              │ closed on nothing / timeout
+//!  Approach ──▶ Grasp ──▶ Close ──▶ Lift ──▶ Carry ──▶ Place ──▶ Open ──▶ Retreat ──▶ next job
+//!  pregrasp    grasp      hand       up        above      place     hand      back off
+//!  (open)      pose       closes,    lift_m    the place  pose      opens     pregrasp_m
+//!                         held?                target
+//! ```
+//!
+//! Conventions: the tool approaches along its own z axis (the NLP's approach constraint is
+//! on z_ee, `planner-offboard/src/nlp.rs`); "back" is −z_tool. A job's grasp and place are
+//! [`GraspCandidate`]s (a place is a grasp of the empty spot: its own interval about the
+//! place axis). What the planner plans toward each phase ([`Goal`]):
+//!
+//! | phase | NLP candidate | subgoal sent = plan's tool pose … | done when |
+//! |---|---|---|---|
+//! | Approach | the grasp | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
+//! | Grasp | the grasp | as planned | tool at the subgoal |
+//! | Close | — (holds the grasp subgoal) | as last sent | the hand reports held |
+//! | Lift | the grasp raised `lift_m` | as planned | tool at the subgoal |
+//! | Carry | the place raised `lift_m` | as planned | tool at the subgoal |
+//! | Place | the place | as planned | tool at the subgoal |
+//! | Open | — (holds) | as last sent | the hand is open and holds nothing |
+//! | Retreat | the place | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
+//!
+//! "At the subgoal": tool within `reach_m` of the subgoal position and its z axis within
+//! `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
+//! `phase_timeout_s`; the hand closing on nothing (retried `grasp_retries` times from the
+//! approach, with the hand opened first); the held object lost after Close (dropped: the job
+//! fails at once, no retry — a person looks). A failed job is counted and the next one
+//! starts. Plain data, no I/O: the node and `rgf-sim` run this same code.
+
+use crate::receding::GraspCandidate;
+use nalgebra::{Matrix3, Vector3};
+use rgf_hal::{GripperCommand, GripperState};
+use serde::{Deserialize, Serialize};
+
+#[cfg(test)]
+mod tests;
+
+/// `[task]` of `planner.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Standoff of the pregrasp (and the retreat) along −z_tool, m. (0, 0.5].
+    pub pregrasp_m: f64,
+    /// Height the object is lifted and carried at above its grasp / place, m. (0, 0.5].
+    pub lift_m: f64,
+    /// A subgoal is reached with the tool this close, m. (0, 0.1].
+    pub reach_m: f64,
+    /// … and its approach axis this close to the subgoal's, rad. (0, 0.5].
+    pub reach_rad: f64,
+    /// Grip effort, fraction of the rated effort. (0, 1].
+    pub close_effort: f64,
+    /// Longest time in one phase, s. (0, 600].
+    pub phase_timeout_s: f64,
+    /// Grasps retried after the hand closed on nothing (or a grasp phase timed out). 0..=5.
+    pub grasp_retries: u32,
+}
+
+impl TaskConfig {
+    /// Every problem, added to `e`, each naming its field.
+    pub fn check(&self, e: &mut rgf_controller::config::FileErrors<'_>) {
+        e.range(self.pregrasp_m, (0.0, true, 0.5), "task.pregrasp_m", "m");
+        e.range(self.lift_m, (0.0, true, 0.5), "task.lift_m", "m");
+        e.range(self.reach_m, (0.0, true, 0.1), "task.reach_m", "m");
+        e.range(self.reach_rad, (0.0, true, 0.5), "task.reach_rad", "rad");
+        e.range(self.close_effort, (0.0, true, 1.0), "task.close_effort", "");
+        e.range(
+            self.phase_timeout_s,
+            (0.0, true, 600.0),
+            "task.phase_timeout_s",
+            "s",
+        );
+        e.check(
+            self.grasp_retries <= 5,
+            "task.grasp_retries",
+            format!("{} must be in 0..=5", self.grasp_retries),
+        );
+    }
+}
+
+/// One object to move: where it is grasped and where it goes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Job {
+    /// The object's index (the caller's).
+    pub object: usize,
+    /// How it may be grasped.
+    pub grasp: GraspCandidate,
+    /// Where it goes: the tool's pose over the place spot, with its own interval.
+    pub place: GraspCandidate,
+}
+
+/// The phases of one job.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// To the pregrasp, hand open.
+    Approach,
+    /// Along the approach axis to the grasp.
+    Grasp,
+    /// The hand closes.
+    Close,
+    /// Up.
+    Lift,
+    /// Above the place spot.
+    Carry,
+    /// Down onto it.
+    Place,
+    /// The hand opens.
+    Open,
+    /// Back off.
+    Retreat,
+}
+
+/// How a job ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobOutcome {
+    /// Placed and retreated.
+    Placed,
+    /// A phase took longer than `phase_timeout_s` (and no retry was left).
+    Timeout(Phase),
+    /// The hand closed on nothing on every try.
+    GraspFailed,
+    /// The held object was lost between Close and Open.
+    Dropped(Phase),
+}
+
+/// How the subgoal sent is made from the plan's tool pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Offset {
+    /// As planned.
+    None,
+    /// Backed off this far along −z_tool (m).
+    Back(f64),
+}
+
+/// What the planner plans toward this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Goal {
+    /// Plan toward `candidate`; send its tool pose moved by `offset`.
+    Plan {
+        /// The NLP's candidate.
+        candidate: GraspCandidate,
+        /// Applied to the plan's tool pose.
+        offset: Offset,
+    },
+    /// Keep sending the last subgoal (the hand is working).
+    Hold,
+    /// Every job has ended: send nothing.
+    Finished,
+}
+
+/// What the task sees each cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Tool position (world, m), measured.
+    pub tool_position: Vector3<f64>,
+    /// Tool rotation, measured.
+    pub tool_rotation: Matrix3<f64>,
+    /// The hand, as the controller last read it (`None`: nothing heard yet, or its driver
+    /// faulted).
+    pub gripper: Option<GripperState>,
+}
+
+/// Counters of the task.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct TaskStats {
+    /// Jobs placed.
+    pub placed: u32,
+    /// Jobs failed, by cause.
+    pub timeouts: u32,
+    /// Jobs whose every grasp closed on nothing.
+    pub grasp_failures: u32,
+    /// Jobs whose object was lost after Close.
+    pub drops: u32,
+    /// Grasps retried.
+    pub retries: u32,
+}
+
+/// The task: its jobs in order, the current one's phase.
+#[derive(Debug, Clone)]
+pub struct Task {
+    cfg: TaskConfig,
+    jobs: Vec<Job>,
+    current: usize,
+    phase: Phase,
+    since_s: f64,
+    tries: u32,
+    /// The last subgoal sent (position, tool z axis).
+    target: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// A gripper command not yet taken by the caller.
+    gripper_out: Option<GripperCommand>,
+    outcomes: Vec<(usize, JobOutcome, f64)>,
+    started_s: f64,
+    /// Counters.
+    pub stats: TaskStats,
+}
+
+const OPEN_AT: f64 = 0.05;
+
+impl Task {
+    /// A task over `jobs` (in order), starting at `now_s` with the hand opening.
+    pub fn new(cfg: TaskConfig, jobs: Vec<Job>, now_s: f64) -> Self {
+        Self {
+            cfg,
+            jobs,
+            current: 0,
+            phase: Phase::Approach,
+            since_s: now_s,
+            tries: 0,
+            target: None,
+            gripper_out: Some(open()),
+            outcomes: Vec::new(),
+            started_s: now_s,
+            stats: TaskStats::default(),
+        }
+    }
+
+    /// The current job's index in the jobs given, and its phase (`None`: all ended).
+    pub fn current(&self) -> Option<(usize, Phase)> {
+        (self.current < self.jobs.len()).then_some((self.current, self.phase))
+    }
+
+    /// Every ended job: (object, outcome, seconds it took).
+    pub fn outcomes(&self) -> &[(usize, JobOutcome, f64)] {
+        &self.outcomes
+    }
+
+    /// The gripper command to send now, once (then `None` until the next phase needs one).
+    pub fn take_gripper_command(&mut self) -> Option<GripperCommand> {
+        self.gripper_out.take()
+    }
+
+    /// Advances the phase from what is observed at `now_s`.
+    pub fn update(&mut self, now_s: f64, obs: &Observation) {
+        if self.current >= self.jobs.len() {
+            return;
+        }
+        let held = obs.gripper.is_some_and(|g| g.held);
+        let g = obs.gripper;
+        if matches!(self.phase, Phase::Lift | Phase::Carry | Phase::Place) && !held {
+            return self.end_job(now_s, JobOutcome::Dropped(self.phase));
+        }
+        let timed_out = now_s - self.since_s > self.cfg.phase_timeout_s;
+        let reached = self.reached(obs);
+        match self.phase {
+            Phase::Approach | Phase::Grasp if timed_out => self.retry_or(now_s, self.phase),
+            Phase::Approach if reached => self.enter(now_s, Phase::Grasp),
+            Phase::Grasp if reached => {
+                self.gripper_out = Some(GripperCommand {
+                    position: 1.0,
+                    max_effort: self.cfg.close_effort,
+                });
+                self.enter(now_s, Phase::Close);
+            }
+            Phase::Close if held => self.enter(now_s, Phase::Lift),
+            // The closing goal finished without holding: nothing between the fingers.
+            Phase::Close if g.is_some_and(|g| !g.moving && g.target > 0.5) || timed_out => {
+                self.retry_or(now_s, Phase::Close)
+            }
+            Phase::Lift if reached => self.enter(now_s, Phase::Carry),
+            Phase::Carry if reached => self.enter(now_s, Phase::Place),
+            Phase::Place if reached => {
+                self.gripper_out = Some(open());
+                self.enter(now_s, Phase::Open);
+            }
+            Phase::Open if g.is_some_and(|g| !g.held && !g.moving && g.position < OPEN_AT) => {
+                self.enter(now_s, Phase::Retreat)
+            }
+            Phase::Retreat if reached => self.end_job(now_s, JobOutcome::Placed),
+            p if timed_out => self.end_job(now_s, JobOutcome::Timeout(p)),
+            _ => {}
+        }
+    }
+
+    /// What to plan toward this cycle.
+    pub fn goal(&self) -> Goal {
+        let Some(job) = self.jobs.get(self.current) else {
+            return Goal::Finished;
+        };
+        let back = Offset::Back(self.cfg.pregrasp_m);
+        let up = |c: &GraspCandidate| {
+            let mut c = *c;
+            c.position[2] += self.cfg.lift_m;
+            c
+        };
+        let plan = |candidate, offset| Goal::Plan { candidate, offset };
+        match self.phase {
+            Phase::Approach => plan(job.grasp, back),
+            Phase::Grasp => plan(job.grasp, Offset::None),
+            Phase::Close | Phase::Open => Goal::Hold,
+            Phase::Lift => plan(up(&job.grasp), Offset::None),
+            Phase::Carry => plan(up(&job.place), Offset::None),
+            Phase::Place => plan(job.place, Offset::None),
+            Phase::Retreat => plan(job.place, back),
+        }
+    }
+
+    /// The subgoal for a plan's tool pose under `offset`; remembered as the target that
+    /// "reached" is judged against.
+    pub fn subgoal(
+        &mut self,
+        offset: Offset,
+        position: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+    ) -> Vector3<f64> {
+        let z = rotation.column(2).into_owned();
+        let p = match offset {
+            Offset::None => *position,
+            Offset::Back(d) => position - z * d,
+        };
+        self.target = Some((p, z));
+        p
+    }
+
+    fn reached(&self, obs: &Observation) -> bool {
+        let Some((p, z)) = self.target else {
+            return false;
+        };
+        let z_tool = obs.tool_rotation.column(2).into_owned();
+        (obs.tool_position - p).norm() <= self.cfg.reach_m
+            && z_tool.dot(&z).clamp(-1.0, 1.0).acos() <= self.cfg.reach_rad
+    }
+
+    fn enter(&mut self, now_s: f64, phase: Phase) {
+        self.phase = phase;
+        self.since_s = now_s;
+        self.target = None;
+    }
+
+    /// After a failed grasp (in `phase`): open and approach again, or fail the job.
+    fn retry_or(&mut self, now_s: f64, phase: Phase) {
+        if self.tries < self.cfg.grasp_retries {
+            self.tries += 1;
+            self.stats.retries += 1;
+            self.gripper_out = Some(open());
+            self.enter(now_s, Phase::Approach);
+        } else if phase == Phase::Close {
+            self.end_job(now_s, JobOutcome::GraspFailed);
+        } else {
+            self.end_job(now_s, JobOutcome::Timeout(phase));
+        }
+    }
+
+    fn end_job(&mut self, now_s: f64, outcome: JobOutcome) {
+        let s = &mut self.stats;
+        match outcome {
+            JobOutcome::Placed => s.placed += 1,
+            JobOutcome::Timeout(_) => s.timeouts += 1,
+            JobOutcome::GraspFailed => s.grasp_failures += 1,
+            JobOutcome::Dropped(_) => s.drops += 1,
+        }
+        let object = self.jobs[self.current].object;
+        self.outcomes
+            .push((object, outcome, now_s - self.started_s));
+        self.started_s = now_s;
+        self.current += 1;
+        self.tries = 0;
+        // A failed job may leave the hand closed: the next starts with it opening (a placed
+        // one has opened already).
+        if outcome != JobOutcome::Placed {
+            self.gripper_out = Some(open());
+        }
+        self.enter(now_s, Phase::Approach);
+    }
+}
+
+fn open() -> GripperCommand {
+    GripperCommand {
+        position: 0.0,
+        max_effort: 0.5,
+    }
+}

@@ -1,0 +1,271 @@
+//! The task's phases against a scripted world: the tool goes to each subgoal at once, the
+//! hand closes on an object when one is there.
+
+use super::*;
+use crate::receding::GraspCandidate;
+use nalgebra::{Matrix3, Vector3};
+
+fn cfg() -> TaskConfig {
+    TaskConfig {
+        pregrasp_m: 0.1,
+        lift_m: 0.1,
+        reach_m: 0.02,
+        reach_rad: 0.1,
+        close_effort: 0.6,
+        phase_timeout_s: 10.0,
+        grasp_retries: 1,
+    }
+}
+
+fn cand(x: f64, y: f64, z: f64) -> GraspCandidate {
+    GraspCandidate {
+        position: [x, y, z],
+        orientation: [0.0, 0.0, 0.0, 1.0],
+        approach: None,
+    }
+}
+
+fn job(object: usize) -> Job {
+    Job {
+        object,
+        grasp: cand(1.0, 0.0 + object as f64, 0.5),
+        place: cand(-1.0, 0.0 + object as f64, 0.6),
+    }
+}
+
+/// The tool pointing along +x (its z axis is world x).
+fn tool_rot() -> Matrix3<f64> {
+    Matrix3::new(0.0, 0.0, 1.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.0)
+}
+
+/// A scripted world: the planner's plan is the candidate itself (tool z along world x),
+/// the tool is where the last subgoal was, the hand closes in 3 cycles on an object if
+/// `object` and opens in 3.
+struct World {
+    t: f64,
+    tool: Vector3<f64>,
+    hand: GripperState,
+    hand_timer: u32,
+    object: bool,
+    cycle: u32,
+    commands: Vec<GripperCommand>,
+    phases: Vec<Phase>,
+}
+
+impl World {
+    fn new(object: bool) -> Self {
+        World {
+            t: 0.0,
+            tool: Vector3::new(0.0, 0.0, 0.8),
+            hand: GripperState::default(),
+            hand_timer: 0,
+            object,
+            cycle: 0,
+            commands: Vec::new(),
+            phases: Vec::new(),
+        }
+    }
+
+    fn obs(&self) -> Observation {
+        Observation {
+            tool_position: self.tool,
+            tool_rotation: tool_rot(),
+            gripper: Some(self.hand),
+        }
+    }
+
+    /// One 10 Hz cycle of the task (as the node runs it); `move_tool`: whether the fabric
+    /// gets the tool to the subgoal.
+    fn cycle(&mut self, task: &mut Task, move_tool: bool) {
+        self.t += 0.1;
+        self.cycle += 1;
+        task.update(self.t, &self.obs());
+        if let Some((_, p)) = task.current() {
+            self.phases.push(p);
+        }
+        if let Some(c) = task.take_gripper_command() {
+            self.commands.push(c);
+            self.hand.target = c.position;
+            self.hand.moving = true;
+            self.hand_timer = 3;
+        }
+        if let Goal::Plan { candidate, offset } = task.goal() {
+            let p = Vector3::from(candidate.position);
+            let s = task.subgoal(offset, &p, &tool_rot());
+            if move_tool {
+                self.tool = s;
+            }
+        }
+        // The hand.
+        if self.hand_timer > 0 {
+            self.hand_timer -= 1;
+            if self.hand_timer == 0 {
+                self.hand.moving = false;
+                let closing = self.hand.target > 0.5;
+                self.hand.held = closing && self.object;
+                self.hand.position = if !closing {
+                    0.0
+                } else if self.object {
+                    0.5
+                } else {
+                    1.0
+                };
+            }
+        }
+    }
+}
+
+fn run(task: &mut Task, w: &mut World, cycles: u32) {
+    for _ in 0..cycles {
+        w.cycle(task, true);
+        if task.current().is_none() {
+            break;
+        }
+    }
+}
+
+#[test]
+fn two_objects_go_through_every_phase_in_order() {
+    let mut task = Task::new(cfg(), vec![job(0), job(1)], 0.0);
+    let mut w = World::new(true);
+    run(&mut task, &mut w, 400);
+    assert_eq!(task.stats.placed, 2, "{:?}", task.outcomes());
+    let seen: Vec<Phase> = w.phases.iter().fold(Vec::new(), |mut v, p| {
+        if v.last() != Some(p) {
+            v.push(*p);
+        }
+        v
+    });
+    use Phase::*;
+    let one = [Approach, Grasp, Close, Lift, Carry, Place, Open, Retreat];
+    assert_eq!(seen, [one, one].concat());
+    // The hand: open at start, close, open; then the next job: close, open.
+    let pos: Vec<f64> = w.commands.iter().map(|c| c.position).collect();
+    assert_eq!(pos, [0.0, 1.0, 0.0, 1.0, 0.0]);
+    assert_eq!(w.commands[1].max_effort, 0.6);
+    assert_eq!(task.goal(), Goal::Finished);
+    assert!(task.outcomes().iter().all(|o| o.1 == JobOutcome::Placed));
+}
+
+#[test]
+fn the_pregrasp_stands_back_along_the_tool_axis_and_lift_carry_are_raised() {
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    // Approach: the plan's tool pose backed off 0.1 m along −z_tool = −x.
+    let Goal::Plan { candidate, offset } = task.goal() else {
+        panic!("approach plans");
+    };
+    assert_eq!(offset, Offset::Back(0.1));
+    let s = task.subgoal(offset, &Vector3::from(candidate.position), &tool_rot());
+    assert!((s - Vector3::new(0.9, 0.0, 0.5)).norm() < 1e-12, "{s}");
+    // Lift and carry plan 0.1 m above the grasp and the place.
+    let mut w = World::new(true);
+    let mut lift = None;
+    let mut carry = None;
+    for _ in 0..200 {
+        w.cycle(&mut task, true);
+        match (task.current(), task.goal()) {
+            (Some((_, Phase::Lift)), Goal::Plan { candidate, .. }) => lift = Some(candidate),
+            (Some((_, Phase::Carry)), Goal::Plan { candidate, .. }) => carry = Some(candidate),
+            _ => {}
+        }
+    }
+    assert_eq!(lift.unwrap().position, [1.0, 0.0, 0.6]);
+    assert_eq!(carry.unwrap().position, [-1.0, 0.0, 0.7]);
+}
+
+#[test]
+fn closing_on_nothing_is_retried_then_fails_the_job_and_the_next_starts() {
+    let mut task = Task::new(cfg(), vec![job(0), job(1)], 0.0);
+    let mut w = World::new(false);
+    // Job 0: nothing between the fingers, twice (one retry).
+    while task.current().is_some_and(|(j, _)| j == 0) {
+        w.cycle(&mut task, true);
+        assert!(w.cycle < 300);
+    }
+    assert_eq!(task.outcomes()[0].1, JobOutcome::GraspFailed);
+    assert_eq!(task.stats.retries, 1);
+    // Two closes, each followed by an open.
+    let closes = w.commands.iter().filter(|c| c.position == 1.0).count();
+    assert_eq!(closes, 2);
+    // Job 1 has its object.
+    w.object = true;
+    run(&mut task, &mut w, 400);
+    assert_eq!(task.stats.placed, 1);
+    assert_eq!(task.stats.grasp_failures, 1);
+}
+
+#[test]
+fn a_drop_while_carrying_fails_the_job_without_a_retry() {
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    // Run until carrying, then drop.
+    while task.current().map(|c| c.1) != Some(Phase::Carry) {
+        w.cycle(&mut task, true);
+        assert!(w.cycle < 300);
+    }
+    // It falls out at once (before the next cycle sees the tool above the place).
+    w.object = false;
+    w.hand.held = false;
+    run(&mut task, &mut w, 50);
+    assert_eq!(task.outcomes()[0].1, JobOutcome::Dropped(Phase::Carry));
+    assert_eq!(task.stats.retries, 0);
+    assert_eq!(
+        w.commands.last().unwrap().position,
+        0.0,
+        "opened after the drop"
+    );
+}
+
+#[test]
+fn a_phase_that_never_arrives_times_out() {
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    while task.current().map(|c| c.1) != Some(Phase::Close) {
+        w.cycle(&mut task, true);
+        assert!(w.cycle < 300);
+    }
+    // The hand closes and holds; the fabric never gets the tool up.
+    for _ in 0..120 {
+        w.cycle(&mut task, false);
+    }
+    assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Lift));
+    // Negative case: a grasp phase that times out is retried first.
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    for _ in 0..120 {
+        w.cycle(&mut task, false);
+    }
+    assert_eq!(task.stats.retries, 1);
+    assert!(task.outcomes().is_empty());
+    for _ in 0..120 {
+        w.cycle(&mut task, false);
+    }
+    assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Approach));
+}
+
+#[test]
+fn every_bad_value_is_named() {
+    let bad = TaskConfig {
+        pregrasp_m: 0.0,
+        lift_m: f64::NAN,
+        reach_m: 1.0,
+        reach_rad: -0.1,
+        close_effort: 2.0,
+        phase_timeout_s: 0.0,
+        grasp_retries: 9,
+    };
+    let r = rgf_hal::config::validated("planner.toml", |e| bad.check(e));
+    let errs: Vec<String> = r.unwrap_err().iter().map(|e| e.to_string()).collect();
+    for f in [
+        "task.pregrasp_m",
+        "task.lift_m",
+        "task.reach_m",
+        "task.reach_rad",
+        "task.close_effort",
+        "task.phase_timeout_s",
+        "task.grasp_retries",
+    ] {
+        assert!(errs.iter().any(|e| e.contains(f)), "{f}: {errs:?}");
+    }
+    assert!(rgf_hal::config::validated("planner.toml", |e| cfg().check(e)).is_ok());
+}
