@@ -179,6 +179,7 @@ impl FamilySpec {
                 start: [x, near - standoff, heading],
                 arm: None,
                 object: name.clone(),
+                then: Vec::new(),
             });
             let inset = u(rng, self.object_inset_m);
             let lateral = u(rng, self.object_lateral_m);
@@ -190,6 +191,8 @@ impl FamilySpec {
                 approach: side.approach(),
                 free_axis: [0.0, 0.0, 1.0],
                 angle: self.object_angle,
+                place: None,
+                width_m: 0.04,
             });
         }
         let people = match self.person {

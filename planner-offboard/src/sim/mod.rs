@@ -6,12 +6,14 @@
 //! * [`scenario`]: the TOML scenario format (strict, validated) and seeded variations.
 //! * [`family`]: `[family]` files that draw a whole layout per seed, each with a witness
 //!   grasp per robot ([`witness`]).
-//! * [`run`]: one run of one scene in one [`run::Method`].
+//! * [`run`]: one run of one scene in one [`run::Method`]; [`pick`]: its pick-and-place
+//!   part (the task layer per robot with jobs, the objects it moves).
 //! * [`batch`]: N seeded runs in parallel and their summary (Wilson interval, medians).
 
 pub mod batch;
 pub mod dds;
 pub mod family;
+pub mod pick;
 pub mod plot;
 pub mod record;
 pub mod result;

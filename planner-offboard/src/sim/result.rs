@@ -112,6 +112,9 @@ pub struct RobotResult {
     /// (t, angle) at every planner cycle (rad); empty in batch results.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub grasp_angle_series: Vec<(f64, f64)>,
+    /// Pick and place: its objects placed, drops, the task's outcomes (`None`: grasp only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pick: Option<super::pick::PickResult>,
 }
 
 /// Everything a run produced.

@@ -22,6 +22,7 @@
 //! Why over 600 lines: one simulated run — setup, planner cycles, controller inputs, the tick loop
 //! and its scoring — sharing the private per-robot state.
 
+use super::pick::{self, Hand, Objects};
 use super::result::{percentile, RobotResult, RunResult};
 use super::scenario::Scene;
 use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
@@ -29,6 +30,7 @@ use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
 use crate::cycle::{candidate_from_msg, subgoal_msg, Decision, PlannerCycle};
 use crate::recovery::Behaviour;
+use crate::task::Goal;
 use nalgebra::{SVector, Vector3};
 use rgf_controller::app::Setup;
 use rgf_controller::kinematics::{self, Data};
@@ -105,6 +107,8 @@ struct Bot {
     hw: MockRobot,
     /// The hand, in the loop as on the robot.
     gripper: MockGripper,
+    /// Pick and place: its task and what it carries (`None`: grasp only).
+    hand: Option<Hand>,
     ctrl: Controller,
     cycle: Option<PlannerCycle>,
     /// Ground truth: the measured state, its kinematics, the grasp check.
@@ -175,6 +179,9 @@ fn make_bots(
             ns: r.namespace.clone(),
             hw,
             gripper,
+            hand: node
+                .task
+                .and_then(|tc| pick::jobs(scene, i).map(|jobs| Hand::new(tc, jobs))),
             ctrl: setup.controller(),
             cycle,
             track: Track::new(&setup.model, r.object),
@@ -227,9 +234,38 @@ fn plan_cycle(
     let validity = cfg.node.cycle.subgoal_validity_s;
     let constrained = cfg.node.cycle.orientation_constrained;
     let q = b.state.q;
+    // Pick and place: the task's goal this cycle ([`pick`]).
+    let mut task_goal = None;
+    if let Some(h) = b.hand.as_mut() {
+        let ee = model.ee_frame();
+        let tool = (
+            *b.track.kin.frame_position(ee),
+            *b.track.kin.frame_rotation(ee),
+        );
+        h.update(t, stamp, tool, b.ctrl.gripper.state());
+        match h.task.goal() {
+            Goal::Finished => return,
+            Goal::Hold => {
+                // The hand works: the last subgoal again, fresh.
+                if let Some((p, r)) = h.last_subgoal {
+                    b.seq += 1;
+                    b.pending = Some(subgoal_msg(b.seq, stamp, validity, &p, &r, constrained, &q));
+                }
+                return;
+            }
+            Goal::Plan { candidate, offset } => task_goal = Some((candidate, offset)),
+        }
+    }
     let Some(cycle) = b.cycle.as_mut() else {
         // Vanilla: the candidate itself, re-sent at the planner's rate.
         b.seq += 1;
+        if let (Some((c, offset)), Some(h)) = (task_goal, b.hand.as_mut()) {
+            let r = rgf_controller::quat::to_rotation(c.orientation);
+            let p = h.task.subgoal(offset, &Vector3::from(c.position), &r);
+            h.last_subgoal = Some((p, r));
+            b.pending = Some(subgoal_msg(b.seq, stamp, validity, &p, &r, constrained, &q));
+            return;
+        }
         let m = subgoal_msg(
             b.seq,
             stamp,
@@ -252,9 +288,10 @@ fn plan_cycle(
         refused += usize::from(cycle.take_peer(k, t, m).is_err());
     }
     b.planner_rejected += refused;
-    let cand = match candidate_from_msg(&candidate_msg(obj, stamp)) {
-        Ok(c) => c,
-        Err(_) => {
+    let cand = match (task_goal, candidate_from_msg(&candidate_msg(obj, stamp))) {
+        (Some((c, _)), _) => c,
+        (None, Ok(c)) => c,
+        (None, Err(_)) => {
             b.planner_rejected += 1;
             return;
         }
@@ -286,6 +323,9 @@ fn plan_cycle(
             // As the node: the recovery subgoal.
             b.failures += 1;
             b.seq += 1;
+            if let Some(h) = b.hand.as_mut() {
+                h.last_subgoal = Some((position, rotation));
+            }
             let m = subgoal_msg(
                 b.seq,
                 stamp,
@@ -309,7 +349,10 @@ fn plan_cycle(
     b.angles
         .push((t, angle_between(&sub.ee_rotation, &obj.rotation, 2)));
     let mut target = (sub.ee_position, sub.ee_rotation);
-    if mode == Method::RgfWaypoints {
+    if let (Some((_, offset)), Some(h)) = (task_goal, b.hand.as_mut()) {
+        target.0 = h.task.subgoal(offset, &sub.ee_position, &sub.ee_rotation);
+        h.last_subgoal = Some(target);
+    } else if mode == Method::RgfWaypoints {
         let ee_frame = model.ee_frame();
         let ee = *b.track.kin.frame_position(ee_frame);
         let mut kin = Data::new(model);
@@ -376,6 +419,17 @@ fn controller_inputs(
             Err(_) => refused += 1,
         }
     }
+    if let Some(h) = b.hand.as_mut() {
+        if let Some(m) = h.pending.take() {
+            match rgf_controller::ros::gripper::request(&m, &map, h.last_seq, lim) {
+                Ok(r) => {
+                    h.last_seq = Some(r.seq);
+                    inputs.push_back(Input::Gripper(r));
+                }
+                Err(_) => refused += 1,
+            }
+        }
+    }
     b.ctrl.stats.rejected_inputs += refused;
     inputs
 }
@@ -407,6 +461,7 @@ pub fn run(
         .map(|p| p.stop_time())
         .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))));
     let mut people_trace: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut objects = Objects::new(scene);
     let n_steps = (scene.duration_s * 50.0).round() as u64;
     let mut end_t = scene.duration_s;
     for step in 0..=n_steps {
@@ -415,7 +470,11 @@ pub fn run(
         let world = World::at(scene, t);
         if step % plan_every == 0 {
             for i in 0..bots.len() {
-                if bots[i].track.grasp.at.is_none() && bots[i].track.fault.is_none() {
+                let working = match &bots[i].hand {
+                    Some(h) => h.task.current().is_some(),
+                    None => bots[i].track.grasp.at.is_none(),
+                };
+                if working && bots[i].track.fault.is_none() {
                     plan_cycle(model, cfg, scene, &world, &mut bots, i, mode, t, now);
                     if bots[i].pending.is_some() {
                         bots[i].last_sent_s = Some(t);
@@ -448,8 +507,17 @@ pub fn run(
                 b.track.fault = Some((why, t));
             }
         }
-        for b in bots.iter_mut() {
+        for (k, b) in bots.iter_mut().enumerate() {
             publish(model, proxies, b, now);
+            if let Some(h) = b.hand.as_mut() {
+                let ee = model.ee_frame();
+                let tool = (
+                    *b.track.kin.frame_position(ee),
+                    *b.track.kin.frame_rotation(ee),
+                );
+                let held = b.ctrl.gripper.state().is_some_and(|g| g.held);
+                h.objects_tick(k, &mut objects, tool, &mut b.gripper, held);
+            }
         }
         let mut tracks: Vec<&mut Track> = bots.iter_mut().map(|b| &mut b.track).collect();
         let done = score_tick(model, scene, &world, &mut tracks, cfg.trace, t);
@@ -457,7 +525,22 @@ pub fn run(
             people_trace.push(world.people_xy.iter().map(|p| p.0).collect());
         }
         let people_still = people_stop.is_none_or(|s| t >= s + scene.success.stall_s);
-        if done.all_grasped || (!done.any_moving && people_still) {
+        // With pick and place, done when every task has ended (or its loop has); a working
+        // task is not a stall (its phase timeouts bound it).
+        let tasks_working = bots.iter().any(|b| {
+            b.track.fault.is_none() && b.hand.as_ref().is_some_and(|h| h.task.current().is_some())
+        });
+        let finished = if bots.iter().any(|b| b.hand.is_some()) {
+            bots.iter().all(|b| {
+                b.track.fault.is_some()
+                    || b.hand
+                        .as_ref()
+                        .map_or(b.track.grasp.at.is_some(), |h| h.task.current().is_none())
+            })
+        } else {
+            done.all_grasped
+        };
+        if finished || (!done.any_moving && people_still && !tasks_working) {
             end_t = t;
             break;
         }
@@ -467,6 +550,7 @@ pub fn run(
         scene,
         mode,
         bots,
+        &objects,
         end_t,
         wall0,
         people_stop,
@@ -480,6 +564,7 @@ fn finish(
     scene: &Scene,
     mode: Method,
     bots: Vec<Bot>,
+    objects: &Objects,
     end_t: f64,
     wall0: Instant,
     people_stop: Option<f64>,
@@ -487,7 +572,8 @@ fn finish(
 ) -> RunResult {
     let robots: Vec<RobotResult> = bots
         .iter()
-        .map(|b| {
+        .enumerate()
+        .map(|(k, b)| {
             let variation = b.angles.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum();
             let st = &b.ctrl.stats;
             let vanilla_angle = (mode == Method::Vanilla).then_some(0.0);
@@ -518,9 +604,11 @@ fn finish(
                 grasp_angle_final_rad: b.angles.last().map(|a| a.1).or(vanilla_angle),
                 grasp_angle_variation_rad: variation,
                 grasp_angle_series: b.angles.clone(),
+                pick: b.hand.as_ref().map(|h| pick::result(scene, objects, h, k)),
                 ..robot_result(model, scene, &b.ns, &b.track)
             }
         })
+        .map(pick::success)
         .collect();
     let trace = bots.into_iter().map(|b| b.track.trace).collect();
     let end = RunEnd {

@@ -160,8 +160,11 @@ pub struct RobotSpec {
     /// Arm joints at start (rad); default: the mock HAL's `initial_positions`.
     #[serde(default)]
     pub arm: Option<[f64; 6]>,
-    /// Name of the object this robot grasps.
+    /// Name of the object this robot grasps (its first, with a place: it moves it).
     pub object: String,
+    /// Pick and place: the objects it moves after `object`, in order (each with a place).
+    #[serde(default)]
+    pub then: Vec<String>,
 }
 
 /// `[[table]]`: a box standing on the floor.
@@ -196,6 +199,18 @@ pub struct ObjectSpec {
     /// Approach-angle interval [min, max] (rad) about the free axis, 0 = the candidate.
     #[serde(default = "d_angle")]
     pub angle: [f64; 2],
+    /// Pick and place: where its grasp point goes (world, m; jittered by
+    /// `randomize.object_xy_m` like the object). The place is a grasp of the spot: the
+    /// same frame, free axis and interval. Absent: grasp only.
+    #[serde(default)]
+    pub place: Option<[f64; 3]>,
+    /// Width between the fingers when held (m), (0, 0.085] (the mock's open gap).
+    #[serde(default = "d_width")]
+    pub width_m: f64,
+}
+
+fn d_width() -> f64 {
+    0.04
 }
 
 /// `[[person]]`: a person walking a polyline at constant speed, then standing still.
@@ -399,6 +414,16 @@ impl Scenario {
                     at("angle"),
                     named(&format!("[{a0}, {a1}]: need 0 <= min <= max <= pi")),
                 ))
+            } else if o
+                .place
+                .is_some_and(|p| !finite(&p) || p[0].abs() > 9.0 || p[1].abs() > 9.0)
+            {
+                Some((at("place"), named("must be finite and within ±9 m")))
+            } else if !(o.width_m > 0.0 && o.width_m <= 0.085) {
+                Some((
+                    at("width_m"),
+                    named(&format!("{} must be in (0, 0.085] m", o.width_m)),
+                ))
             } else {
                 None
             };
@@ -435,6 +460,26 @@ impl Scenario {
                 Some((
                     at("object"),
                     named(&format!("{:?} names no [[object]]", rb.object)),
+                ))
+            } else if let Some((k, n)) = rb.then.iter().enumerate().find(|(_, n)| {
+                !self
+                    .objects
+                    .iter()
+                    .any(|o| &o.name == *n && o.place.is_some())
+            }) {
+                Some((
+                    format!("robot[{i}].then[{k}]"),
+                    named(&format!("{n:?} names no [[object]] with a place")),
+                ))
+            } else if !rb.then.is_empty()
+                && !self
+                    .objects
+                    .iter()
+                    .any(|o| o.name == rb.object && o.place.is_some())
+            {
+                Some((
+                    at("then"),
+                    named("needs `object` to have a place too (it is the first job)"),
                 ))
             } else {
                 None
@@ -586,11 +631,21 @@ impl Scenario {
                 ]
             })
             .collect();
+        // Drawn after everything else, so scenes without places draw what they always did.
+        let places_d: Vec<[f64; 2]> = self
+            .objects
+            .iter()
+            .map(|o| match o.place {
+                Some(_) => [u(r.object_xy_m), u(r.object_xy_m)],
+                None => [0.0; 2],
+            })
+            .collect();
         let objects: Vec<SceneObject> = self
             .objects
             .iter()
             .zip(&objects_d)
-            .map(|(o, d)| {
+            .zip(&places_d)
+            .map(|((o, d), pd)| {
                 let yaw = Rotation3::from_axis_angle(&Vector3::z_axis(), d[2]);
                 let z = yaw * Vector3::from(o.approach).normalize();
                 let x = yaw * Vector3::from(o.free_axis).normalize();
@@ -605,6 +660,10 @@ impl Scenario {
                     ),
                     rotation: rot,
                     angle: o.angle,
+                    place: o
+                        .place
+                        .map(|p| Vector3::new(p[0] + pd[0], p[1] + pd[1], p[2])),
+                    width_m: o.width_m,
                 }
             })
             .collect();
@@ -626,6 +685,16 @@ impl Scenario {
                         .iter()
                         .position(|o| o.name == rb.object)
                         .expect("validated"),
+                    then: rb
+                        .then
+                        .iter()
+                        .map(|n| {
+                            self.objects
+                                .iter()
+                                .position(|o| &o.name == n)
+                                .expect("validated")
+                        })
+                        .collect(),
                 })
                 .collect(),
             tables: self
@@ -700,6 +769,8 @@ pub struct SceneRobot {
     pub arm: Option<[f64; 6]>,
     /// Index of its object.
     pub object: usize,
+    /// Pick and place: the objects it moves after `object`.
+    pub then: Vec<usize>,
 }
 
 /// A table of a scene (a box on the floor).
@@ -740,6 +811,10 @@ pub struct SceneObject {
     pub rotation: Matrix3<f64>,
     /// Approach-angle interval (rad).
     pub angle: [f64; 2],
+    /// Pick and place: where its grasp point goes.
+    pub place: Option<Vector3<f64>>,
+    /// Width between the fingers (m).
+    pub width_m: f64,
 }
 
 impl SceneObject {

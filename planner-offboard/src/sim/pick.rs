@@ -1,0 +1,246 @@
+//! Pick and place in a run: the task layer ([`crate::task::Task`], the node's code) per
+//! robot that has jobs, and the simulated objects it moves.
+//!
+//! The task sees what the node would: the tool pose at the measured state and the gripper
+//! as the controller's loop read it (what `gripper_state` carries); its gripper commands go
+//! to the controller as `rgf_msgs/GripperCommand` through the bridge's conversion
+//! ([`rgf_controller::ros::gripper::request`]) and the loop's gripper lane, to the mock
+//! gripper (the real Kortex driver over a simulated GripperActionController).
+//!
+//! Objects: an object lies where it was put. When its grasp point is within the task's
+//! `reach_m` of the tool of a robot whose hand is not carrying, it is between that hand's
+//! fingers (the mock gripper closes on its width). A hand that reports held picks up the
+//! object between its fingers: the object then moves rigidly with the tool. When the hand
+//! no longer reports held the object stays where it is (no gravity is modelled); outside
+//! the Open phase that is a drop. Objects are not obstacles yet (not to the robots, not to
+//! each other), so knocks are not scored.
+//!
+//! Scored per object with a place: placed = its grasp point within 2 cm of the place and
+//! its free axis within 0.1 rad of the place's, not carried, at the end.
+
+use super::scenario::Scene;
+use crate::cycle::candidate_from_msg;
+use crate::receding::GraspCandidate;
+use crate::task::{Job, JobOutcome, Observation, Task, TaskConfig, TaskStats};
+use nalgebra::{Matrix3, Vector3};
+use rgf_hal::mock::gripper::MockGripper;
+use rgf_hal::GripperState;
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::rgf::GripperCommand as GripperCommandMsg;
+use rgf_ros::msgs::std_msgs::Header;
+use serde::Serialize;
+
+/// Placed: within this of the place (m) …
+pub const PLACED_M: f64 = 0.02;
+/// … and the free axis within this of the place's (rad).
+pub const PLACED_RAD: f64 = 0.1;
+
+/// The objects of a run, where they are now.
+#[derive(Debug, Clone)]
+pub(super) struct Objects {
+    /// Grasp point and frame (world).
+    pub pose: Vec<(Vector3<f64>, Matrix3<f64>)>,
+    /// Which robot carries it.
+    pub carried_by: Vec<Option<usize>>,
+    /// Width between the fingers (m).
+    pub width_m: Vec<f64>,
+}
+
+impl Objects {
+    pub fn new(scene: &Scene) -> Self {
+        Self {
+            pose: scene
+                .objects
+                .iter()
+                .map(|o| (o.position, o.rotation))
+                .collect(),
+            carried_by: vec![None; scene.objects.len()],
+            width_m: scene.objects.iter().map(|o| o.width_m).collect(),
+        }
+    }
+}
+
+/// One robot's task and hand.
+#[derive(Debug)]
+pub(super) struct Hand {
+    pub task: Task,
+    reach_m: f64,
+    /// The object carried, and its pose in the tool frame.
+    carried: Option<(usize, Vector3<f64>, Matrix3<f64>)>,
+    seq: u64,
+    /// A gripper command for the controller's next tick.
+    pub pending: Option<GripperCommandMsg>,
+    /// The last gripper command the bridge accepted.
+    pub last_seq: Option<u64>,
+    /// The last subgoal sent (position, rotation), re-sent while the hand works.
+    pub last_subgoal: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// Objects released outside the Open phase.
+    pub drops: u32,
+}
+
+/// The jobs of robot `r`: its object then its `then` objects, each grasped where it lies
+/// and placed as its frame translated to its place; `None` if its object has no place.
+pub(super) fn jobs(scene: &Scene, r: usize) -> Option<Vec<Job>> {
+    let robot = &scene.robots[r];
+    let stamp = builtin::Time::from_nanos(0);
+    let mut jobs = Vec::new();
+    for &k in std::iter::once(&robot.object).chain(&robot.then) {
+        let o = &scene.objects[k];
+        let place = o.place?;
+        let grasp = candidate(&super::world::candidate_msg(o, stamp))?;
+        let mut at = grasp;
+        at.position = place.into();
+        jobs.push(Job {
+            object: k,
+            grasp,
+            place: at,
+        });
+    }
+    Some(jobs)
+}
+
+fn candidate(m: &rgf_ros::msgs::rgf::GraspCandidate) -> Option<GraspCandidate> {
+    candidate_from_msg(m).ok()
+}
+
+impl Hand {
+    pub fn new(cfg: TaskConfig, jobs: Vec<Job>) -> Self {
+        Self {
+            task: Task::new(cfg, jobs, 0.0),
+            reach_m: cfg.reach_m,
+            carried: None,
+            seq: 0,
+            pending: None,
+            last_seq: None,
+            last_subgoal: None,
+            drops: 0,
+        }
+    }
+
+    /// The task's cycle at `t`: advance from what is observed; a gripper command becomes
+    /// the message the controller receives next.
+    pub fn update(
+        &mut self,
+        t: f64,
+        stamp: builtin::Time,
+        tool: (Vector3<f64>, Matrix3<f64>),
+        gripper: Option<GripperState>,
+    ) {
+        let obs = Observation {
+            tool_position: tool.0,
+            tool_rotation: tool.1,
+            gripper,
+        };
+        self.task.update(t, &obs);
+        if let Some(c) = self.task.take_gripper_command() {
+            self.seq += 1;
+            self.pending = Some(GripperCommandMsg {
+                header: Header::new(stamp, ""),
+                seq: self.seq,
+                position: c.position,
+                max_effort: c.max_effort,
+            });
+        }
+    }
+
+    /// One tick of the objects for robot `me`, after its loop body: what lies between its
+    /// fingers goes to the mock gripper; a held object follows the tool; a released one
+    /// stays.
+    pub fn objects_tick(
+        &mut self,
+        me: usize,
+        objects: &mut Objects,
+        tool: (Vector3<f64>, Matrix3<f64>),
+        gripper: &mut MockGripper,
+        held: bool,
+    ) {
+        let (p, r) = tool;
+        match self.carried {
+            Some((k, op, or)) if held => objects.pose[k] = (p + r * op, r * or),
+            Some((k, _, _)) => {
+                objects.carried_by[k] = None;
+                self.carried = None;
+                let phase = self.task.current().map(|c| c.1);
+                if phase != Some(crate::task::Phase::Open) {
+                    self.drops += 1;
+                }
+            }
+            None => {
+                let between = (0..objects.pose.len()).find(|&k| {
+                    objects.carried_by[k].is_none()
+                        && (objects.pose[k].0 - p).norm() <= self.reach_m
+                });
+                if held {
+                    if let Some(k) = between {
+                        let (op, or) = objects.pose[k];
+                        objects.carried_by[k] = Some(me);
+                        self.carried = Some((k, r.transpose() * (op - p), r.transpose() * or));
+                    }
+                }
+                let width = match self.carried {
+                    Some((k, _, _)) => Some(objects.width_m[k]),
+                    None => between.map(|k| objects.width_m[k]),
+                };
+                gripper.set_object(width);
+            }
+        }
+    }
+}
+
+/// Pick-and-place figures of one robot.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PickResult {
+    /// Objects it was to move.
+    pub objects: usize,
+    /// Of them, placed (within [`PLACED_M`] and [`PLACED_RAD`] of their place at the end).
+    pub placed: usize,
+    /// Objects released outside the Open phase.
+    pub drops: u32,
+    /// The task's counters.
+    pub task: TaskStats,
+    /// Per ended job: (object, outcome, seconds it took).
+    pub outcomes: Vec<(usize, JobOutcome, f64)>,
+    /// The phase it was in at the end (`None`: every job ended).
+    pub phase_at_end: Option<crate::task::Phase>,
+}
+
+/// The figures of robot `me`'s hand at the end.
+pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -> PickResult {
+    let robot = &scene.robots[me];
+    let mine: Vec<usize> = std::iter::once(robot.object)
+        .chain(robot.then.iter().copied())
+        .collect();
+    let placed = mine
+        .iter()
+        .filter(|&&k| {
+            let o = &scene.objects[k];
+            let Some(place) = o.place else { return false };
+            let (p, r) = objects.pose[k];
+            let axis = r
+                .column(0)
+                .dot(&o.rotation.column(0))
+                .clamp(-1.0, 1.0)
+                .acos();
+            objects.carried_by[k].is_none() && (p - place).norm() <= PLACED_M && axis <= PLACED_RAD
+        })
+        .count();
+    PickResult {
+        objects: mine.len(),
+        placed,
+        drops: hand.drops,
+        task: hand.task.stats,
+        outcomes: hand.task.outcomes().to_vec(),
+        phase_at_end: hand.task.current().map(|c| c.1),
+    }
+}
+
+/// A pick-and-place robot's outcome: 1 when it placed every object (a collision, −1, or a
+/// HAL fault, −3, stands), −2 otherwise; a grasp-only robot's is left as it is.
+pub(super) fn success(mut r: super::result::RobotResult) -> super::result::RobotResult {
+    if let Some(p) = &r.pick {
+        if r.success == 1 || r.success == -2 {
+            r.success = if p.placed == p.objects { 1 } else { -2 };
+        }
+    }
+    r
+}
