@@ -157,12 +157,62 @@ pub struct Summary {
     /// Runs with people in which every robot grasped at or after the last person stopped.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grasped_after_people_stop_runs: Option<usize>,
+    /// Pick and place over every robot with jobs (`None`: grasp only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pick: Option<PickSummary>,
     /// Simulated seconds over all runs.
     pub sim_time_s_total: f64,
     /// Wall seconds of the batch.
     pub wall_time_s: f64,
     /// Seeds of failed runs (first 20).
     pub failed_seeds: Vec<u64>,
+}
+
+/// Pick and place over a batch.
+#[derive(Debug, Clone, Serialize)]
+pub struct PickSummary {
+    /// Objects to move, over all runs.
+    pub objects: usize,
+    /// Of them, placed within 2 cm and 0.1 rad ([`super::pick`]).
+    pub placed: usize,
+    /// `placed / objects`.
+    pub placed_rate: f64,
+    /// Objects released outside the Open phase.
+    pub drops: u32,
+    /// Jobs that ended in a timeout, a grasp on nothing, a drop (the task's view).
+    pub timeouts: u32,
+    /// …
+    pub grasp_failures: u32,
+    /// Grasps retried.
+    pub retries: u32,
+    /// Median time per placed object (s, from the previous job's end).
+    pub time_per_object_s_p50: Option<f64>,
+}
+
+fn pick_summary(robots: &[&super::result::RobotResult]) -> Option<PickSummary> {
+    let picks: Vec<&super::pick::PickResult> =
+        robots.iter().filter_map(|r| r.pick.as_ref()).collect();
+    if picks.is_empty() {
+        return None;
+    }
+    let objects = picks.iter().map(|p| p.objects).sum();
+    let placed = picks.iter().map(|p| p.placed).sum();
+    let mut t: Vec<f64> = picks
+        .iter()
+        .flat_map(|p| p.outcomes.iter())
+        .filter(|o| o.1 == crate::task::JobOutcome::Placed)
+        .map(|o| o.2)
+        .collect();
+    Some(PickSummary {
+        objects,
+        placed,
+        placed_rate: placed as f64 / objects.max(1) as f64,
+        drops: picks.iter().map(|p| p.drops).sum(),
+        timeouts: picks.iter().map(|p| p.task.timeouts).sum(),
+        grasp_failures: picks.iter().map(|p| p.task.grasp_failures).sum(),
+        retries: picks.iter().map(|p| p.task.retries).sum(),
+        time_per_object_s_p50: median(&mut t),
+    })
 }
 
 /// Summarizes a batch (`wall` = the batch's wall time).
@@ -289,6 +339,7 @@ pub fn summarize(
         grasp_angle_change_rad_p50: median(&mut dang),
         person_contact_runs: contact,
         grasped_after_people_stop_runs: after,
+        pick: pick_summary(&robots),
         sim_time_s_total: runs.iter().map(|r| r.sim_time_s).sum(),
         wall_time_s: wall,
         failed_seeds: runs

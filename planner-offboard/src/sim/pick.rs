@@ -202,6 +202,9 @@ pub struct PickResult {
     pub outcomes: Vec<(usize, JobOutcome, f64)>,
     /// The phase it was in at the end (`None`: every job ended).
     pub phase_at_end: Option<crate::task::Phase>,
+    /// Per object (its jobs' order): distance of its grasp point from its place and angle
+    /// of its free axis from the place's, at the end (m, rad).
+    pub place_error: Vec<(f64, f64)>,
 }
 
 /// The figures of robot `me`'s hand at the end.
@@ -210,19 +213,26 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
     let mine: Vec<usize> = std::iter::once(robot.object)
         .chain(robot.then.iter().copied())
         .collect();
-    let placed = mine
+    let place_error: Vec<(f64, f64)> = mine
         .iter()
-        .filter(|&&k| {
+        .map(|&k| {
             let o = &scene.objects[k];
-            let Some(place) = o.place else { return false };
             let (p, r) = objects.pose[k];
             let axis = r
                 .column(0)
                 .dot(&o.rotation.column(0))
                 .clamp(-1.0, 1.0)
                 .acos();
-            objects.carried_by[k].is_none() && (p - place).norm() <= PLACED_M && axis <= PLACED_RAD
+            (
+                o.place.map_or(f64::INFINITY, |place| (p - place).norm()),
+                axis,
+            )
         })
+        .collect();
+    let placed = mine
+        .iter()
+        .zip(&place_error)
+        .filter(|(&k, &(d, a))| objects.carried_by[k].is_none() && d <= PLACED_M && a <= PLACED_RAD)
         .count();
     PickResult {
         objects: mine.len(),
@@ -231,6 +241,7 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
         task: hand.task.stats,
         outcomes: hand.task.outcomes().to_vec(),
         phase_at_end: hand.task.current().map(|c| c.1),
+        place_error,
     }
 }
 

@@ -26,8 +26,8 @@
 //! | Open | — (holds) | as last sent | the hand is open and holds nothing |
 //! | Retreat | the place | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
 //!
-//! "At the subgoal": tool within `reach_m` of the subgoal position and its z axis within
-//! `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
+//! "At the subgoal": tool within `reach_m` of the subgoal position and its x (aligned) and z
+//! (approach) axes each within `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
 //! `phase_timeout_s`; the hand closing on nothing (retried `grasp_retries` times from the
 //! approach, with the hand opened first); the held object lost after Close (dropped: the job
 //! fails at once, no retry — a person looks). A failed job is counted and the next one
@@ -191,8 +191,8 @@ pub struct Task {
     phase: Phase,
     since_s: f64,
     tries: u32,
-    /// The last subgoal sent (position, tool z axis).
-    target: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// The last subgoal sent (position, rotation).
+    target: Option<(Vector3<f64>, Matrix3<f64>)>,
     /// A gripper command not yet taken by the caller.
     gripper_out: Option<GripperCommand>,
     outcomes: Vec<(usize, JobOutcome, f64)>,
@@ -309,22 +309,23 @@ impl Task {
         position: &Vector3<f64>,
         rotation: &Matrix3<f64>,
     ) -> Vector3<f64> {
-        let z = rotation.column(2).into_owned();
         let p = match offset {
             Offset::None => *position,
-            Offset::Back(d) => position - z * d,
+            Offset::Back(d) => position - rotation.column(2) * d,
         };
-        self.target = Some((p, z));
+        self.target = Some((p, *rotation));
         p
     }
 
     fn reached(&self, obs: &Observation) -> bool {
-        let Some((p, z)) = self.target else {
+        let Some((p, r)) = self.target else {
             return false;
         };
-        let z_tool = obs.tool_rotation.column(2).into_owned();
+        let t = &obs.tool_rotation;
+        let angle = |k: usize| t.column(k).dot(&r.column(k)).clamp(-1.0, 1.0).acos();
         (obs.tool_position - p).norm() <= self.cfg.reach_m
-            && z_tool.dot(&z).clamp(-1.0, 1.0).acos() <= self.cfg.reach_rad
+            && angle(0) <= self.cfg.reach_rad
+            && angle(2) <= self.cfg.reach_rad
     }
 
     fn enter(&mut self, now_s: f64, phase: Phase) {
