@@ -231,10 +231,17 @@ impl Peer {
             m.velocity.push(self.qd[j]);
             m.effort.push(0.0);
         }
-        m.name.push("right_finger_bottom_joint".into());
-        m.position.push(f64::NAN);
-        m.velocity.push(0.0);
-        m.effort.push(0.0);
+        // The gripper's finger (hal.toml gripper.joint: the controller's gripper driver reads
+        // it, open), and a joint nobody reads, NaN: ignored by the arm and the gripper.
+        for (name, p) in [
+            ("right_finger_bottom_joint", 0.0),
+            ("left_finger_bottom_joint", f64::NAN),
+        ] {
+            m.name.push(name.into());
+            m.position.push(p);
+            m.velocity.push(0.0);
+            m.effort.push(0.0);
+        }
         m
     }
 
