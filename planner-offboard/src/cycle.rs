@@ -468,6 +468,12 @@ impl PlannerCycle {
         }
     }
 
+    /// Whether a moving obstacle's protective sphere was near at the last selection: the
+    /// robot holds for it by design (speed and separation), which is waiting, not failing.
+    pub fn moving_nearby(&self) -> bool {
+        self.moving_nearby
+    }
+
     /// The robot model this cycle plans with (the one planner.toml's `robot` names).
     pub fn model(&self) -> &ControllerKin {
         &self.kin

@@ -125,11 +125,13 @@ impl Hand {
         stamp: builtin::Time,
         tool: (Vector3<f64>, Matrix3<f64>),
         gripper: Option<GripperState>,
+        waiting: bool,
     ) {
         let obs = Observation {
             tool_position: tool.0,
             tool_rotation: tool.1,
             gripper,
+            waiting,
         };
         self.task.update(t, &obs);
         if let Some(c) = self.task.take_gripper_command() {

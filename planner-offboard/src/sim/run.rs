@@ -242,7 +242,8 @@ fn plan_cycle(
             *b.track.kin.frame_position(ee),
             *b.track.kin.frame_rotation(ee),
         );
-        h.update(t, stamp, tool, b.ctrl.gripper.state());
+        let waiting = b.cycle.as_ref().is_some_and(|c| c.moving_nearby());
+        h.update(t, stamp, tool, b.ctrl.gripper.state(), waiting);
         match h.task.goal() {
             Goal::Finished => return,
             Goal::Hold => {

@@ -28,7 +28,8 @@
 //!
 //! "At the subgoal": tool within `reach_m` of the subgoal position and its x (aligned) and z
 //! (approach) axes each within `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
-//! `phase_timeout_s`; the hand closing on nothing (retried `grasp_retries` times from the
+//! `phase_timeout_s` (not counting time spent waiting for a moving obstacle, which the
+//! planner's speed-and-separation hold makes by design); the hand closing on nothing (retried `grasp_retries` times from the
 //! approach, with the hand opened first); the held object lost after Close (dropped: the job
 //! fails at once, no retry — a person looks). A failed job is counted and the next one
 //! starts. Plain data, no I/O: the node and `rgf-sim` run this same code.
@@ -165,6 +166,9 @@ pub struct Observation {
     /// The hand, as the controller last read it (`None`: nothing heard yet, or its driver
     /// faulted).
     pub gripper: Option<GripperState>,
+    /// The robot holds for a moving obstacle (a person walking near,
+    /// [`crate::cycle::PlannerCycle::moving_nearby`]): by design, so the phase clock stops.
+    pub waiting: bool,
 }
 
 /// Counters of the task.
@@ -190,6 +194,7 @@ pub struct Task {
     current: usize,
     phase: Phase,
     since_s: f64,
+    last_s: f64,
     tries: u32,
     /// The last subgoal sent (position, rotation).
     target: Option<(Vector3<f64>, Matrix3<f64>)>,
@@ -212,6 +217,7 @@ impl Task {
             current: 0,
             phase: Phase::Approach,
             since_s: now_s,
+            last_s: now_s,
             tries: 0,
             target: None,
             gripper_out: Some(open()),
@@ -241,6 +247,10 @@ impl Task {
         if self.current >= self.jobs.len() {
             return;
         }
+        if obs.waiting {
+            self.since_s += now_s - self.last_s;
+        }
+        self.last_s = now_s;
         let held = obs.gripper.is_some_and(|g| g.held);
         let g = obs.gripper;
         if matches!(self.phase, Phase::Lift | Phase::Carry | Phase::Place) && !held {

@@ -48,6 +48,8 @@ struct World {
     hand_timer: u32,
     object: bool,
     cycle: u32,
+    /// A person walks near: the planner holds.
+    waiting: bool,
     commands: Vec<GripperCommand>,
     phases: Vec<Phase>,
 }
@@ -61,6 +63,7 @@ impl World {
             hand_timer: 0,
             object,
             cycle: 0,
+            waiting: false,
             commands: Vec::new(),
             phases: Vec::new(),
         }
@@ -71,6 +74,7 @@ impl World {
             tool_position: self.tool,
             tool_rotation: tool_rot(),
             gripper: Some(self.hand),
+            waiting: self.waiting,
         }
     }
 
@@ -268,4 +272,39 @@ fn every_bad_value_is_named() {
         assert!(errs.iter().any(|e| e.contains(f)), "{f}: {errs:?}");
     }
     assert!(rgf_hal::config::validated("planner.toml", |e| cfg().check(e)).is_ok());
+}
+
+#[test]
+fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    while task.current().map(|c| c.1) != Some(Phase::Close) {
+        w.cycle(&mut task, true);
+        assert!(w.cycle < 300);
+    }
+    // Held, lifting: 30 s (past the 10 s timeout) waiting for a person, the tool still.
+    while task.current().map(|c| c.1) != Some(Phase::Lift) {
+        w.cycle(&mut task, false);
+    }
+    w.waiting = true;
+    for _ in 0..300 {
+        w.cycle(&mut task, false);
+    }
+    assert!(task.outcomes().is_empty(), "{:?}", task.outcomes());
+    // Then it goes on and places.
+    w.waiting = false;
+    run(&mut task, &mut w, 300);
+    assert_eq!(task.stats.placed, 1, "{:?}", task.outcomes());
+    // Negative case: the same 30 s not waiting times the lift out.
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    while task.current().map(|c| c.1) != Some(Phase::Lift) {
+        let moving = task.current().map(|c| c.1) != Some(Phase::Close);
+        w.cycle(&mut task, moving);
+        assert!(w.cycle < 300);
+    }
+    for _ in 0..300 {
+        w.cycle(&mut task, false);
+    }
+    assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Lift));
 }
