@@ -32,7 +32,9 @@
 //! planner's speed-and-separation hold makes by design); the hand closing on nothing (retried `grasp_retries` times from the
 //! approach, with the hand opened first); the held object lost after Close (dropped: the job
 //! fails at once, no retry — a person looks). A failed job is counted and the next one
-//! starts. Plain data, no I/O: the node and `rgf-sim` run this same code.
+//! starts — except when it fails with the object still in the hand (Lift, Carry or Place
+//! timed out): opening would drop it, so the task stops there, holding it
+//! (`stopped_holding`). Plain data, no I/O: the node and `rgf-sim` run this same code.
 
 use crate::receding::GraspCandidate;
 use nalgebra::{Matrix3, Vector3};
@@ -184,6 +186,9 @@ pub struct TaskStats {
     pub drops: u32,
     /// Grasps retried.
     pub retries: u32,
+    /// The task ended early holding its object (a phase with the object in the hand
+    /// timed out: the hand is not opened in mid-air).
+    pub stopped_holding: bool,
 }
 
 /// The task: its jobs in order, the current one's phase.
@@ -370,8 +375,15 @@ impl Task {
         self.outcomes
             .push((object, outcome, now_s - self.started_s));
         self.started_s = now_s;
-        self.current += 1;
         self.tries = 0;
+        if let JobOutcome::Timeout(Phase::Lift | Phase::Carry | Phase::Place) = outcome {
+            // It cannot go on with the object in the hand, and opening would drop it: the
+            // task ends here, holding it, for a person to decide.
+            s.stopped_holding = true;
+            self.current = self.jobs.len();
+            return;
+        }
+        self.current += 1;
         // A failed job may leave the hand closed: the next starts with it opening (a placed
         // one has opened already).
         if outcome != JobOutcome::Placed {

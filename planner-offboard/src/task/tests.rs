@@ -233,6 +233,14 @@ fn a_phase_that_never_arrives_times_out() {
         w.cycle(&mut task, false);
     }
     assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Lift));
+    // Holding: the task stops there, the hand is not opened.
+    assert!(task.stats.stopped_holding);
+    assert_eq!(task.goal(), Goal::Finished);
+    assert_eq!(
+        w.commands.last().unwrap().position,
+        1.0,
+        "the hand was opened"
+    );
     // Negative case: a grasp phase that times out is retried first.
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
