@@ -468,10 +468,12 @@ impl PlannerCycle {
         }
     }
 
-    /// Whether a moving obstacle's protective sphere was near at the last selection: the
-    /// robot holds for it by design (speed and separation), which is waiting, not failing.
-    pub fn moving_nearby(&self) -> bool {
-        self.moving_nearby
+    /// Whether the robot waits by design at the last selection, which is not failing: a
+    /// moving obstacle's protective sphere is near (speed and separation), or a peer that
+    /// outranks it is within `recovery.peer_gap_m` (the decentralized rule lets that one
+    /// go first).
+    pub fn waiting(&self) -> bool {
+        self.moving_nearby || self.outranked_nearby
     }
 
     /// The robot model this cycle plans with (the one planner.toml's `robot` names).

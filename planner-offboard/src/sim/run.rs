@@ -242,7 +242,7 @@ fn plan_cycle(
             *b.track.kin.frame_position(ee),
             *b.track.kin.frame_rotation(ee),
         );
-        let waiting = b.cycle.as_ref().is_some_and(|c| c.moving_nearby());
+        let waiting = b.cycle.as_ref().is_some_and(|c| c.waiting());
         h.update(t, stamp, tool, b.ctrl.gripper.state(), waiting);
         match h.task.goal() {
             Goal::Finished => return,
@@ -316,15 +316,21 @@ fn plan_cycle(
     let sub = match res {
         Ok(Decision::Plan(sub)) => sub,
         Ok(Decision::Recover {
-            position,
+            mode,
+            mut position,
             rotation,
             orientation_constrained,
-            ..
         }) => {
             // As the node: the recovery subgoal.
             b.failures += 1;
             b.seq += 1;
-            if let Some(h) = b.hand.as_mut() {
+            if let (Some(h), Some((_, offset))) = (b.hand.as_mut(), task_goal) {
+                // Relaxed: the phase's goal for the fabric alone (its offset too), reached
+                // as a plan's would be; a yield's back-off reaches no phase.
+                match mode {
+                    Behaviour::Relaxed => position = h.task.subgoal(offset, &position, &rotation),
+                    _ => h.task.forget_target(),
+                }
                 h.last_subgoal = Some((position, rotation));
             }
             let m = subgoal_msg(

@@ -10,6 +10,9 @@
 //!                         held?                target
 //! ```
 //!
+//! After the last job the tool goes Home, to where it was at the start (clearing the
+//! shared space for the other robots).
+//!
 //! Conventions: the tool approaches along its own z axis (the NLP's approach constraint is
 //! on z_ee, `planner-offboard/src/nlp.rs`); "back" is −z_tool. A job's grasp and place are
 //! [`GraspCandidate`]s (a place is a grasp of the empty spot: its own interval about the
@@ -25,18 +28,21 @@
 //! | Place | the place | as planned | tool at the subgoal |
 //! | Open | — (holds) | as last sent | the hand is open and holds nothing |
 //! | Retreat | the place | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
+//! | Home (after the last job) | the start tool pose, approach within 0.3 rad | as planned | tool at the subgoal (or its timeout) |
 //!
 //! "At the subgoal": tool within `reach_m` of the subgoal position and its x (aligned) and z
 //! (approach) axes each within `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
-//! `phase_timeout_s` (not counting time spent waiting for a moving obstacle, which the
-//! planner's speed-and-separation hold makes by design); the hand closing on nothing (retried `grasp_retries` times from the
+//! `phase_timeout_s` (not counting up to another `phase_timeout_s` spent waiting by design:
+//! for a moving obstacle, the planner's speed-and-separation hold, or for a peer with
+//! priority); the hand closing on nothing (retried `grasp_retries` times from the
 //! approach, with the hand opened first); the held object lost after Close (dropped: the job
 //! fails at once, no retry — a person looks). A failed job is counted and the next one
 //! starts — except when it fails with the object still in the hand (Lift, Carry or Place
 //! timed out): opening would drop it, so the task stops there, holding it
 //! (`stopped_holding`). Plain data, no I/O: the node and `rgf-sim` run this same code.
 
-use crate::receding::GraspCandidate;
+use crate::problem::AxisName;
+use crate::receding::{Approach, GraspCandidate};
 use nalgebra::{Matrix3, Vector3};
 use rgf_hal::{GripperCommand, GripperState};
 use serde::{Deserialize, Serialize};
@@ -117,6 +123,9 @@ pub enum Phase {
     Open,
     /// Back off.
     Retreat,
+    /// After the last job: the tool back to where it was at the start, clearing the shared
+    /// space for the others (done when reached, or at its timeout).
+    Home,
 }
 
 /// How a job ended.
@@ -168,8 +177,8 @@ pub struct Observation {
     /// The hand, as the controller last read it (`None`: nothing heard yet, or its driver
     /// faulted).
     pub gripper: Option<GripperState>,
-    /// The robot holds for a moving obstacle (a person walking near,
-    /// [`crate::cycle::PlannerCycle::moving_nearby`]): by design, so the phase clock stops.
+    /// The robot waits by design (a person walking near, a peer with priority near:
+    /// [`crate::cycle::PlannerCycle::waiting`]), so the phase clock stops.
     pub waiting: bool,
 }
 
@@ -189,6 +198,8 @@ pub struct TaskStats {
     /// The task ended early holding its object (a phase with the object in the hand
     /// timed out: the hand is not opened in mid-air).
     pub stopped_holding: bool,
+    /// The tool got home after the last job.
+    pub home_reached: bool,
 }
 
 /// The task: its jobs in order, the current one's phase.
@@ -199,10 +210,14 @@ pub struct Task {
     current: usize,
     phase: Phase,
     since_s: f64,
+    /// Time the current phase's clock was paused for waiting.
+    waited_s: f64,
     last_s: f64,
     tries: u32,
     /// The last subgoal sent (position, rotation).
     target: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// The tool's pose at the first observation: where it goes after the last job.
+    home: Option<(Vector3<f64>, Matrix3<f64>)>,
     /// A gripper command not yet taken by the caller.
     gripper_out: Option<GripperCommand>,
     outcomes: Vec<(usize, JobOutcome, f64)>,
@@ -212,6 +227,8 @@ pub struct Task {
 }
 
 const OPEN_AT: f64 = 0.05;
+/// The home pose's approach may tilt this much about its aligned axis (rad).
+const HOME_SLACK_RAD: f64 = 0.3;
 
 impl Task {
     /// A task over `jobs` (in order), starting at `now_s` with the hand opening.
@@ -222,9 +239,11 @@ impl Task {
             current: 0,
             phase: Phase::Approach,
             since_s: now_s,
+            waited_s: 0.0,
             last_s: now_s,
             tries: 0,
             target: None,
+            home: None,
             gripper_out: Some(open()),
             outcomes: Vec::new(),
             started_s: now_s,
@@ -233,8 +252,10 @@ impl Task {
     }
 
     /// The current job's index in the jobs given, and its phase (`None`: all ended).
+    /// While going home after the last job: `(jobs.len(), Phase::Home)`.
     pub fn current(&self) -> Option<(usize, Phase)> {
-        (self.current < self.jobs.len()).then_some((self.current, self.phase))
+        (self.current < self.jobs.len() || self.phase == Phase::Home)
+            .then_some((self.current, self.phase))
     }
 
     /// Every ended job: (object, outcome, seconds it took).
@@ -249,11 +270,16 @@ impl Task {
 
     /// Advances the phase from what is observed at `now_s`.
     pub fn update(&mut self, now_s: f64, obs: &Observation) {
-        if self.current >= self.jobs.len() {
+        self.home
+            .get_or_insert((obs.tool_position, obs.tool_rotation));
+        if self.current().is_none() {
             return;
         }
-        if obs.waiting {
-            self.since_s += now_s - self.last_s;
+        // Waiting pauses the phase clock, for at most another `phase_timeout_s`.
+        if obs.waiting && self.waited_s < self.cfg.phase_timeout_s {
+            let dt = (now_s - self.last_s).min(self.cfg.phase_timeout_s - self.waited_s);
+            self.since_s += dt;
+            self.waited_s += dt;
         }
         self.last_s = now_s;
         let held = obs.gripper.is_some_and(|g| g.held);
@@ -288,6 +314,10 @@ impl Task {
                 self.enter(now_s, Phase::Retreat)
             }
             Phase::Retreat if reached => self.end_job(now_s, JobOutcome::Placed),
+            Phase::Home if reached || timed_out => {
+                self.stats.home_reached = reached;
+                self.enter(now_s, Phase::Approach);
+            }
             p if timed_out => self.end_job(now_s, JobOutcome::Timeout(p)),
             _ => {}
         }
@@ -295,6 +325,21 @@ impl Task {
 
     /// What to plan toward this cycle.
     pub fn goal(&self) -> Goal {
+        if let (Phase::Home, Some((p, r))) = (self.phase, self.home) {
+            let candidate = GraspCandidate {
+                position: p.into(),
+                orientation: rgf_controller::quat::from_rotation(&r),
+                approach: Some(Approach {
+                    angle: [0.0, HOME_SLACK_RAD],
+                    align_axis: AxisName::X,
+                    approach_axis: AxisName::Z,
+                }),
+            };
+            return Goal::Plan {
+                candidate,
+                offset: Offset::None,
+            };
+        }
         let Some(job) = self.jobs.get(self.current) else {
             return Goal::Finished;
         };
@@ -313,6 +358,7 @@ impl Task {
             Phase::Carry => plan(up(&job.place), Offset::None),
             Phase::Place => plan(job.place, Offset::None),
             Phase::Retreat => plan(job.place, back),
+            Phase::Home => Goal::Finished,
         }
     }
 
@@ -332,6 +378,11 @@ impl Task {
         p
     }
 
+    /// What is sent now reaches no phase (a recovery's back-off): forget the target.
+    pub fn forget_target(&mut self) {
+        self.target = None;
+    }
+
     fn reached(&self, obs: &Observation) -> bool {
         let Some((p, r)) = self.target else {
             return false;
@@ -346,6 +397,7 @@ impl Task {
     fn enter(&mut self, now_s: f64, phase: Phase) {
         self.phase = phase;
         self.since_s = now_s;
+        self.waited_s = 0.0;
         self.target = None;
     }
 
@@ -389,7 +441,12 @@ impl Task {
         if outcome != JobOutcome::Placed {
             self.gripper_out = Some(open());
         }
-        self.enter(now_s, Phase::Approach);
+        let next = if self.current == self.jobs.len() {
+            Phase::Home
+        } else {
+            Phase::Approach
+        };
+        self.enter(now_s, next);
     }
 }
 

@@ -142,7 +142,14 @@ fn two_objects_go_through_every_phase_in_order() {
     });
     use Phase::*;
     let one = [Approach, Grasp, Close, Lift, Carry, Place, Open, Retreat];
-    assert_eq!(seen, [one, one].concat());
+    assert_eq!(seen, [&one[..], &one[..], &[Home]].concat());
+    // Home: where the tool was at the first observation.
+    assert!(task.stats.home_reached);
+    assert!(
+        (w.tool - Vector3::new(0.0, 0.0, 0.8)).norm() < 1e-12,
+        "{}",
+        w.tool
+    );
     // The hand: open at start, close, open; then the next job: close, open.
     let pos: Vec<f64> = w.commands.iter().map(|c| c.position).collect();
     assert_eq!(pos, [0.0, 1.0, 0.0, 1.0, 0.0]);
@@ -290,12 +297,12 @@ fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
         w.cycle(&mut task, true);
         assert!(w.cycle < 300);
     }
-    // Held, lifting: 30 s (past the 10 s timeout) waiting for a person, the tool still.
+    // Held, lifting: 15 s (past the 10 s timeout) waiting for a person, the tool still.
     while task.current().map(|c| c.1) != Some(Phase::Lift) {
         w.cycle(&mut task, false);
     }
     w.waiting = true;
-    for _ in 0..300 {
+    for _ in 0..150 {
         w.cycle(&mut task, false);
     }
     assert!(task.outcomes().is_empty(), "{:?}", task.outcomes());
@@ -303,7 +310,19 @@ fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
     w.waiting = false;
     run(&mut task, &mut w, 300);
     assert_eq!(task.stats.placed, 1, "{:?}", task.outcomes());
-    // Negative case: the same 30 s not waiting times the lift out.
+    // Waiting pauses the clock for at most another phase_timeout_s: 25 s waiting times out.
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    while task.current().map(|c| c.1) != Some(Phase::Lift) {
+        let moving = task.current().map(|c| c.1) != Some(Phase::Close);
+        w.cycle(&mut task, moving);
+    }
+    w.waiting = true;
+    for _ in 0..250 {
+        w.cycle(&mut task, false);
+    }
+    assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Lift));
+    // Negative case: 15 s not waiting times the lift out.
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
     while task.current().map(|c| c.1) != Some(Phase::Lift) {
@@ -311,7 +330,7 @@ fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
         w.cycle(&mut task, moving);
         assert!(w.cycle < 300);
     }
-    for _ in 0..300 {
+    for _ in 0..150 {
         w.cycle(&mut task, false);
     }
     assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Lift));
