@@ -123,8 +123,10 @@ pub fn run_traced(
     hal.mock.seed = hal_seed;
     hal.mock.arm.initial_positions = world.arm;
     let mut hw = MockRobot::from_config(&hal);
-    // The hand is in the loop as on the robot (it is not commanded here).
+    // The hand is in the loop as on the robot (it is not commanded here); it comes up on
+    // its own clock, beside the robot, so an episode starts when it did without a hand.
     let mut gripper = MockGripper::from_config(&hal);
+    let mut hand_clock = SimClock::default();
     let mut clock = SimClock::default();
     let setup_err = hw
         .configure(&mut clock)
@@ -132,8 +134,8 @@ pub fn run_traced(
         .map_err(|e| e.to_string())
         .and_then(|()| {
             gripper
-                .configure(&mut clock)
-                .and_then(|()| gripper.activate(&mut clock))
+                .configure(&mut hand_clock)
+                .and_then(|()| gripper.activate(&mut hand_clock))
                 .map_err(|e| format!("gripper: {e}"))
         })
         .err();

@@ -156,10 +156,13 @@ fn make_bots(
             .map_err(|e| format!("{}: mock configure: {e}", r.namespace))?;
         hw.activate(&mut clock)
             .map_err(|e| format!("{}: mock activate: {e}", r.namespace))?;
+        // The hand comes up beside the robot (its own clock, as concurrent drivers would):
+        // the robot's start, and with it a grasp-only run, is what it was without a hand.
         let mut gripper = MockGripper::from_config(&hal);
+        let mut hand_clock = SimClock::default();
         gripper
-            .configure(&mut clock)
-            .and_then(|()| gripper.activate(&mut clock))
+            .configure(&mut hand_clock)
+            .and_then(|()| gripper.activate(&mut hand_clock))
             .map_err(|e| format!("{}: mock gripper: {e}", r.namespace))?;
         hw.place_base(r.start);
         t_start = t_start.max(clock.now());
