@@ -2,7 +2,7 @@
 //! the task layer, the controller's gripper lane and the mock gripper, end to end.
 //!
 //! - `pick-place-one`, seeds 1–2: every object is placed within 2 cm and 0.1 rad of its
-//!   place, through every phase, with no drop, no collision, the hand open at the end;
+//!   place, every job ends placed, no drop, no collision, the tool home at the end;
 //! - the negative case: the same scene with the places lifted 1 m (out of reach above the
 //!   table) places nothing — the first job ends in a carry timeout, reported as such, and
 //!   the task stops holding the object (not opening the hand in mid-air: no drop); the run
@@ -39,6 +39,9 @@ fn one_robot_moves_three_objects_between_tables() {
         assert_eq!((p.objects, p.placed, p.drops), (3, 3, 0), "{p:?}");
         assert!(p.place_error.iter().all(|&(d, a)| d <= 0.02 && a <= 0.1));
         assert_eq!(p.task.retries, 0);
+        assert!(p.outcomes.iter().all(|o| format!("{:?}", o.1) == "Placed"));
+        assert_eq!(p.phase_at_end, None, "the task ended");
+        assert!(p.task.home_reached, "home after the last job");
         assert!(robot.min_clearance_m >= 0.0);
         assert_eq!(robot.hal_fault, None);
     }

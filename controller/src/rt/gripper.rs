@@ -12,8 +12,10 @@
 //! - A request is checked like a subgoal: finite, position and effort in [0, 1], sequence
 //!   numbers increasing, not older than `input.max_age_s`. A bad one is counted and dropped.
 //! - While the operator has halted the robot, it is paused, or it is stopping, requests are
-//!   refused (counted): an e-stop must not close or open the hand, and a request from before
-//!   the halt is not carried out on resume. What the hand holds stays held through any stop.
+//!   refused (counted) and one accepted but not yet handed over is dropped: an e-stop starts
+//!   no hand motion, and a request from before the halt is not carried out on resume. A goal
+//!   already handed to the driver is not cancelled (it finishes or times out in the driver;
+//!   a full stroke takes ~1.4 s). What the hand holds stays held through any stop.
 //! - A driver error from `command` or `read` (a latched gripper fault: a goal aborted or
 //!   refused, a server that stopped answering, a slipping object) starts the controlled stop
 //!   ([`super::StopReason::Gripper`]), as a base or arm error does: what the hand held must be
@@ -110,16 +112,26 @@ impl GripperLane {
     /// One tick: the pending command to the driver, then its state. `Err`: the driver's
     /// error kind (a latched fault); the caller stops the loop.
     pub fn pass<G: Gripper>(&mut self, g: &mut G, now: Time) -> Result<GripperState, ErrorKind> {
+        let r = self.command_and_read(g, now);
+        // After a driver error nothing is known of the hand (what it held counts as
+        // dropped): no last state.
+        self.state = r.ok();
+        r
+    }
+
+    fn command_and_read<G: Gripper>(
+        &mut self,
+        g: &mut G,
+        now: Time,
+    ) -> Result<GripperState, ErrorKind> {
         if let Some(cmd) = self.pending.take() {
             g.command(now, cmd).map_err(|e| rgf_hal::Error::kind(&e))?;
             self.stats.commanded += 1;
         }
-        let s = g.read(now).map_err(|e| rgf_hal::Error::kind(&e))?;
-        self.state = Some(s);
-        Ok(s)
+        g.read(now).map_err(|e| rgf_hal::Error::kind(&e))
     }
 
-    /// The last state read, if any.
+    /// The last state read (`None`: never read, or the last pass failed).
     pub fn state(&self) -> Option<GripperState> {
         self.state
     }
@@ -224,5 +236,6 @@ mod tests {
             clock.sleep_until(now + core::time::Duration::from_millis(40));
         }
         assert!(err.is_some(), "a gripper fault reaches the loop");
+        assert_eq!(lane.state(), None, "no stale state after the fault");
     }
 }

@@ -1,8 +1,9 @@
-//! Pick and place in a run: the task layer ([`crate::task::Task`], the node's code) per
-//! robot that has jobs, and the simulated objects it moves.
+//! Pick and place in a run: the task layer ([`crate::task::Task`], library code the planner
+//! node does not run yet) per robot that has jobs, and the simulated objects it moves.
 //!
-//! The task sees what the node would: the tool pose at the measured state and the gripper
-//! as the controller's loop read it (what `gripper_state` carries); its gripper commands go
+//! The task sees the tool pose at the measured state and the gripper as the controller's
+//! loop last read it (`None` after a driver fault, as `gripper_state.fault` says); its
+//! gripper commands go
 //! to the controller as `rgf_msgs/GripperCommand` through the bridge's conversion
 //! ([`rgf_controller::ros::gripper::request`]) and the loop's gripper lane, to the mock
 //! gripper (the real Kortex driver over a simulated GripperActionController).
@@ -15,8 +16,9 @@
 //! the Open phase that is a drop. Objects are not obstacles yet (not to the robots, not to
 //! each other), so knocks are not scored.
 //!
-//! Scored per object with a place: placed = its grasp point within 2 cm of the place and
-//! its free axis within 0.1 rad of the place's, not carried, at the end.
+//! Scored per object with a place: placed = its grasp point within the scene's
+//! `success.position_tolerance_m` of the place and its free axis within
+//! `success.angle_tolerance_rad` of the place's, not carried, at the end.
 
 use super::scenario::Scene;
 use crate::cycle::candidate_from_msg;
@@ -29,11 +31,6 @@ use rgf_ros::msgs::builtin;
 use rgf_ros::msgs::rgf::GripperCommand as GripperCommandMsg;
 use rgf_ros::msgs::std_msgs::Header;
 use serde::Serialize;
-
-/// Placed: within this of the place (m) …
-pub const PLACED_M: f64 = 0.02;
-/// … and the free axis within this of the place's (rad).
-pub const PLACED_RAD: f64 = 0.1;
 
 /// The objects of a run, where they are now.
 #[derive(Debug, Clone)]
@@ -194,7 +191,7 @@ impl Hand {
 pub struct PickResult {
     /// Objects it was to move.
     pub objects: usize,
-    /// Of them, placed (within [`PLACED_M`] and [`PLACED_RAD`] of their place at the end).
+    /// Of them, placed (within the scene's success tolerances of their place at the end).
     pub placed: usize,
     /// Objects released outside the Open phase.
     pub drops: u32,
@@ -234,7 +231,11 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
     let placed = mine
         .iter()
         .zip(&place_error)
-        .filter(|(&k, &(d, a))| objects.carried_by[k].is_none() && d <= PLACED_M && a <= PLACED_RAD)
+        .filter(|(&k, &(d, a))| {
+            objects.carried_by[k].is_none()
+                && d <= scene.success.position_tolerance_m
+                && a <= scene.success.angle_tolerance_rad
+        })
         .count();
     PickResult {
         objects: mine.len(),

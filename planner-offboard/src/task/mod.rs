@@ -35,11 +35,11 @@
 //! `phase_timeout_s` (not counting up to another `phase_timeout_s` spent waiting by design:
 //! for a moving obstacle, the planner's speed-and-separation hold, or for a peer with
 //! priority); the hand closing on nothing (retried `grasp_retries` times from the
-//! approach, with the hand opened first); the held object lost after Close (dropped: the job
-//! fails at once, no retry — a person looks). A failed job is counted and the next one
-//! starts — except when it fails with the object still in the hand (Lift, Carry or Place
-//! timed out): opening would drop it, so the task stops there, holding it
-//! (`stopped_holding`). Plain data, no I/O: the node and `rgf-sim` run this same code.
+//! approach, with the hand opened first); the held object lost after Close (dropped: the task
+//! stops there, `stopped_dropped`, no open, no next job — a person looks; a hand not heard
+//! from is not a drop). A failed job is counted and the next one starts — except when it
+//! fails with the object still in the hand (Lift, Carry or Place timed out): opening would
+//! drop it, so the task stops there, holding it (`stopped_holding`). Plain data, no I/O: the node and `rgf-sim` run this same code.
 
 use crate::problem::AxisName;
 use crate::receding::{Approach, GraspCandidate};
@@ -60,7 +60,8 @@ pub struct TaskConfig {
     pub lift_m: f64,
     /// A subgoal is reached with the tool this close, m. (0, 0.1].
     pub reach_m: f64,
-    /// … and its approach axis this close to the subgoal's, rad. (0, 0.5].
+    /// … and its x (aligned) and z (approach) axes each this close to the subgoal's, rad.
+    /// (0, 0.5].
     pub reach_rad: f64,
     /// Grip effort, fraction of the rated effort. (0, 1].
     pub close_effort: f64,
@@ -198,6 +199,9 @@ pub struct TaskStats {
     /// The task ended early holding its object (a phase with the object in the hand
     /// timed out: the hand is not opened in mid-air).
     pub stopped_holding: bool,
+    /// The task ended early because the held object was lost (nothing opened, no next
+    /// job started).
+    pub stopped_dropped: bool,
     /// The tool got home after the last job.
     pub home_reached: bool,
 }
@@ -284,7 +288,10 @@ impl Task {
         self.last_s = now_s;
         let held = obs.gripper.is_some_and(|g| g.held);
         let g = obs.gripper;
-        if matches!(self.phase, Phase::Lift | Phase::Carry | Phase::Place) && !held {
+        // A hand not heard from (or faulted) is not a drop: it holds, and the phase times
+        // out into stopping holding if it stays unheard.
+        let lost = obs.gripper.is_some_and(|g| !g.held);
+        if matches!(self.phase, Phase::Lift | Phase::Carry | Phase::Place) && lost {
             return self.end_job(now_s, JobOutcome::Dropped(self.phase));
         }
         let timed_out = now_s - self.since_s > self.cfg.phase_timeout_s;
@@ -432,6 +439,13 @@ impl Task {
             // It cannot go on with the object in the hand, and opening would drop it: the
             // task ends here, holding it, for a person to decide.
             s.stopped_holding = true;
+            self.current = self.jobs.len();
+            return;
+        }
+        if let JobOutcome::Dropped(_) = outcome {
+            // The object fell: the task ends here (no open in mid-air, no next job on its
+            // own) for a person to look.
+            s.stopped_dropped = true;
             self.current = self.jobs.len();
             return;
         }

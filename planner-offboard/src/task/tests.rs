@@ -220,11 +220,24 @@ fn a_drop_while_carrying_fails_the_job_without_a_retry() {
     run(&mut task, &mut w, 50);
     assert_eq!(task.outcomes()[0].1, JobOutcome::Dropped(Phase::Carry));
     assert_eq!(task.stats.retries, 0);
+    assert!(task.stats.stopped_dropped);
+    assert_eq!(task.goal(), Goal::Finished, "no next job on its own");
     assert_eq!(
         w.commands.last().unwrap().position,
-        0.0,
-        "opened after the drop"
+        1.0,
+        "the hand was opened"
     );
+    // A hand not heard from while carrying is not a drop.
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let mut w = World::new(true);
+    while task.current().map(|c| c.1) != Some(Phase::Carry) {
+        w.cycle(&mut task, true);
+        assert!(w.cycle < 300);
+    }
+    let mut obs = w.obs();
+    obs.gripper = None;
+    task.update(w.t + 0.1, &obs);
+    assert!(task.outcomes().is_empty(), "{:?}", task.outcomes());
 }
 
 #[test]
@@ -334,4 +347,35 @@ fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
         w.cycle(&mut task, false);
     }
     assert_eq!(task.outcomes()[0].1, JobOutcome::Timeout(Phase::Lift));
+}
+
+#[test]
+fn a_subgoal_is_reached_only_with_both_axes_aligned() {
+    let mut task = Task::new(cfg(), vec![job(0)], 0.0);
+    let r = tool_rot();
+    let p = Vector3::new(1.0, 0.0, 0.5);
+    task.subgoal(Offset::None, &p, &r);
+    let at = |rot: Matrix3<f64>| Observation {
+        tool_position: p,
+        tool_rotation: rot,
+        gripper: None,
+        waiting: false,
+    };
+    // Independently: rotations about the tool's z (turns x only) and x (turns z only).
+    let about = |axis: Vector3<f64>, a: f64| {
+        r * *nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), a).matrix()
+    };
+    assert!(task.reached(&at(r)));
+    assert!(task.reached(&at(about(Vector3::z(), 0.09))));
+    assert!(
+        !task.reached(&at(about(Vector3::z(), 0.11))),
+        "x axis 0.11 rad off"
+    );
+    assert!(
+        !task.reached(&at(about(Vector3::x(), 0.11))),
+        "z axis 0.11 rad off"
+    );
+    let mut off = at(r);
+    off.tool_position += Vector3::new(0.0, 0.021, 0.0);
+    assert!(!task.reached(&off), "2.1 cm off");
 }
