@@ -119,6 +119,16 @@ impl World {
     }
 }
 
+/// Cycles until the task is in `phase`, the fabric moving the tool except while the hand
+/// closes (so a lift starts with the tool still at the grasp).
+fn until(task: &mut Task, w: &mut World, phase: Phase) {
+    while task.current().map(|c| c.1) != Some(phase) {
+        let moving = task.current().map(|c| c.1) != Some(Phase::Close);
+        w.cycle(task, moving);
+        assert!(w.cycle < 600, "never reached {phase:?}");
+    }
+}
+
 fn run(task: &mut Task, w: &mut World, cycles: u32) {
     for _ in 0..cycles {
         w.cycle(task, true);
@@ -210,10 +220,7 @@ fn a_drop_while_carrying_fails_the_job_without_a_retry() {
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
     // Run until carrying, then drop.
-    while task.current().map(|c| c.1) != Some(Phase::Carry) {
-        w.cycle(&mut task, true);
-        assert!(w.cycle < 300);
-    }
+    until(&mut task, &mut w, Phase::Carry);
     // It falls out at once (before the next cycle sees the tool above the place).
     w.object = false;
     w.hand.held = false;
@@ -230,10 +237,7 @@ fn a_drop_while_carrying_fails_the_job_without_a_retry() {
     // A hand not heard from while carrying is not a drop.
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
-    while task.current().map(|c| c.1) != Some(Phase::Carry) {
-        w.cycle(&mut task, true);
-        assert!(w.cycle < 300);
-    }
+    until(&mut task, &mut w, Phase::Carry);
     let mut obs = w.obs();
     obs.gripper = None;
     task.update(w.t + 0.1, &obs);
@@ -244,10 +248,7 @@ fn a_drop_while_carrying_fails_the_job_without_a_retry() {
 fn a_phase_that_never_arrives_times_out() {
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
-    while task.current().map(|c| c.1) != Some(Phase::Close) {
-        w.cycle(&mut task, true);
-        assert!(w.cycle < 300);
-    }
+    until(&mut task, &mut w, Phase::Close);
     // The hand closes and holds; the fabric never gets the tool up.
     for _ in 0..120 {
         w.cycle(&mut task, false);
@@ -306,14 +307,8 @@ fn every_bad_value_is_named() {
 fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
-    while task.current().map(|c| c.1) != Some(Phase::Close) {
-        w.cycle(&mut task, true);
-        assert!(w.cycle < 300);
-    }
     // Held, lifting: 15 s (past the 10 s timeout) waiting for a person, the tool still.
-    while task.current().map(|c| c.1) != Some(Phase::Lift) {
-        w.cycle(&mut task, false);
-    }
+    until(&mut task, &mut w, Phase::Lift);
     w.waiting = true;
     for _ in 0..150 {
         w.cycle(&mut task, false);
@@ -326,10 +321,7 @@ fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
     // Waiting pauses the clock for at most another phase_timeout_s: 25 s waiting times out.
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
-    while task.current().map(|c| c.1) != Some(Phase::Lift) {
-        let moving = task.current().map(|c| c.1) != Some(Phase::Close);
-        w.cycle(&mut task, moving);
-    }
+    until(&mut task, &mut w, Phase::Lift);
     w.waiting = true;
     for _ in 0..250 {
         w.cycle(&mut task, false);
@@ -338,11 +330,7 @@ fn waiting_for_a_moving_obstacle_does_not_count_against_the_phase() {
     // Negative case: 15 s not waiting times the lift out.
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     let mut w = World::new(true);
-    while task.current().map(|c| c.1) != Some(Phase::Lift) {
-        let moving = task.current().map(|c| c.1) != Some(Phase::Close);
-        w.cycle(&mut task, moving);
-        assert!(w.cycle < 300);
-    }
+    until(&mut task, &mut w, Phase::Lift);
     for _ in 0..150 {
         w.cycle(&mut task, false);
     }
