@@ -531,6 +531,13 @@ impl Gripper for KortexGripper {
         });
         Ok(())
     }
+
+    fn stop(&mut self, _now: Time) -> Result<(), GripperError> {
+        self.state.check_active()?;
+        // Cancel: the controller holds the fingers where they are.
+        self.cancel_goal();
+        Ok(())
+    }
 }
 
 /// The gripper `hal.toml`'s `gripper.driver` names, as one type for the loop: the Gen3
@@ -592,6 +599,12 @@ impl Gripper for ConfiguredGripper {
         match self {
             Self::Kortex(g) => g.command(now, cmd),
             Self::Mock(g) => g.command(now, cmd),
+        }
+    }
+    fn stop(&mut self, now: Time) -> Result<(), GripperError> {
+        match self {
+            Self::Kortex(g) => g.stop(now),
+            Self::Mock(g) => g.stop(now),
         }
     }
 }

@@ -256,6 +256,9 @@ pub trait Gripper: Lifecycle {
     /// Command a position with a largest effort. Non-finite or out-of-range values are
     /// errors, and nothing is sent.
     fn command(&mut self, now: Time, cmd: GripperCommand) -> Result<(), Self::Error>;
+    /// Stop the running motion: the fingers stay where they are (an object already held
+    /// stays held). A no-op when nothing runs; never blocks.
+    fn stop(&mut self, now: Time) -> Result<(), Self::Error>;
 }
 
 /// The controller's 9-DoF state, in the order base_x, base_y, base_yaw, joint_1..joint_6.

@@ -5,7 +5,9 @@
 //! - a gripper fault stops the loop (`gripper: …`), with the controlled stop's ramp inside
 //!   the acceleration limits, exactly as a base or arm fault does;
 //! - while the e-stop is asserted a request is refused and never reaches the hand, and is
-//!   not carried out after the resume (negative case: the same request, no e-stop, closes).
+//!   not carried out after the resume (negative case: the same request, no e-stop, closes);
+//! - an e-stop during a close stops the fingers where they are (negative case: without it
+//!   they go on closing).
 
 use rgf_controller::rt::{
     loop_body, Controller, GripperRequest, Input, Mode, ObstacleSet, OperatorCommand, Source,
@@ -80,6 +82,11 @@ impl Rig {
         self.commands.push(out.command);
         self.held.push(out.gripper.is_ok_and(|g| g.held));
         self.k += 1;
+    }
+
+    /// The hand's measured position (stroke fraction) this tick.
+    fn hand(&mut self) -> f64 {
+        self.ctrl.gripper.state().map_or(f64::NAN, |g| g.position)
     }
 
     fn request(&self, seq: u64, command: GripperCommand) -> Input {
@@ -186,4 +193,50 @@ fn a_request_while_the_estop_is_asserted_never_reaches_the_hand() {
     }
     assert_eq!(r.ctrl.gripper.stats.commanded, 1);
     assert!(*r.held.last().unwrap());
+}
+
+#[test]
+fn an_estop_during_a_close_stops_the_fingers_where_they_are() {
+    let run = |estop: bool| {
+        let mut r = Rig::new();
+        r.gripper.set_object(None);
+        for _ in 0..5 {
+            r.tick(vec![]);
+        }
+        let close = r.request(1, CLOSE);
+        r.tick(vec![close]);
+        for _ in 0..10 {
+            r.tick(vec![]);
+        }
+        if estop {
+            let e = Input::Operator {
+                at: r.now(),
+                command: OperatorCommand::Estop(true),
+            };
+            r.tick(vec![e]);
+        }
+        // Latency of the cancel and the last finger states: a few ticks.
+        for _ in 0..5 {
+            r.tick(vec![]);
+        }
+        let at = r.hand();
+        for _ in 0..25 {
+            r.tick(vec![]);
+        }
+        (at, r.hand(), r.ctrl.gripper.stats.stopped)
+    };
+    let (at, end, stopped) = run(true);
+    println!("e-stop: {at:.3} -> {end:.3}");
+    assert!(at > 0.1 && at < 0.8, "closing when the e-stop came: {at}");
+    assert!(
+        (end - at).abs() < 0.01,
+        "the fingers moved on: {at} -> {end}"
+    );
+    assert_eq!(stopped, 1);
+    let (at, end, stopped) = run(false);
+    assert!(
+        end > at + 0.2,
+        "without the e-stop the fingers close on: {at} -> {end}"
+    );
+    assert_eq!(stopped, 0);
 }

@@ -300,20 +300,21 @@ impl Controller {
     }
 
     /// The gripper's part of a tick ([`super::gripper`]): the newest accepted request to
-    /// the driver, unless the robot is halted, paused or stopping (then it is dropped),
-    /// and the driver's state. A driver error starts the controlled stop.
+    /// the driver, unless the robot is halted, paused or stopping (then it is dropped and a
+    /// running motion stopped), and the driver's state. A driver error starts the
+    /// controlled stop.
     pub fn gripper_pass<G: Gripper>(
         &mut self,
         g: &mut G,
         now: Time,
     ) -> Result<GripperState, ErrorKind> {
-        if self.paused
+        let halted = self.paused
             || self.operator.halted().is_some()
-            || matches!(self.mode, Mode::Stopping | Mode::Stopped)
-        {
+            || matches!(self.mode, Mode::Stopping | Mode::Stopped);
+        if halted {
             self.gripper.drop_pending();
         }
-        let r = self.gripper.pass(g, now);
+        let r = self.gripper.pass(g, now, halted);
         if let Err(k) = r {
             self.begin_stop(StopReason::Gripper(k));
         }

@@ -12,10 +12,10 @@
 //! - A request is checked like a subgoal: finite, position and effort in [0, 1], sequence
 //!   numbers increasing, not older than `input.max_age_s`. A bad one is counted and dropped.
 //! - While the operator has halted the robot, it is paused, or it is stopping, requests are
-//!   refused (counted) and one accepted but not yet handed over is dropped: an e-stop starts
-//!   no hand motion, and a request from before the halt is not carried out on resume. A goal
-//!   already handed to the driver is not cancelled (it finishes or times out in the driver;
-//!   a full stroke takes ~1.4 s). What the hand holds stays held through any stop.
+//!   refused (counted) and one accepted but not yet handed over is dropped, and a motion
+//!   already running is stopped once (`Gripper::stop`: the fingers stay where they are): an
+//!   e-stop neither opens nor closes the hand, and a request from before the halt is not
+//!   carried out on resume. What the hand holds stays held through any stop.
 //! - A driver error from `command` or `read` (a latched gripper fault: a goal aborted or
 //!   refused, a server that stopped answering, a slipping object) starts the controlled stop
 //!   ([`super::StopReason::Gripper`]), as a base or arm error does: what the hand held must be
@@ -71,6 +71,8 @@ pub struct GripperStats {
     pub refused_stopped: u64,
     /// Commands handed to the driver (a new request each).
     pub commanded: u64,
+    /// Motions stopped because the robot was halted, paused or stopping.
+    pub stopped: u64,
 }
 
 /// The loop's side of the gripper: the newest accepted request, not yet handed to the
@@ -79,6 +81,8 @@ pub struct GripperStats {
 pub struct GripperLane {
     pending: Option<GripperCommand>,
     last_seq: Option<u64>,
+    /// The running motion was stopped for the current halt.
+    stopped: bool,
     state: Option<GripperState>,
     /// Counters.
     pub stats: GripperStats,
@@ -109,14 +113,34 @@ impl GripperLane {
         }
     }
 
-    /// One tick: the pending command to the driver, then its state. `Err`: the driver's
-    /// error kind (a latched fault); the caller stops the loop.
-    pub fn pass<G: Gripper>(&mut self, g: &mut G, now: Time) -> Result<GripperState, ErrorKind> {
-        let r = self.command_and_read(g, now);
+    /// One tick: the pending command to the driver — or, once per halt (`halted`: halted,
+    /// paused or stopping), a stop of the running motion — then its state. `Err`: the
+    /// driver's error kind (a latched fault); the caller stops the loop.
+    pub fn pass<G: Gripper>(
+        &mut self,
+        g: &mut G,
+        now: Time,
+        halted: bool,
+    ) -> Result<GripperState, ErrorKind> {
+        let r = self
+            .stop_if(g, now, halted)
+            .and_then(|()| self.command_and_read(g, now));
         // After a driver error nothing is known of the hand (what it held counts as
         // dropped): no last state.
         self.state = r.ok();
         r
+    }
+
+    fn stop_if<G: Gripper>(&mut self, g: &mut G, now: Time, halted: bool) -> Result<(), ErrorKind> {
+        if !halted {
+            self.stopped = false;
+        } else if !self.stopped {
+            self.pending = None;
+            g.stop(now).map_err(|e| rgf_hal::Error::kind(&e))?;
+            self.stopped = true;
+            self.stats.stopped += 1;
+        }
+        Ok(())
     }
 
     fn command_and_read<G: Gripper>(
@@ -212,7 +236,7 @@ mod tests {
             if k == 0 {
                 lane.accept(&req(2, t0, 1.0, 0.5), now, &lim(), true);
             }
-            let s = lane.pass(&mut g, now).unwrap();
+            let s = lane.pass(&mut g, now, false).unwrap();
             held |= s.held;
             clock.sleep_until(now + core::time::Duration::from_millis(40));
         }
@@ -222,14 +246,14 @@ mod tests {
         let now = clock.now();
         let t = now.secs_since(Time::ZERO);
         lane.accept(&req(3, t, 1.0, 1.0), now, &lim(), true);
-        lane.pass(&mut g, now).unwrap();
+        lane.pass(&mut g, now, false).unwrap();
         clock.sleep_until(now + core::time::Duration::from_millis(40));
-        lane.pass(&mut g, clock.now()).unwrap();
+        lane.pass(&mut g, clock.now(), false).unwrap();
         g.inject_fault();
         let mut err = None;
         for _ in 0..50 {
             let now = clock.now();
-            if let Err(k) = lane.pass(&mut g, now) {
+            if let Err(k) = lane.pass(&mut g, now, false) {
                 err = Some(k);
                 break;
             }

@@ -321,6 +321,11 @@ impl Gripper for MockGripper {
         self.sim.collect(now);
         r
     }
+    fn stop(&mut self, now: Time) -> Result<(), GripperError> {
+        let r = self.driver.stop(now);
+        self.sim.collect(now);
+        r
+    }
 }
 
 #[cfg(test)]
