@@ -196,7 +196,6 @@ impl Controller {
         self.paused = paused;
         if paused {
             self.subgoal = None;
-            self.gripper.drop_pending();
         }
     }
 
@@ -259,9 +258,7 @@ impl Controller {
                 _ => self.stats.rejected_inputs += 1,
             },
             Input::Gripper(r) => {
-                let open = !self.paused
-                    && self.operator.halted().is_none()
-                    && !matches!(self.mode, Mode::Stopping | Mode::Stopped);
+                let open = !self.hand_frozen();
                 self.gripper.accept(&r, now, &self.input_limits, open);
             }
             Input::Stop => self.begin_stop(StopReason::Requested),
@@ -274,7 +271,6 @@ impl Controller {
                 }
                 if self.operator.halted().is_some() {
                     self.subgoal = None;
-                    self.gripper.drop_pending();
                 }
             }
         }
@@ -296,7 +292,6 @@ impl Controller {
         if self.mode != Mode::Stopped {
             self.mode = Mode::Stopping;
         }
-        self.gripper.drop_pending();
     }
 
     /// The gripper's part of a tick ([`super::gripper`]): the newest accepted request to
@@ -308,17 +303,18 @@ impl Controller {
         g: &mut G,
         now: Time,
     ) -> Result<GripperState, ErrorKind> {
-        let halted = self.paused
-            || self.operator.halted().is_some()
-            || matches!(self.mode, Mode::Stopping | Mode::Stopped);
-        if halted {
-            self.gripper.drop_pending();
-        }
-        let r = self.gripper.pass(g, now, halted);
+        let r = self.gripper.pass(g, now, self.hand_frozen());
         if let Err(k) = r {
             self.begin_stop(StopReason::Gripper(k));
         }
         r
+    }
+
+    /// Whether the hand must not move: halted by the operator, paused, or stopping.
+    fn hand_frozen(&self) -> bool {
+        self.paused
+            || self.operator.halted().is_some()
+            || matches!(self.mode, Mode::Stopping | Mode::Stopped)
     }
 
     /// Whether the robot is stopped for good.

@@ -107,7 +107,7 @@ impl GripperLane {
     }
 
     /// Forgets a request not yet handed over (the robot was halted or began to stop).
-    pub fn drop_pending(&mut self) {
+    fn drop_pending(&mut self) {
         if self.pending.take().is_some() {
             self.stats.refused_stopped += 1;
         }
@@ -134,8 +134,10 @@ impl GripperLane {
     fn stop_if<G: Gripper>(&mut self, g: &mut G, now: Time, halted: bool) -> Result<(), ErrorKind> {
         if !halted {
             self.stopped = false;
-        } else if !self.stopped {
-            self.pending = None;
+            return Ok(());
+        }
+        self.drop_pending();
+        if !self.stopped {
             g.stop(now).map_err(|e| rgf_hal::Error::kind(&e))?;
             self.stopped = true;
             self.stats.stopped += 1;

@@ -179,9 +179,9 @@ pub struct PickSummary {
     pub placed_rate: f64,
     /// Objects released outside the Open phase.
     pub drops: u32,
-    /// Jobs that ended in a timeout, a grasp on nothing, a drop (the task's view).
+    /// Jobs that ended in a phase timeout (the task's view).
     pub timeouts: u32,
-    /// …
+    /// Jobs whose every grasp closed on nothing.
     pub grasp_failures: u32,
     /// Grasps retried.
     pub retries: u32,
