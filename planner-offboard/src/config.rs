@@ -139,6 +139,14 @@ pub struct Topics {
     pub markers: String,
     /// Out: diagnostics.
     pub diagnostics: String,
+    /// In: the objects to move (`rgf_msgs/PickPlaceTask`; needs `[task]`).
+    pub task: String,
+    /// Out: the task's phase and counts (`rgf_msgs/TaskState`).
+    pub task_state: String,
+    /// Out: the task's gripper commands (`rgf_msgs/GripperCommand`, to the controller).
+    pub gripper_command: String,
+    /// In: the hand as the controller's loop read it (`rgf_msgs/GripperState`).
+    pub gripper_state: String,
 }
 
 impl Default for Topics {
@@ -154,6 +162,10 @@ impl Default for Topics {
             planned_trajectory: t::PLANNED_TRAJECTORY.into(),
             markers: t::MARKERS.into(),
             diagnostics: t::DIAGNOSTICS.into(),
+            task: t::TASK.into(),
+            task_state: t::TASK_STATE.into(),
+            gripper_command: t::GRIPPER_COMMAND.into(),
+            gripper_state: t::GRIPPER_STATE.into(),
         }
     }
 }

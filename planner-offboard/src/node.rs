@@ -10,8 +10,11 @@
 //! are in `deploy/dinova/planner.toml` and the README.
 
 mod markers;
+mod task;
 
 use markers::markers;
+use rgf_planner::task::drive::Step;
+use task::{TaskLink, TaskReport};
 use nalgebra::Vector3;
 use rgf_planner::config::NodeConfig;
 use rgf_planner::cycle::{
@@ -90,6 +93,8 @@ pub struct NodeReport {
     pub publish_errors: u64,
     /// Recoveries after long runs without a plan (`[recovery]`).
     pub recovery: RecoveryStats,
+    /// Pick and place (`[task]`, the `task` topic).
+    pub task: TaskReport,
 }
 
 fn kv(k: &str, v: impl ToString) -> KeyValue {
@@ -147,6 +152,9 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let traj_pub = node.publisher::<JointTrajectory>(&t.planned_trajectory, qos::latched(1))?;
     let mark_pub = node.publisher::<MarkerArray>(&t.markers, qos::latched(1))?;
     let diag_pub = node.publisher::<DiagnosticArray>(&t.diagnostics, qos::reliable(10))?;
+    // Sequence numbers keep increasing across restarts: they start at the start time (µs).
+    let mut seq = (system_now_ns() / 1000) as u64;
+    let mut task = TaskLink::new(&mut node, t, cfg.task, seq)?;
 
     let mut poll = Poll::new().map_err(|e| e.to_string())?;
     poll.registry()
@@ -166,6 +174,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             .register(s, Token(4 + i), Interest::READABLE)
             .map_err(|e| e.to_string())?;
     }
+    task.register(poll.registry(), (4 + peers.len(), 5 + peers.len()))?;
     let mut events = Events::with_capacity(16);
 
     if !args.json {
@@ -174,8 +183,6 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             node.namespace, cfg.cycle.rate_hz
         );
     }
-    // Sequence numbers keep increasing across restarts: they start at the start time (µs).
-    let mut seq = (system_now_ns() / 1000) as u64;
     let mut rep = NodeReport {
         namespace: ns.clone(),
         domain_id: domain,
@@ -243,6 +250,11 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 }
             }
         }
+        task.take(secs(Instant::now()), &ns);
+        if task.running() {
+            // The task owns the subgoal; after it, only a candidate newer than its end leads.
+            cand = None;
+        }
         if Instant::now() < next {
             continue;
         }
@@ -265,11 +277,37 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             );
             continue;
         };
+        // Pick and place: the task's candidate this cycle (the same driver as rgf-sim's).
+        let tool = tool_pose(&mut kin, ee, &q);
+        let now_s = secs(Instant::now());
+        let task_cand = match task.begin(now_s, tool, cycle.waiting(), cfg.cycle.state_timeout_s) {
+            Some(Step::Plan(c)) => Some(c),
+            Some(Step::Hold(last)) => {
+                // The hand works: the last subgoal again, fresh.
+                if let Some((p, r)) = last {
+                    seq += 1;
+                    let (validity, constrained) =
+                        (cfg.cycle.subgoal_validity_s, cfg.cycle.orientation_constrained);
+                    let msg = subgoal_msg(seq, builtin::Time::now(), validity, &p, &r, constrained, &q);
+                    send_subgoal(&sub_pub, msg, &mut rep);
+                }
+                task.publish_state();
+                continue;
+            }
+            Some(Step::Finished) => {
+                task.publish_state();
+                last_status = "task ended".into();
+                publish_diag(&diag_pub, &ns, DiagnosticStatus::OK, &last_status, &mut rep);
+                continue;
+            }
+            None => None,
+        };
         if cfg.cycle.candidate_timeout_s > 0.0 {
             cand =
                 cand.filter(|(_, t, _)| t.elapsed().as_secs_f64() <= cfg.cycle.candidate_timeout_s);
         }
-        let Some((c, _, cand_pose)) = cand else {
+        let from_task = task_cand.map(|c| (c, Instant::now(), candidate_pose(&c)));
+        let Some((c, _, cand_pose)) = from_task.or(cand) else {
             rep.no_candidate += 1;
             last_status = "no grasp candidate".into();
             publish_diag(
@@ -285,10 +323,13 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         match cycle.step(secs(t0), &q, &c) {
             Ok(Decision::Recover {
                 mode,
-                position,
+                mut position,
                 rotation,
                 orientation_constrained,
             }) => {
+                if let (Some(d), Some(_)) = (task.driver(), task_cand) {
+                    position = d.recovered(&mode, &position, &rotation);
+                }
                 rep.failures += 1;
                 seq += 1;
                 let validity = cfg.cycle.subgoal_validity_s;
@@ -310,11 +351,15 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 solve_ms.push(t0.elapsed().as_secs_f64() * 1e3);
                 seq += 1;
                 let stamp = builtin::Time::now();
+                let position = match (task.driver(), task_cand) {
+                    (Some(d), Some(_)) => d.planned(&sg.ee_position, &sg.ee_rotation),
+                    _ => sg.ee_position,
+                };
                 let msg = subgoal_msg(
                     seq,
                     stamp,
                     cfg.cycle.subgoal_validity_s,
-                    &sg.ee_position,
+                    &position,
                     &sg.ee_rotation,
                     cfg.cycle.orientation_constrained,
                     &sg.q_final,
@@ -369,9 +414,35 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 warn(status, &took, &mut last_status, &ns, &diag_pub, &mut rep);
             }
         }
+        if task_cand.is_some() {
+            task.publish_state();
+        }
     }
     rep.solve_ms_p50 = quantile(&solve_ms, 0.5);
+    rep.task = task.report;
     Ok(rep)
+}
+
+/// The tool pose at `q` (the task's observation).
+fn tool_pose(
+    kin: &mut rgf_planner::controller_kin::ControllerKin,
+    ee: usize,
+    q: &Config,
+) -> (Vector3<f64>, nalgebra::Matrix3<f64>) {
+    let (mut p, mut j) = (Vector3::zeros(), rgf_planner::kin::Jac3::zeros());
+    kin.update(q);
+    kin.point(ee, &mut p, &mut j);
+    (p, kin.rotation(ee))
+}
+
+/// A candidate's pose as the markers draw it.
+fn candidate_pose(c: &GraspCandidate) -> Pose {
+    use rgf_ros::msgs::geometry_msgs::{Point, Quaternion};
+    let ([x, y, z], [qx, qy, qz, qw]) = (c.position, c.orientation);
+    Pose {
+        position: Point { x, y, z },
+        orientation: Quaternion { x: qx, y: qy, z: qz, w: qw },
+    }
 }
 
 /// A warning status: logged (with `detail`) when it differs from the last one, kept as

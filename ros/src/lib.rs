@@ -48,4 +48,8 @@ pub mod topics {
     pub const GRIPPER_COMMAND: &str = "gripper_command";
     /// Controller → task layer: `rgf_msgs/GripperState`, every tick.
     pub const GRIPPER_STATE: &str = "gripper_state";
+    /// Task layer in: `rgf_msgs/PickPlaceTask`, the objects to move.
+    pub const TASK: &str = "task";
+    /// Task layer out: `rgf_msgs/TaskState`, each planner cycle.
+    pub const TASK_STATE: &str = "task_state";
 }

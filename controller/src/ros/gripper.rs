@@ -41,15 +41,25 @@ pub fn request(
 
 /// The `rgf_msgs/GripperState` of one tick's telemetry.
 pub fn state_msg(t: &Telemetry, stamp: builtin::Time) -> StateMsg {
-    let g = t.gripper.unwrap_or_default();
+    lane_state_msg(&t.gripper, t.gripper_seq, stamp)
+}
+
+/// The `rgf_msgs/GripperState` of the loop's gripper lane: its state (`None`: the driver
+/// failed) and the last request it accepted.
+pub fn lane_state_msg(
+    state: &Option<rgf_hal::GripperState>,
+    last_seq: Option<u64>,
+    stamp: builtin::Time,
+) -> StateMsg {
+    let g = state.unwrap_or_default();
     StateMsg {
         header: Header::new(stamp, ""),
         position: g.position,
         target: g.target,
         moving: g.moving,
         held: g.held,
-        fault: t.gripper.is_none(),
-        last_seq: t.gripper_seq.unwrap_or(0),
+        fault: state.is_none(),
+        last_seq: last_seq.unwrap_or(0),
     }
 }
 

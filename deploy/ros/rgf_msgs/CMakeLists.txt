@@ -15,6 +15,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GraspCandidate.msg"
   "msg/GripperCommand.msg"
   "msg/GripperState.msg"
+  "msg/PickPlaceJob.msg"
+  "msg/PickPlaceTask.msg"
+  "msg/TaskState.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -1,9 +1,10 @@
-//! Pick and place in a run: the task layer ([`crate::task::Task`], library code the planner
-//! node does not run yet) per robot that has jobs, and the simulated objects it moves.
+//! Pick and place in a run: the task layer per robot that has jobs — the node's
+//! [`TaskDriver`], given its jobs as the node is (an `rgf_msgs/PickPlaceTask` through
+//! [`jobs_from_msg`]) — and the simulated objects it moves.
 //!
 //! The task sees the tool pose at the measured state and the gripper as the controller's
-//! loop last read it (`None` after a driver fault, as `gripper_state.fault` says); its
-//! gripper commands go
+//! loop last read it, through the `rgf_msgs/GripperState` the bridge would publish and the
+//! node's [`gripper_observed`] (`None` after a driver fault); its gripper commands go
 //! to the controller as `rgf_msgs/GripperCommand` through the bridge's conversion
 //! ([`rgf_controller::ros::gripper::request`]) and the loop's gripper lane, to the mock
 //! gripper (the real Kortex driver over a simulated GripperActionController).
@@ -21,14 +22,15 @@
 //! `success.angle_tolerance_rad` of the place's, not carried, at the end.
 
 use super::scenario::Scene;
-use crate::cycle::candidate_from_msg;
-use crate::receding::GraspCandidate;
-use crate::task::{Job, JobOutcome, Observation, Task, TaskConfig, TaskStats};
+use crate::task::drive::{gripper_observed, jobs_from_msg, Step, TaskDriver};
+use crate::task::{JobOutcome, Observation, TaskConfig, TaskStats};
 use nalgebra::{Matrix3, Vector3};
 use rgf_hal::mock::gripper::MockGripper;
-use rgf_hal::GripperState;
 use rgf_ros::msgs::builtin;
-use rgf_ros::msgs::rgf::GripperCommand as GripperCommandMsg;
+use rgf_ros::msgs::rgf::{
+    GripperCommand as GripperCommandMsg, GripperState as GripperStateMsg, PickPlaceJob,
+    PickPlaceTask,
+};
 use rgf_ros::msgs::std_msgs::Header;
 use serde::Serialize;
 
@@ -60,86 +62,81 @@ impl Objects {
 /// One robot's task and hand.
 #[derive(Debug)]
 pub(super) struct Hand {
-    pub task: Task,
+    /// The task, as the node runs it.
+    pub driver: TaskDriver,
+    /// The scene object of each job.
+    objects: Vec<usize>,
     reach_m: f64,
     /// The object carried, and its pose in the tool frame.
     carried: Option<(usize, Vector3<f64>, Matrix3<f64>)>,
-    seq: u64,
     /// A gripper command for the controller's next tick.
     pub pending: Option<GripperCommandMsg>,
     /// The last gripper command the bridge accepted.
     pub last_seq: Option<u64>,
-    /// The last subgoal sent (position, rotation), re-sent while the hand works.
-    pub last_subgoal: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// The controller's last `rgf_msgs/GripperState` (as its topic carries it).
+    pub state: Option<GripperStateMsg>,
     /// Objects released outside the Open phase.
     pub drops: u32,
 }
 
-/// The jobs of robot `r`: its object then its `then` objects, each grasped where it lies
-/// and placed as its frame translated to its place; `None` if its object has no place.
-pub(super) fn jobs(scene: &Scene, r: usize) -> Option<Vec<Job>> {
+/// Robot `r`'s task as its `rgf_msgs/PickPlaceTask` (its object then its `then` objects,
+/// each grasped where it lies and placed as its frame translated to its place), and the
+/// scene object of each job; `None` if its object has no place.
+pub(super) fn task_msg(scene: &Scene, r: usize) -> Option<(PickPlaceTask, Vec<usize>)> {
     let robot = &scene.robots[r];
     let stamp = builtin::Time::from_nanos(0);
     let mut jobs = Vec::new();
+    let mut objects = Vec::new();
     for &k in std::iter::once(&robot.object).chain(&robot.then) {
         let o = &scene.objects[k];
-        let place = o.place?;
-        let grasp = candidate(&super::world::candidate_msg(o, stamp))?;
-        let mut at = grasp;
-        at.position = place.into();
-        jobs.push(Job {
-            object: k,
-            grasp,
-            place: at,
-        });
+        let grasp = super::world::candidate_msg(o, stamp);
+        let mut place = grasp.clone();
+        let at = o.place?;
+        (place.pose.position.x, place.pose.position.y, place.pose.position.z) = (at.x, at.y, at.z);
+        jobs.push(PickPlaceJob { grasp, place });
+        objects.push(k);
     }
-    Some(jobs)
-}
-
-fn candidate(m: &rgf_ros::msgs::rgf::GraspCandidate) -> Option<GraspCandidate> {
-    candidate_from_msg(m).ok()
+    let header = Header::new(stamp, "world");
+    Some((PickPlaceTask { header, seq: 1, jobs }, objects))
 }
 
 impl Hand {
-    pub fn new(cfg: TaskConfig, jobs: Vec<Job>) -> Self {
-        Self {
-            task: Task::new(cfg, jobs, 0.0),
+    /// The hand of a robot given `task` (its jobs' scene objects `objects`), through the
+    /// node's checks.
+    pub fn new(cfg: TaskConfig, (task, objects): (PickPlaceTask, Vec<usize>)) -> Result<Self, String> {
+        let jobs = jobs_from_msg(&task).map_err(|e| e.to_string())?;
+        Ok(Self {
+            driver: TaskDriver::new(cfg, jobs, task.seq, 0.0, 0),
+            objects,
             reach_m: cfg.reach_m,
             carried: None,
-            seq: 0,
             pending: None,
             last_seq: None,
-            last_subgoal: None,
+            state: None,
             drops: 0,
-        }
+        })
     }
 
-    /// The task's cycle at `t`: advance from what is observed; a gripper command becomes
-    /// the message the controller receives next.
-    pub fn update(
+    /// The task's cycle at `t`, from the tool pose and the last gripper state: what to
+    /// plan toward; a gripper command becomes the message the controller receives next.
+    pub fn begin(
         &mut self,
         t: f64,
         stamp: builtin::Time,
         tool: (Vector3<f64>, Matrix3<f64>),
-        gripper: Option<GripperState>,
         waiting: bool,
-    ) {
+    ) -> Step {
         let obs = Observation {
             tool_position: tool.0,
             tool_rotation: tool.1,
-            gripper,
+            gripper: self.state.as_ref().and_then(gripper_observed),
             waiting,
         };
-        self.task.update(t, &obs);
-        if let Some(c) = self.task.take_gripper_command() {
-            self.seq += 1;
-            self.pending = Some(GripperCommandMsg {
-                header: Header::new(stamp, ""),
-                seq: self.seq,
-                position: c.position,
-                max_effort: c.max_effort,
-            });
+        let step = self.driver.begin(t, &obs);
+        if let Some(m) = self.driver.gripper_command(stamp) {
+            self.pending = Some(m);
         }
+        step
     }
 
     /// One tick of the objects for robot `me`, after its loop body: what lies between its
@@ -159,7 +156,7 @@ impl Hand {
             Some((k, _, _)) => {
                 objects.carried_by[k] = None;
                 self.carried = None;
-                let phase = self.task.current().map(|c| c.1);
+                let phase = self.driver.task.current().map(|c| c.1);
                 if phase != Some(crate::task::Phase::Open) {
                     self.drops += 1;
                 }
@@ -237,13 +234,18 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
                 && a <= scene.success.angle_tolerance_rad
         })
         .count();
+    let task = &hand.driver.task;
     PickResult {
         objects: mine.len(),
         placed,
         drops: hand.drops,
-        task: hand.task.stats,
-        outcomes: hand.task.outcomes().to_vec(),
-        phase_at_end: hand.task.current().map(|c| c.1),
+        task: task.stats,
+        outcomes: task
+            .outcomes()
+            .iter()
+            .map(|&(j, o, s)| (hand.objects[j], o, s))
+            .collect(),
+        phase_at_end: task.current().map(|c| c.1),
         place_error,
     }
 }

@@ -30,13 +30,14 @@ use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
 use crate::cycle::{candidate_from_msg, subgoal_msg, Decision, PlannerCycle};
 use crate::recovery::Behaviour;
-use crate::task::Goal;
+use crate::task::drive::Step;
 use nalgebra::{SVector, Vector3};
 use rgf_controller::app::Setup;
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
 use rgf_controller::proxies::Proxy;
 use rgf_controller::ros::convert::{self, proxies_msg};
+use rgf_controller::ros::gripper::lane_state_msg;
 use rgf_controller::rt::input::InputLimits;
 use rgf_controller::rt::{loop_body, Controller, Input, Source};
 use rgf_hal::mock::gripper::MockGripper;
@@ -182,9 +183,12 @@ fn make_bots(
             ns: r.namespace.clone(),
             hw,
             gripper,
-            hand: node
-                .task
-                .and_then(|tc| pick::jobs(scene, i).map(|jobs| Hand::new(tc, jobs))),
+            hand: match (node.task, pick::task_msg(scene, i)) {
+                (Some(tc), Some(task)) => Some(
+                    Hand::new(tc, task).map_err(|e| format!("{}: {e}", r.namespace))?,
+                ),
+                _ => None,
+            },
             ctrl: setup.controller(),
             cycle,
             track: Track::new(&setup.model, r.object),
@@ -237,7 +241,7 @@ fn plan_cycle(
     let validity = cfg.node.cycle.subgoal_validity_s;
     let constrained = cfg.node.cycle.orientation_constrained;
     let q = b.state.q;
-    // Pick and place: the task's goal this cycle ([`pick`]).
+    // Pick and place: the task's candidate this cycle, as the node's ([`pick`]).
     let mut task_goal = None;
     if let Some(h) = b.hand.as_mut() {
         let ee = model.ee_frame();
@@ -246,27 +250,25 @@ fn plan_cycle(
             *b.track.kin.frame_rotation(ee),
         );
         let waiting = b.cycle.as_ref().is_some_and(|c| c.waiting());
-        h.update(t, stamp, tool, b.ctrl.gripper.state(), waiting);
-        match h.task.goal() {
-            Goal::Finished => return,
-            Goal::Hold => {
+        match h.begin(t, stamp, tool, waiting) {
+            Step::Finished => return,
+            Step::Hold(last) => {
                 // The hand works: the last subgoal again, fresh.
-                if let Some((p, r)) = h.last_subgoal {
+                if let Some((p, r)) = last {
                     b.seq += 1;
                     b.pending = Some(subgoal_msg(b.seq, stamp, validity, &p, &r, constrained, &q));
                 }
                 return;
             }
-            Goal::Plan { candidate, offset } => task_goal = Some((candidate, offset)),
+            Step::Plan(candidate) => task_goal = Some(candidate),
         }
     }
     let Some(cycle) = b.cycle.as_mut() else {
         // Vanilla: the candidate itself, re-sent at the planner's rate.
         b.seq += 1;
-        if let (Some((c, offset)), Some(h)) = (task_goal, b.hand.as_mut()) {
+        if let (Some(c), Some(h)) = (task_goal, b.hand.as_mut()) {
             let r = rgf_controller::quat::to_rotation(c.orientation);
-            let p = h.task.subgoal(offset, &Vector3::from(c.position), &r);
-            h.last_subgoal = Some((p, r));
+            let p = h.driver.planned(&Vector3::from(c.position), &r);
             b.pending = Some(subgoal_msg(b.seq, stamp, validity, &p, &r, constrained, &q));
             return;
         }
@@ -293,7 +295,7 @@ fn plan_cycle(
     }
     b.planner_rejected += refused;
     let cand = match (task_goal, candidate_from_msg(&candidate_msg(obj, stamp))) {
-        (Some((c, _)), _) => c,
+        (Some(c), _) => c,
         (None, Ok(c)) => c,
         (None, Err(_)) => {
             b.planner_rejected += 1;
@@ -327,14 +329,8 @@ fn plan_cycle(
             // As the node: the recovery subgoal.
             b.failures += 1;
             b.seq += 1;
-            if let (Some(h), Some((_, offset))) = (b.hand.as_mut(), task_goal) {
-                // Relaxed: the phase's goal for the fabric alone (its offset too), reached
-                // as a plan's would be; a yield's back-off reaches no phase.
-                match mode {
-                    Behaviour::Relaxed => position = h.task.subgoal(offset, &position, &rotation),
-                    _ => h.task.forget_target(),
-                }
-                h.last_subgoal = Some((position, rotation));
+            if let (Some(h), Some(_)) = (b.hand.as_mut(), task_goal) {
+                position = h.driver.recovered(&mode, &position, &rotation);
             }
             let m = subgoal_msg(
                 b.seq,
@@ -359,9 +355,8 @@ fn plan_cycle(
     b.angles
         .push((t, angle_between(&sub.ee_rotation, &obj.rotation, 2)));
     let mut target = (sub.ee_position, sub.ee_rotation);
-    if let (Some((_, offset)), Some(h)) = (task_goal, b.hand.as_mut()) {
-        target.0 = h.task.subgoal(offset, &sub.ee_position, &sub.ee_rotation);
-        h.last_subgoal = Some(target);
+    if let (Some(_), Some(h)) = (task_goal, b.hand.as_mut()) {
+        target.0 = h.driver.planned(&sub.ee_position, &sub.ee_rotation);
     } else if mode == Method::RgfWaypoints {
         let ee_frame = model.ee_frame();
         let ee = *b.track.kin.frame_position(ee_frame);
@@ -481,7 +476,7 @@ pub fn run(
         if step % plan_every == 0 {
             for i in 0..bots.len() {
                 let working = match &bots[i].hand {
-                    Some(h) => h.task.current().is_some(),
+                    Some(h) => h.driver.running(),
                     None => bots[i].track.grasp.at.is_none(),
                 };
                 if working && bots[i].track.fault.is_none() {
@@ -508,6 +503,11 @@ pub fn run(
             b.step_us.push(w0.elapsed().as_secs_f64() * 1e6);
             if let Some(s) = out.state {
                 b.state = s;
+            }
+            if let Some(h) = b.hand.as_mut() {
+                // What the bridge publishes on gripper_state this tick.
+                let (g, seq) = (b.ctrl.gripper.state(), b.ctrl.gripper.last_seq());
+                h.state = Some(lane_state_msg(&g, seq, time_map(now).to_ros(now)));
             }
             if b.ctrl.is_stopped() {
                 let why = b
@@ -538,14 +538,14 @@ pub fn run(
         // With pick and place, done when every task has ended (or its loop has); a working
         // task is not a stall (its phase timeouts bound it).
         let tasks_working = bots.iter().any(|b| {
-            b.track.fault.is_none() && b.hand.as_ref().is_some_and(|h| h.task.current().is_some())
+            b.track.fault.is_none() && b.hand.as_ref().is_some_and(|h| h.driver.running())
         });
         let finished = if bots.iter().any(|b| b.hand.is_some()) {
             bots.iter().all(|b| {
                 b.track.fault.is_some()
                     || b.hand
                         .as_ref()
-                        .map_or(b.track.grasp.at.is_some(), |h| h.task.current().is_none())
+                        .map_or(b.track.grasp.at.is_some(), |h| !h.driver.running())
             })
         } else {
             done.all_grasped

@@ -39,7 +39,7 @@
 //! stops there, `stopped_dropped`, no open, no next job — a person looks; a hand not heard
 //! from is not a drop). A failed job is counted and the next one starts — except when it
 //! fails with the object still in the hand (Lift, Carry or Place timed out): opening would
-//! drop it, so the task stops there, holding it (`stopped_holding`). Plain data, no I/O: the node and `rgf-sim` run this same code.
+//! drop it, so the task stops there, holding it (`stopped_holding`). Plain data, no I/O: the node and `rgf-sim` run this same code, through [`drive::TaskDriver`].
 
 use crate::problem::AxisName;
 use crate::receding::{Approach, GraspCandidate};
@@ -47,6 +47,7 @@ use nalgebra::{Matrix3, Vector3};
 use rgf_hal::{GripperCommand, GripperState};
 use serde::{Deserialize, Serialize};
 
+pub mod drive;
 #[cfg(test)]
 mod tests;
 

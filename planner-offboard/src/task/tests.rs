@@ -5,7 +5,7 @@ use super::*;
 use crate::receding::GraspCandidate;
 use nalgebra::{Matrix3, Vector3};
 
-fn cfg() -> TaskConfig {
+pub(super) fn cfg() -> TaskConfig {
     TaskConfig {
         pregrasp_m: 0.1,
         lift_m: 0.1,

@@ -125,6 +125,18 @@ mod tests {
             sorted(fields("GripperState")),
             json_keys(serde_json::to_value(rgf::GripperState::default()).unwrap())
         );
+        assert_eq!(
+            sorted(fields("PickPlaceJob")),
+            json_keys(serde_json::to_value(rgf::PickPlaceJob::default()).unwrap())
+        );
+        assert_eq!(
+            sorted(fields("PickPlaceTask")),
+            json_keys(serde_json::to_value(rgf::PickPlaceTask::default()).unwrap())
+        );
+        assert_eq!(
+            sorted(fields("TaskState")),
+            json_keys(serde_json::to_value(rgf::TaskState::default()).unwrap())
+        );
         // Order: serialize to a field-order-preserving string and compare positions.
         for (name, text) in [
             (
@@ -146,6 +158,18 @@ mod tests {
             (
                 "GripperState",
                 serde_json::to_string(&rgf::GripperState::default()).unwrap(),
+            ),
+            (
+                "PickPlaceJob",
+                serde_json::to_string(&rgf::PickPlaceJob::default()).unwrap(),
+            ),
+            (
+                "PickPlaceTask",
+                serde_json::to_string(&rgf::PickPlaceTask::default()).unwrap(),
+            ),
+            (
+                "TaskState",
+                serde_json::to_string(&rgf::TaskState::default()).unwrap(),
             ),
         ] {
             let pos: Vec<usize> = fields(name)

@@ -146,3 +146,61 @@ pub struct GripperState {
     pub last_seq: u64,
 }
 ros_type!(GripperState, "rgf_msgs", "GripperState");
+
+/// `rgf_msgs/PickPlaceJob`: one object to move, where it lies and where it goes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PickPlaceJob {
+    /// How it is grasped (`grasp.object` names it).
+    pub grasp: GraspCandidate,
+    /// The grasp frame at its place, with its own interval.
+    pub place: GraspCandidate,
+}
+ros_type!(PickPlaceJob, "rgf_msgs", "PickPlaceJob");
+
+/// `rgf_msgs/PickPlaceTask`: objects to move in order, → the planner's task layer.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PickPlaceTask {
+    /// stamp: when sent; frame_id: world.
+    pub header: std_msgs::Header,
+    /// Strictly increasing across tasks.
+    pub seq: u64,
+    /// The jobs, in order.
+    pub jobs: Vec<PickPlaceJob>,
+}
+ros_type!(PickPlaceTask, "rgf_msgs", "PickPlaceTask");
+
+/// `rgf_msgs/TaskState`: the task layer's phase and counts, each planner cycle.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TaskState {
+    /// stamp: the planner cycle.
+    pub header: std_msgs::Header,
+    /// The task taken last (0: none).
+    pub task_seq: u64,
+    /// The phase (`approach` … `home`; empty: no task runs).
+    pub phase: String,
+    /// The current job's index.
+    pub job: u32,
+    /// Its object.
+    pub object: String,
+    /// The hand holds an object.
+    pub held: bool,
+    /// Jobs in the task.
+    pub jobs: u32,
+    /// Jobs placed.
+    pub placed: u32,
+    /// Jobs timed out.
+    pub timeouts: u32,
+    /// Jobs whose every grasp closed on nothing.
+    pub grasp_failures: u32,
+    /// Jobs whose object was lost after Close.
+    pub drops: u32,
+    /// Grasps retried.
+    pub retries: u32,
+    /// Ended holding its object.
+    pub stopped_holding: bool,
+    /// Ended on a lost object.
+    pub stopped_dropped: bool,
+    /// The tool got home after the last job.
+    pub home_reached: bool,
+}
+ros_type!(TaskState, "rgf_msgs", "TaskState");

@@ -1,0 +1,15 @@
+# Objects for the planner's task layer to move, in order (/<robot>/task, reliable,
+# transient-local). The field order is the wire (CDR) order: the Rust type
+# rgf_ros::msgs::rgf::PickPlaceTask matches it field by field.
+#
+# Taken only while no task runs (none yet, or the last one ended): a task arriving while
+# another moves an object is refused and counted (replacing it mid-carry could drop what
+# the hand holds). Refused whole on any bad job (the planner's grasp candidate checks, on
+# both grasp and place), an empty or over-long list (more than 16 jobs), or a seq not above
+# the last task taken.
+
+# stamp: when sent; frame_id: world.
+std_msgs/Header header
+# Strictly increasing across tasks.
+uint64 seq
+rgf_msgs/PickPlaceJob[] jobs

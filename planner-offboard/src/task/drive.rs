@@ -1,0 +1,409 @@
+//! The task as a planner cycle runs it: the same code in the ROS 2 node and in `rgf-sim`.
+//!
+//! ```text
+//! rgf_msgs/PickPlaceTask ──jobs_from_msg──▶ TaskDriver ◀── gripper_observed ── rgf_msgs/GripperState
+//!                                              │ begin(now, tool, waiting)
+//!              ┌───────────────────────────────┼─────────────────────────────┐
+//!              ▼                               ▼                             ▼
+//!       Step::Plan(candidate)           Step::Hold(last subgoal)       Step::Finished
+//!   PlannerCycle::step(candidate)       re-sent, fresh                 nothing sent
+//!   plan → planned(pose) ─┐
+//!   recovery → recovered ─┴─▶ rgf_msgs/Subgoal;  gripper_command() ─▶ rgf_msgs/GripperCommand
+//!                                               state_msg() ─▶ rgf_msgs/TaskState
+//! ```
+//!
+//! The driver owns what the task needs between cycles beyond its phases: the last subgoal
+//! (re-sent while the hand works), the gripper command sequence numbers (strictly
+//! increasing, as the controller's bridge requires: they start where the caller says, the
+//! node at its start time in µs like its subgoals), and the object names for the state.
+
+use super::{Goal, Job, Observation, Offset, Phase, Task, TaskConfig};
+use crate::cycle::{candidate_from_msg, InputError};
+use crate::receding::GraspCandidate;
+use crate::recovery::Behaviour;
+use nalgebra::{Matrix3, Vector3};
+use rgf_hal::{GripperState, Time};
+use rgf_ros::msgs::builtin;
+use rgf_ros::msgs::rgf::{
+    GripperCommand as GripperCommandMsg, GripperState as GripperStateMsg, PickPlaceTask,
+    TaskState as TaskStateMsg,
+};
+use rgf_ros::msgs::std_msgs::Header;
+
+/// Most jobs in one `rgf_msgs/PickPlaceTask`.
+pub const MAX_JOBS: usize = 16;
+
+/// Why a `rgf_msgs/PickPlaceTask` was refused (none of it is used).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TaskInputError {
+    /// No jobs.
+    #[error("task {seq}: no jobs")]
+    Empty {
+        /// The task's seq.
+        seq: u64,
+    },
+    /// More than [`MAX_JOBS`].
+    #[error("task {seq}: {n} jobs, at most {MAX_JOBS}")]
+    TooMany {
+        /// The task's seq.
+        seq: u64,
+        /// Jobs given.
+        n: usize,
+    },
+    /// A grasp or place the planner's candidate checks refuse.
+    #[error("task {seq}: job {job} {which}: {why}")]
+    Job {
+        /// The task's seq.
+        seq: u64,
+        /// Its index.
+        job: usize,
+        /// `grasp` or `place`.
+        which: &'static str,
+        /// Why.
+        why: InputError,
+    },
+    /// Its seq is not above the last task taken.
+    #[error("task {seq}: not above the last task taken ({last})")]
+    OutOfOrder {
+        /// The task's seq.
+        seq: u64,
+        /// The last taken.
+        last: u64,
+    },
+    /// Another task is moving an object.
+    #[error("task {seq}: task {running} is running (job {job}, {phase})")]
+    Busy {
+        /// The task's seq.
+        seq: u64,
+        /// The running task's seq.
+        running: u64,
+        /// Its job.
+        job: usize,
+        /// Its phase.
+        phase: &'static str,
+    },
+    /// The planner config has no `[task]`.
+    #[error("task {seq}: the planner config has no [task]")]
+    NotConfigured {
+        /// The task's seq.
+        seq: u64,
+    },
+}
+
+/// The jobs of a task message (a job's `object` is its index in the message) and their
+/// object names.
+pub fn jobs_from_msg(m: &PickPlaceTask) -> Result<(Vec<Job>, Vec<String>), TaskInputError> {
+    let seq = m.seq;
+    if m.jobs.is_empty() {
+        return Err(TaskInputError::Empty { seq });
+    }
+    if m.jobs.len() > MAX_JOBS {
+        let n = m.jobs.len();
+        return Err(TaskInputError::TooMany { seq, n });
+    }
+    let mut jobs = Vec::with_capacity(m.jobs.len());
+    for (k, j) in m.jobs.iter().enumerate() {
+        let check = |c, which| {
+            candidate_from_msg(c).map_err(|why| TaskInputError::Job {
+                seq,
+                job: k,
+                which,
+                why,
+            })
+        };
+        jobs.push(Job {
+            object: k,
+            grasp: check(&j.grasp, "grasp")?,
+            place: check(&j.place, "place")?,
+        });
+    }
+    let names = m.jobs.iter().map(|j| j.grasp.object.clone()).collect();
+    Ok((jobs, names))
+}
+
+/// The hand as the task sees it from the controller's `rgf_msgs/GripperState`: `None` when
+/// the driver faulted (what it held counts as dropped by the controller; the task treats
+/// an unheard hand as holding, and its phase times out) or a value is not finite or out
+/// of [0, 1].
+pub fn gripper_observed(m: &GripperStateMsg) -> Option<GripperState> {
+    let unit = |v: f64| (0.0..=1.0).contains(&v);
+    if m.fault || !unit(m.position) || !unit(m.target) {
+        return None;
+    }
+    Some(GripperState {
+        position: m.position,
+        target: m.target,
+        moving: m.moving,
+        held: m.held,
+        stamp: Time::ZERO,
+    })
+}
+
+/// The phase's name on the wire (`rgf_msgs/TaskState.phase`).
+pub fn phase_name(p: Phase) -> &'static str {
+    match p {
+        Phase::Approach => "approach",
+        Phase::Grasp => "grasp",
+        Phase::Close => "close",
+        Phase::Lift => "lift",
+        Phase::Carry => "carry",
+        Phase::Place => "place",
+        Phase::Open => "open",
+        Phase::Retreat => "retreat",
+        Phase::Home => "home",
+    }
+}
+
+/// What the cycle does for the task this time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// Plan toward this candidate, then send [`TaskDriver::planned`] (or, for a recovery,
+    /// [`TaskDriver::recovered`]).
+    Plan(GraspCandidate),
+    /// The hand works: send this subgoal again, fresh (`None`: nothing was sent yet).
+    Hold(Option<(Vector3<f64>, Matrix3<f64>)>),
+    /// Every job has ended: send nothing.
+    Finished,
+}
+
+/// One robot's task between cycles.
+#[derive(Debug, Clone)]
+pub struct TaskDriver {
+    /// The phases.
+    pub task: Task,
+    names: Vec<String>,
+    task_seq: u64,
+    gripper_seq: u64,
+    offset: Offset,
+    last_subgoal: Option<(Vector3<f64>, Matrix3<f64>)>,
+    held: bool,
+}
+
+impl TaskDriver {
+    /// Task `task_seq` over `jobs` (named `names`), starting at `now_s`; its gripper
+    /// commands are numbered from `gripper_seq + 1`.
+    pub fn new(
+        cfg: TaskConfig,
+        (jobs, names): (Vec<Job>, Vec<String>),
+        task_seq: u64,
+        now_s: f64,
+        gripper_seq: u64,
+    ) -> Self {
+        Self {
+            task: Task::new(cfg, jobs, now_s),
+            names,
+            task_seq,
+            gripper_seq,
+            offset: Offset::None,
+            last_subgoal: None,
+            held: false,
+        }
+    }
+
+    /// Whether a job (or the way home) is still under way.
+    pub fn running(&self) -> bool {
+        self.task.current().is_some()
+    }
+
+    /// The seq of this task's message.
+    pub fn task_seq(&self) -> u64 {
+        self.task_seq
+    }
+
+    /// The last gripper command's seq.
+    pub fn gripper_seq(&self) -> u64 {
+        self.gripper_seq
+    }
+
+    /// The start of a cycle at `now_s`: the task advances from what is observed, and says
+    /// what to plan toward.
+    pub fn begin(&mut self, now_s: f64, obs: &Observation) -> Step {
+        self.held = obs.gripper.is_some_and(|g| g.held);
+        self.task.update(now_s, obs);
+        match self.task.goal() {
+            Goal::Finished => Step::Finished,
+            Goal::Hold => Step::Hold(self.last_subgoal),
+            Goal::Plan { candidate, offset } => {
+                self.offset = offset;
+                Step::Plan(candidate)
+            }
+        }
+    }
+
+    /// The gripper command the task gives now, once, as the controller's message.
+    pub fn gripper_command(&mut self, stamp: builtin::Time) -> Option<GripperCommandMsg> {
+        let c = self.task.take_gripper_command()?;
+        self.gripper_seq += 1;
+        Some(GripperCommandMsg {
+            header: Header::new(stamp, ""),
+            seq: self.gripper_seq,
+            position: c.position,
+            max_effort: c.max_effort,
+        })
+    }
+
+    /// The subgoal sent for a plan's tool pose (the phase's offset applied): the target
+    /// the phase is judged reached against.
+    pub fn planned(&mut self, position: &Vector3<f64>, rotation: &Matrix3<f64>) -> Vector3<f64> {
+        let p = self.task.subgoal(self.offset, position, rotation);
+        self.last_subgoal = Some((p, *rotation));
+        p
+    }
+
+    /// The subgoal sent for a recovery (`mode`) at `position`: relaxed, the phase's goal
+    /// for the fabric alone (its offset too), reached as a plan's would be; a yield's
+    /// back-off reaches no phase.
+    pub fn recovered(
+        &mut self,
+        mode: &Behaviour,
+        position: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+    ) -> Vector3<f64> {
+        let p = match mode {
+            Behaviour::Relaxed => self.task.subgoal(self.offset, position, rotation),
+            _ => {
+                self.task.forget_target();
+                *position
+            }
+        };
+        self.last_subgoal = Some((p, *rotation));
+        p
+    }
+
+    /// `rgf_msgs/TaskState` now.
+    pub fn state_msg(&self, stamp: builtin::Time) -> TaskStateMsg {
+        let s = &self.task.stats;
+        let current = self.task.current();
+        let job = current.map_or(self.names.len(), |c| c.0);
+        TaskStateMsg {
+            header: Header::new(stamp, "world"),
+            task_seq: self.task_seq,
+            phase: current.map_or("", |c| phase_name(c.1)).into(),
+            job: job as u32,
+            object: self.names.get(job).cloned().unwrap_or_default(),
+            held: self.held,
+            jobs: self.names.len() as u32,
+            placed: s.placed,
+            timeouts: s.timeouts,
+            grasp_failures: s.grasp_failures,
+            drops: s.drops,
+            retries: s.retries,
+            stopped_holding: s.stopped_holding,
+            stopped_dropped: s.stopped_dropped,
+            home_reached: s.home_reached,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rgf_ros::msgs::geometry_msgs::Pose;
+    use rgf_ros::msgs::rgf::{GraspCandidate as CandidateMsg, PickPlaceJob};
+
+    fn candidate(object: &str, x: f64) -> CandidateMsg {
+        let mut pose = Pose::default();
+        pose.position.x = x;
+        pose.orientation.w = 1.0;
+        CandidateMsg {
+            header: Header::new(builtin::Time::from_nanos(0), "world"),
+            object: object.into(),
+            pose,
+            free_axis: CandidateMsg::AXIS_X,
+            approach_axis: CandidateMsg::AXIS_Z,
+            angle_min: -0.5,
+            angle_max: 0.5,
+        }
+    }
+
+    fn task(n: usize) -> PickPlaceTask {
+        PickPlaceTask {
+            header: Header::new(builtin::Time::from_nanos(0), "world"),
+            seq: 7,
+            jobs: (0..n)
+                .map(|k| PickPlaceJob {
+                    grasp: candidate(&format!("cube{k}"), k as f64),
+                    place: candidate(&format!("cube{k}"), -(k as f64)),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn a_task_message_becomes_its_jobs_in_order() {
+        let (jobs, names) = jobs_from_msg(&task(3)).unwrap();
+        assert_eq!(names, ["cube0", "cube1", "cube2"]);
+        assert_eq!(jobs.len(), 3);
+        assert_eq!(jobs[2].object, 2);
+        assert_eq!(jobs[2].grasp.position, [2.0, 0.0, 0.0]);
+        assert_eq!(jobs[2].place.position, [-2.0, 0.0, 0.0]);
+        assert_eq!(jobs[1].grasp.approach.unwrap().angle, [-0.5, 0.5]);
+    }
+
+    #[test]
+    fn a_bad_task_is_refused_whole_naming_the_job() {
+        assert_eq!(jobs_from_msg(&task(0)), Err(TaskInputError::Empty { seq: 7 }));
+        assert!(matches!(
+            jobs_from_msg(&task(MAX_JOBS + 1)),
+            Err(TaskInputError::TooMany { n: 17, .. })
+        ));
+        let mut m = task(3);
+        m.jobs[1].place.pose.orientation.w = f64::NAN;
+        let e = jobs_from_msg(&m).unwrap_err();
+        assert!(matches!(e, TaskInputError::Job { job: 1, which: "place", .. }), "{e}");
+        assert!(e.to_string().starts_with("task 7: job 1 place: grasp candidate"), "{e}");
+        let mut m = task(2);
+        m.jobs[0].grasp.header.frame_id = "base_link".into();
+        assert!(matches!(
+            jobs_from_msg(&m),
+            Err(TaskInputError::Job { job: 0, which: "grasp", .. })
+        ));
+    }
+
+    #[test]
+    fn a_faulted_or_garbled_hand_is_not_heard() {
+        let ok = GripperStateMsg {
+            position: 0.4,
+            target: 1.0,
+            moving: false,
+            held: true,
+            ..Default::default()
+        };
+        let g = gripper_observed(&ok).unwrap();
+        assert!(g.held && !g.moving && g.position == 0.4 && g.target == 1.0);
+        for bad in [
+            GripperStateMsg { fault: true, ..ok.clone() },
+            GripperStateMsg { position: f64::NAN, ..ok.clone() },
+            GripperStateMsg { target: 1.5, ..ok.clone() },
+        ] {
+            assert_eq!(gripper_observed(&bad), None, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn the_driver_numbers_gripper_commands_and_reports_its_phase() {
+        let cfg = crate::task::tests::cfg();
+        let mut d = TaskDriver::new(cfg, jobs_from_msg(&task(2)).unwrap(), 7, 0.0, 1000);
+        let obs = Observation {
+            tool_position: Vector3::new(5.0, 5.0, 5.0),
+            tool_rotation: Matrix3::identity(),
+            gripper: None,
+            waiting: false,
+        };
+        let Step::Plan(c) = d.begin(0.0, &obs) else {
+            panic!("the first job plans");
+        };
+        assert_eq!(c.position, [0.0, 0.0, 0.0]);
+        // The task opens the hand first: command 1001, then none until the next.
+        let open = d.gripper_command(builtin::Time::from_nanos(5)).unwrap();
+        assert_eq!((open.seq, open.position), (1001, 0.0));
+        assert!(d.gripper_command(builtin::Time::from_nanos(6)).is_none());
+        // The approach subgoal is backed off pregrasp_m along −z_tool.
+        let p = d.planned(&Vector3::zeros(), &Matrix3::identity());
+        assert!((p - Vector3::new(0.0, 0.0, -cfg.pregrasp_m)).norm() < 1e-12);
+        let s = d.state_msg(builtin::Time::from_nanos(7));
+        assert_eq!((s.task_seq, s.phase.as_str(), s.job), (7, "approach", 0));
+        assert_eq!((s.object.as_str(), s.jobs, s.held), ("cube0", 2, false));
+        assert!(d.running());
+    }
+}
