@@ -13,8 +13,6 @@ mod markers;
 mod task;
 
 use markers::markers;
-use rgf_planner::task::drive::Step;
-use task::{TaskLink, TaskReport};
 use nalgebra::Vector3;
 use rgf_planner::config::NodeConfig;
 use rgf_planner::cycle::{
@@ -23,6 +21,7 @@ use rgf_planner::cycle::{
 use rgf_planner::kin::{Config, Kinematics, JOINTS};
 use rgf_planner::receding::GraspCandidate;
 use rgf_planner::recovery::RecoveryStats;
+use rgf_planner::task::drive::Step;
 use rgf_ros::mio::{Events, Interest, Poll, Token};
 use rgf_ros::msgs::builtin::Duration as RosDuration;
 use rgf_ros::msgs::builtin::{self, system_now_ns};
@@ -39,6 +38,7 @@ use rgf_ros::node::{domain_id, qos, RosNode};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use task::{TaskLink, TaskReport};
 
 /// Command-line arguments of `rgf-planner node`.
 #[derive(clap::Args, Debug)]
@@ -286,9 +286,12 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 // The hand works: the last subgoal again, fresh.
                 if let Some((p, r)) = last {
                     seq += 1;
-                    let (validity, constrained) =
-                        (cfg.cycle.subgoal_validity_s, cfg.cycle.orientation_constrained);
-                    let msg = subgoal_msg(seq, builtin::Time::now(), validity, &p, &r, constrained, &q);
+                    let (validity, constrained) = (
+                        cfg.cycle.subgoal_validity_s,
+                        cfg.cycle.orientation_constrained,
+                    );
+                    let msg =
+                        subgoal_msg(seq, builtin::Time::now(), validity, &p, &r, constrained, &q);
                     send_subgoal(&sub_pub, msg, &mut rep);
                 }
                 task.publish_state();
@@ -441,7 +444,12 @@ fn candidate_pose(c: &GraspCandidate) -> Pose {
     let ([x, y, z], [qx, qy, qz, qw]) = (c.position, c.orientation);
     Pose {
         position: Point { x, y, z },
-        orientation: Quaternion { x: qx, y: qy, z: qz, w: qw },
+        orientation: Quaternion {
+            x: qx,
+            y: qy,
+            z: qz,
+            w: qw,
+        },
     }
 }
 

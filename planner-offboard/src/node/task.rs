@@ -14,7 +14,7 @@
 //!   increasing across restarts (the controller's bridge refuses a seq not above its last).
 
 use rgf_planner::config::Topics;
-use rgf_planner::task::drive::{gripper_observed, jobs_from_msg, Step, TaskDriver, TaskInputError};
+use rgf_planner::task::drive::{gripper_observed, take_task, Step, TaskDriver};
 use rgf_planner::task::{Observation, TaskConfig};
 use rgf_ros::mio::{Interest, Registry, Token};
 use rgf_ros::msgs::builtin;
@@ -83,7 +83,13 @@ impl TaskLink {
     /// Registers the two subscriptions with `tokens` (for the node's poll to wake on).
     pub fn register(&mut self, r: &Registry, tokens: (usize, usize)) -> Result<(), String> {
         r.register(&mut self.tasks, Token(tokens.0), Interest::READABLE)
-            .and_then(|()| r.register(&mut self.gripper_states, Token(tokens.1), Interest::READABLE))
+            .and_then(|()| {
+                r.register(
+                    &mut self.gripper_states,
+                    Token(tokens.1),
+                    Interest::READABLE,
+                )
+            })
             .map_err(|e| e.to_string())
     }
 
@@ -100,7 +106,7 @@ impl TaskLink {
             self.gripper = Some((m, Instant::now()));
         }
         while let Ok(Some((m, _))) = self.tasks.take() {
-            match self.accept(&m, now_s) {
+            match take_task(&mut self.driver, self.cfg, &m, now_s, self.gripper_seq0) {
                 Ok(true) => {
                     self.report.tasks_taken += 1;
                     tracing::info!("{ns}: task {} taken: {} jobs", m.seq, m.jobs.len());
@@ -113,31 +119,6 @@ impl TaskLink {
                 }
             }
         }
-    }
-
-    /// Takes `m` (`Ok(true)`), ignores a resend (`Ok(false)`) or says why not.
-    fn accept(&mut self, m: &PickPlaceTask, now_s: f64) -> Result<bool, TaskInputError> {
-        let seq = m.seq;
-        let Some(cfg) = self.cfg else {
-            return Err(TaskInputError::NotConfigured { seq });
-        };
-        if let Some(d) = &self.driver {
-            if seq == d.task_seq() {
-                return Ok(false);
-            }
-            if let Some((job, phase)) = d.task.current() {
-                let (running, phase) = (d.task_seq(), rgf_planner::task::drive::phase_name(phase));
-                return Err(TaskInputError::Busy { seq, running, job, phase });
-            }
-            if seq < d.task_seq() {
-                let last = d.task_seq();
-                return Err(TaskInputError::OutOfOrder { seq, last });
-            }
-        }
-        let jobs = jobs_from_msg(m)?;
-        let first = self.driver.as_ref().map_or(self.gripper_seq0, |d| d.gripper_seq());
-        self.driver = Some(TaskDriver::new(cfg, jobs, seq, now_s, first));
-        Ok(true)
     }
 
     /// The task's step this cycle (`None`: no task runs, the candidate topics lead), from

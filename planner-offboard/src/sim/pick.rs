@@ -92,18 +92,32 @@ pub(super) fn task_msg(scene: &Scene, r: usize) -> Option<(PickPlaceTask, Vec<us
         let grasp = super::world::candidate_msg(o, stamp);
         let mut place = grasp.clone();
         let at = o.place?;
-        (place.pose.position.x, place.pose.position.y, place.pose.position.z) = (at.x, at.y, at.z);
+        (
+            place.pose.position.x,
+            place.pose.position.y,
+            place.pose.position.z,
+        ) = (at.x, at.y, at.z);
         jobs.push(PickPlaceJob { grasp, place });
         objects.push(k);
     }
     let header = Header::new(stamp, "world");
-    Some((PickPlaceTask { header, seq: 1, jobs }, objects))
+    Some((
+        PickPlaceTask {
+            header,
+            seq: 1,
+            jobs,
+        },
+        objects,
+    ))
 }
 
 impl Hand {
     /// The hand of a robot given `task` (its jobs' scene objects `objects`), through the
     /// node's checks.
-    pub fn new(cfg: TaskConfig, (task, objects): (PickPlaceTask, Vec<usize>)) -> Result<Self, String> {
+    pub fn new(
+        cfg: TaskConfig,
+        (task, objects): (PickPlaceTask, Vec<usize>),
+    ) -> Result<Self, String> {
         let jobs = jobs_from_msg(&task).map_err(|e| e.to_string())?;
         Ok(Self {
             driver: TaskDriver::new(cfg, jobs, task.seq, 0.0, 0),

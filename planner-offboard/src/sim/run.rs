@@ -184,9 +184,9 @@ fn make_bots(
             hw,
             gripper,
             hand: match (node.task, pick::task_msg(scene, i)) {
-                (Some(tc), Some(task)) => Some(
-                    Hand::new(tc, task).map_err(|e| format!("{}: {e}", r.namespace))?,
-                ),
+                (Some(tc), Some(task)) => {
+                    Some(Hand::new(tc, task).map_err(|e| format!("{}: {e}", r.namespace))?)
+                }
                 _ => None,
             },
             ctrl: setup.controller(),

@@ -121,6 +121,45 @@ pub fn jobs_from_msg(m: &PickPlaceTask) -> Result<(Vec<Job>, Vec<String>), TaskI
     Ok((jobs, names))
 }
 
+/// A task message for `current` (the task taken last, if any): taken (`Ok(true)`: a new
+/// driver, its gripper commands numbered on from the last task's, or from `gripper_seq0`),
+/// a resend of the current one ignored (`Ok(false)`), or refused — while another task
+/// runs, with a seq not above the last, a bad job, or no `[task]` (`cfg`).
+pub fn take_task(
+    current: &mut Option<TaskDriver>,
+    cfg: Option<TaskConfig>,
+    m: &PickPlaceTask,
+    now_s: f64,
+    gripper_seq0: u64,
+) -> Result<bool, TaskInputError> {
+    let seq = m.seq;
+    let Some(cfg) = cfg else {
+        return Err(TaskInputError::NotConfigured { seq });
+    };
+    if let Some(d) = current.as_ref() {
+        let last = d.task_seq();
+        if seq == last {
+            return Ok(false);
+        }
+        if let Some((job, phase)) = d.task.current() {
+            let phase = phase_name(phase);
+            return Err(TaskInputError::Busy {
+                seq,
+                running: last,
+                job,
+                phase,
+            });
+        }
+        if seq < last {
+            return Err(TaskInputError::OutOfOrder { seq, last });
+        }
+    }
+    let jobs = jobs_from_msg(m)?;
+    let first = current.as_ref().map_or(gripper_seq0, |d| d.gripper_seq());
+    *current = Some(TaskDriver::new(cfg, jobs, seq, now_s, first));
+    Ok(true)
+}
+
 /// The hand as the task sees it from the controller's `rgf_msgs/GripperState`: `None` when
 /// the driver faulted (what it held counts as dropped by the controller; the task treats
 /// an unheard hand as holding, and its phase times out) or a value is not finite or out
@@ -342,7 +381,10 @@ mod tests {
 
     #[test]
     fn a_bad_task_is_refused_whole_naming_the_job() {
-        assert_eq!(jobs_from_msg(&task(0)), Err(TaskInputError::Empty { seq: 7 }));
+        assert_eq!(
+            jobs_from_msg(&task(0)),
+            Err(TaskInputError::Empty { seq: 7 })
+        );
         assert!(matches!(
             jobs_from_msg(&task(MAX_JOBS + 1)),
             Err(TaskInputError::TooMany { n: 17, .. })
@@ -350,14 +392,93 @@ mod tests {
         let mut m = task(3);
         m.jobs[1].place.pose.orientation.w = f64::NAN;
         let e = jobs_from_msg(&m).unwrap_err();
-        assert!(matches!(e, TaskInputError::Job { job: 1, which: "place", .. }), "{e}");
-        assert!(e.to_string().starts_with("task 7: job 1 place: grasp candidate"), "{e}");
+        assert!(
+            matches!(
+                e,
+                TaskInputError::Job {
+                    job: 1,
+                    which: "place",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with("task 7: job 1 place: grasp candidate"),
+            "{e}"
+        );
         let mut m = task(2);
         m.jobs[0].grasp.header.frame_id = "base_link".into();
         assert!(matches!(
             jobs_from_msg(&m),
-            Err(TaskInputError::Job { job: 0, which: "grasp", .. })
+            Err(TaskInputError::Job {
+                job: 0,
+                which: "grasp",
+                ..
+            })
         ));
+    }
+
+    #[test]
+    fn one_task_at_a_time_in_increasing_seq() {
+        let cfg = crate::task::tests::cfg();
+        let mut cur = None;
+        let mut m = task(1);
+        assert_eq!(
+            take_task(&mut cur, None, &m, 0.0, 50),
+            Err(TaskInputError::NotConfigured { seq: 7 })
+        );
+        assert_eq!(take_task(&mut cur, Some(cfg), &m, 0.0, 50), Ok(true));
+        let first = cur
+            .as_mut()
+            .unwrap()
+            .gripper_command(builtin::Time::from_nanos(0));
+        assert_eq!(first.unwrap().seq, 51);
+        // A resend is ignored; another task while this one runs is refused, naming it.
+        assert_eq!(take_task(&mut cur, Some(cfg), &m, 1.0, 50), Ok(false));
+        m.seq = 8;
+        let busy = take_task(&mut cur, Some(cfg), &m, 1.0, 50).unwrap_err();
+        assert!(
+            matches!(
+                busy,
+                TaskInputError::Busy {
+                    running: 7,
+                    job: 0,
+                    ..
+                }
+            ),
+            "{busy}"
+        );
+        assert_eq!(
+            busy.to_string(),
+            "task 8: task 7 is running (job 0, approach)"
+        );
+        // Its job times out (approach, then the retry): the task goes home, then ends.
+        let far = Observation {
+            tool_position: Vector3::new(9.0, 9.0, 9.0),
+            tool_rotation: Matrix3::identity(),
+            gripper: None,
+            waiting: false,
+        };
+        let d = cur.as_mut().unwrap();
+        for k in 1..=4 {
+            d.begin(k as f64 * (cfg.phase_timeout_s + 1.0), &far);
+        }
+        assert!(!d.running(), "{:?}", d.task.current());
+        m.seq = 6;
+        assert_eq!(
+            take_task(&mut cur, Some(cfg), &m, 100.0, 50),
+            Err(TaskInputError::OutOfOrder { seq: 6, last: 7 })
+        );
+        m.seq = 9;
+        assert_eq!(take_task(&mut cur, Some(cfg), &m, 100.0, 50), Ok(true));
+        let d = cur.as_mut().unwrap();
+        assert_eq!(d.task_seq(), 9);
+        // Gripper commands go on from the last task's (51 was its last taken), never back
+        // to 51: the controller's bridge would refuse it as out of order.
+        let next = d.gripper_command(builtin::Time::from_nanos(0)).unwrap();
+        assert_eq!(next.seq, 52);
     }
 
     #[test]
@@ -372,9 +493,18 @@ mod tests {
         let g = gripper_observed(&ok).unwrap();
         assert!(g.held && !g.moving && g.position == 0.4 && g.target == 1.0);
         for bad in [
-            GripperStateMsg { fault: true, ..ok.clone() },
-            GripperStateMsg { position: f64::NAN, ..ok.clone() },
-            GripperStateMsg { target: 1.5, ..ok.clone() },
+            GripperStateMsg {
+                fault: true,
+                ..ok.clone()
+            },
+            GripperStateMsg {
+                position: f64::NAN,
+                ..ok.clone()
+            },
+            GripperStateMsg {
+                target: 1.5,
+                ..ok.clone()
+            },
         ] {
             assert_eq!(gripper_observed(&bad), None, "{bad:?}");
         }
