@@ -179,6 +179,10 @@ pub struct PickSummary {
     pub placed_rate: f64,
     /// Objects released outside the Open phase.
     pub drops: u32,
+    /// Objects on a table touched by a robot not working on them ([`super::knock`]).
+    pub knocks: u32,
+    /// Runs with a knock.
+    pub runs_with_knock: usize,
     /// Jobs that ended in a phase timeout (the task's view).
     pub timeouts: u32,
     /// Jobs whose every grasp closed on nothing.
@@ -189,12 +193,23 @@ pub struct PickSummary {
     pub time_per_object_s_p50: Option<f64>,
 }
 
-fn pick_summary(robots: &[&super::result::RobotResult]) -> Option<PickSummary> {
-    let picks: Vec<&super::pick::PickResult> =
-        robots.iter().filter_map(|r| r.pick.as_ref()).collect();
+fn pick_summary(runs: &[RunResult]) -> Option<PickSummary> {
+    let picks: Vec<&super::pick::PickResult> = runs
+        .iter()
+        .flat_map(|r| r.robots.iter())
+        .filter_map(|r| r.pick.as_ref())
+        .collect();
     if picks.is_empty() {
         return None;
     }
+    let runs_with_knock = runs
+        .iter()
+        .filter(|r| {
+            r.robots
+                .iter()
+                .any(|b| b.pick.as_ref().is_some_and(|p| p.knocks > 0))
+        })
+        .count();
     let objects = picks.iter().map(|p| p.objects).sum();
     let placed = picks.iter().map(|p| p.placed).sum();
     let mut t: Vec<f64> = picks
@@ -208,6 +223,8 @@ fn pick_summary(robots: &[&super::result::RobotResult]) -> Option<PickSummary> {
         placed,
         placed_rate: placed as f64 / objects.max(1) as f64,
         drops: picks.iter().map(|p| p.drops).sum(),
+        knocks: picks.iter().map(|p| p.knocks).sum(),
+        runs_with_knock,
         timeouts: picks.iter().map(|p| p.task.timeouts).sum(),
         grasp_failures: picks.iter().map(|p| p.task.grasp_failures).sum(),
         retries: picks.iter().map(|p| p.task.retries).sum(),
@@ -339,7 +356,7 @@ pub fn summarize(
         grasp_angle_change_rad_p50: median(&mut dang),
         person_contact_runs: contact,
         grasped_after_people_stop_runs: after,
-        pick: pick_summary(&robots),
+        pick: pick_summary(runs),
         sim_time_s_total: runs.iter().map(|r| r.sim_time_s).sum(),
         wall_time_s: wall,
         failed_seeds: runs

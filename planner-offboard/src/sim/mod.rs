@@ -13,6 +13,7 @@
 pub mod batch;
 pub mod dds;
 pub mod family;
+mod knock;
 pub mod pick;
 pub mod plot;
 pub mod record;

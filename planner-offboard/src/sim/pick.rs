@@ -15,16 +15,20 @@
 //! object between its fingers: the object then moves rigidly with the tool. When the hand
 //! no longer reports held the object stays where it is (no gravity is modelled); outside
 //! the Open phase that is a drop. Objects are not obstacles yet (not to the robots, not to
-//! each other), so knocks are not scored.
+//! each other): a robot touching one it was not to is scored as a knock
+//! ([`super::knock`]), and the object stays where it lies.
 //!
 //! Scored per object with a place: placed = its grasp point within the scene's
 //! `success.position_tolerance_m` of the place and its free axis within
 //! `success.angle_tolerance_rad` of the place's, not carried, at the end.
 
+use super::knock::{Knocks, ObjectView, Working};
 use super::scenario::Scene;
 use crate::task::drive::{gripper_observed, jobs_from_msg, Step, TaskDriver};
 use crate::task::{JobOutcome, Observation, TaskConfig, TaskStats};
 use nalgebra::{Matrix3, Vector3};
+use rgf_controller::kinematics::Data;
+use rgf_controller::model::Model;
 use rgf_hal::mock::gripper::MockGripper;
 use rgf_ros::msgs::builtin;
 use rgf_ros::msgs::rgf::{
@@ -43,11 +47,14 @@ pub(super) struct Objects {
     pub carried_by: Vec<Option<usize>>,
     /// Width between the fingers (m).
     pub width_m: Vec<f64>,
+    /// Robots touching objects they were not to ([`super::knock`]).
+    knocks: Knocks,
 }
 
 impl Objects {
-    pub fn new(scene: &Scene) -> Self {
+    pub fn new(scene: &Scene, model: &Model<9>) -> Self {
         Self {
+            knocks: Knocks::new(model, scene.objects.len(), scene.robots.len()),
             pose: scene
                 .objects
                 .iter()
@@ -56,6 +63,16 @@ impl Objects {
             carried_by: vec![None; scene.objects.len()],
             width_m: scene.objects.iter().map(|o| o.width_m).collect(),
         }
+    }
+
+    /// One tick of knock scoring: each robot's kinematics and what it works on.
+    pub fn knock_tick(&mut self, model: &Model<9>, robots: &[(&Data<9>, Working)]) {
+        let view = ObjectView {
+            pose: &self.pose,
+            width_m: &self.width_m,
+            carried_by: &self.carried_by,
+        };
+        self.knocks.tick(model, view, robots);
     }
 }
 
@@ -129,6 +146,12 @@ impl Hand {
             state: None,
             drops: 0,
         })
+    }
+
+    /// The scene object of its current job, and the phase (`None`: none, or going home).
+    pub fn working(&self) -> Working {
+        let (job, phase) = self.driver.task.current()?;
+        self.objects.get(job).map(|&o| (o, phase))
     }
 
     /// The task's cycle at `t`, from the tool pose and the last gripper state: what to
@@ -206,6 +229,8 @@ pub struct PickResult {
     pub placed: usize,
     /// Objects released outside the Open phase.
     pub drops: u32,
+    /// Objects on a table it touched without working on them ([`super::knock`]).
+    pub knocks: u32,
     /// The task's counters.
     pub task: TaskStats,
     /// Per ended job: (object, outcome, seconds it took).
@@ -253,6 +278,7 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
         objects: mine.len(),
         placed,
         drops: hand.drops,
+        knocks: objects.knocks.by_robot[me],
         task: task.stats,
         outcomes: task
             .outcomes()

@@ -466,7 +466,7 @@ pub fn run(
         .map(|p| p.stop_time())
         .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))));
     let mut people_trace: Vec<Vec<[f64; 2]>> = Vec::new();
-    let mut objects = Objects::new(scene);
+    let mut objects = Objects::new(scene, model);
     let n_steps = (scene.duration_s * 50.0).round() as u64;
     let mut end_t = scene.duration_s;
     for step in 0..=n_steps {
@@ -528,6 +528,13 @@ pub fn run(
                 let held = b.ctrl.gripper.state().is_some_and(|g| g.held);
                 h.objects_tick(k, &mut objects, tool, &mut b.gripper, held);
             }
+        }
+        if bots.iter().any(|b| b.hand.is_some()) {
+            let robots: Vec<_> = bots
+                .iter()
+                .map(|b| (&b.track.kin, b.hand.as_ref().and_then(|h| h.working())))
+                .collect();
+            objects.knock_tick(model, &robots);
         }
         let mut tracks: Vec<&mut Track> = bots.iter_mut().map(|b| &mut b.track).collect();
         let done = score_tick(model, scene, &world, &mut tracks, cfg.trace, t);

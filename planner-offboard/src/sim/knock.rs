@@ -1,0 +1,185 @@
+//! Knocks: an object lying on a table touched by a robot (ground truth, scored, not
+//! simulated: the object stays where it lies, no physics moves it).
+//!
+//! An object is a sphere of diameter its `width_m` about its grasp point (it sits between
+//! the fingers). A knock is the onset of an overlap between it, while no robot carries it,
+//! and a collision sphere of any robot — except the hand's spheres (the ones rigid with the
+//! tool: the same joints move them as move the tool frame) of the robot whose current job
+//! is that object, while that job's phase touches it by design (Grasp, Close, Open,
+//! Retreat). Its other links touching it are knocks, as is any other robot's. One knock
+//! per contact (from the first sphere touching to the last letting go), charged to the
+//! robot that touched; a contact begun by design stays so until it ends.
+
+use crate::task::Phase;
+use nalgebra::{Matrix3, Vector3};
+use rgf_controller::kinematics::Data;
+use rgf_controller::model::Model;
+
+/// Knock counting over a run.
+#[derive(Debug, Clone)]
+pub(super) struct Knocks {
+    /// Per (object, robot, sphere): overlapping at the last tick.
+    touching: Vec<bool>,
+    /// Per model sphere: rigid with the tool.
+    hand: Vec<bool>,
+    n_robots: usize,
+    /// Knocks by each robot.
+    pub by_robot: Vec<u32>,
+}
+
+/// The objects as knock scoring sees them.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ObjectView<'a> {
+    /// Grasp point and frame (world).
+    pub pose: &'a [(Vector3<f64>, Matrix3<f64>)],
+    /// Width between the fingers (m).
+    pub width_m: &'a [f64],
+    /// Which robot carries it.
+    pub carried_by: &'a [Option<usize>],
+}
+
+/// What a robot is doing to which object: its current job's scene object and phase.
+pub(super) type Working = Option<(usize, Phase)>;
+
+impl Knocks {
+    pub fn new(model: &Model<9>, n_objects: usize, n_robots: usize) -> Self {
+        let ee_mask = model.frames()[model.ee_frame()].dof_mask;
+        let hand: Vec<bool> = model
+            .spheres()
+            .iter()
+            .map(|s| model.frames()[s.frame].dof_mask == ee_mask)
+            .collect();
+        Self {
+            touching: vec![false; n_objects * n_robots * hand.len()],
+            hand,
+            n_robots,
+            by_robot: vec![0; n_robots],
+        }
+    }
+
+    /// One tick: the objects (grasp point, width, carried) and each robot's kinematics at
+    /// its measured state and what it works on.
+    pub fn tick(
+        &mut self,
+        model: &Model<9>,
+        objects: ObjectView<'_>,
+        robots: &[(&Data<9>, Working)],
+    ) {
+        let n_s = self.hand.len();
+        let ObjectView {
+            pose,
+            width_m,
+            carried_by,
+        } = objects;
+        for (k, &(centre, _)) in pose.iter().enumerate() {
+            let radius = width_m[k] / 2.0;
+            let carried = carried_by[k].is_some();
+            for (r, (kin, working)) in robots.iter().enumerate() {
+                let own = matches!(
+                    working,
+                    Some((o, Phase::Grasp | Phase::Close | Phase::Open | Phase::Retreat)) if *o == k
+                );
+                let slots = (k * self.n_robots + r) * n_s..(k * self.n_robots + r + 1) * n_s;
+                let was_touching = self.touching[slots.clone()].contains(&true);
+                let mut new_contact = false;
+                for (s, spec) in model.spheres().iter().enumerate() {
+                    let f = kin.frame(spec.frame);
+                    let p = f.position + f.rotation * spec.center;
+                    let inside = (p - centre).norm() < spec.radius + radius;
+                    let slot = slots.start + s;
+                    new_contact |= inside && !self.touching[slot] && !(own && self.hand[s]);
+                    self.touching[slot] = inside;
+                }
+                // A contact begun by design (or while carried) is no knock while it lasts.
+                if new_contact && !was_touching && !carried {
+                    self.by_robot[r] += 1;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::SVector;
+    use rgf_controller::kinematics;
+
+    struct Objects {
+        pose: Vec<(Vector3<f64>, Matrix3<f64>)>,
+        carried_by: Vec<Option<usize>>,
+        width_m: Vec<f64>,
+    }
+
+    impl Objects {
+        fn view(&self) -> ObjectView<'_> {
+            ObjectView {
+                pose: &self.pose,
+                width_m: &self.width_m,
+                carried_by: &self.carried_by,
+            }
+        }
+    }
+
+    fn model() -> Model<9> {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/robot.toml");
+        Model::load(std::path::Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn the_hand_on_its_own_target_is_no_knock_anything_else_is() {
+        let m = model();
+        let mut kin = Data::new(&m);
+        kinematics::forward(&m, &mut kin, &SVector::zeros(), &SVector::zeros());
+        // The hand's spheres are the gripper's: rigid with the tool, none of the arm's.
+        let k = Knocks::new(&m, 1, 1);
+        let hand_frames: Vec<&str> = m
+            .spheres()
+            .iter()
+            .zip(&k.hand)
+            .filter(|(_, h)| **h)
+            .map(|(s, _)| m.frames()[s.frame].name.as_str())
+            .collect();
+        assert!(!hand_frames.is_empty());
+        assert!(
+            hand_frames.iter().all(|f| *f == "gripper_base_link"),
+            "{hand_frames:?}"
+        );
+        let tool = *kin.frame_position(m.ee_frame());
+        let object = |at: Vector3<f64>| Objects {
+            pose: vec![(at, Matrix3::identity())],
+            carried_by: vec![None],
+            width_m: vec![0.04],
+        };
+        let at_tool = object(tool);
+        // Grasping it: no knock, however long it lasts.
+        let mut k = Knocks::new(&m, 1, 1);
+        for _ in 0..3 {
+            k.tick(&m, at_tool.view(), &[(&kin, Some((0, Phase::Grasp)))]);
+        }
+        assert_eq!(k.by_robot, [0]);
+        // … nor when the phase moves on while the fingers still touch it.
+        k.tick(&m, at_tool.view(), &[(&kin, Some((1, Phase::Approach)))]);
+        assert_eq!(k.by_robot, [0]);
+        // The same contact while working on another object, or approaching: one knock per
+        // contact (though the object touches several hand spheres), again after a let-go.
+        let away = object(tool + Vector3::new(0.0, 0.0, 5.0));
+        for working in [Some((1, Phase::Grasp)), Some((0, Phase::Approach)), None] {
+            let mut k = Knocks::new(&m, 1, 1);
+            k.tick(&m, at_tool.view(), &[(&kin, working)]);
+            k.tick(&m, at_tool.view(), &[(&kin, working)]);
+            assert_eq!(k.by_robot, [1], "{working:?}");
+            k.tick(&m, away.view(), &[(&kin, working)]);
+            k.tick(&m, at_tool.view(), &[(&kin, working)]);
+            assert_eq!(k.by_robot, [2], "{working:?}");
+        }
+        // Carried: no knock. Far away: no knock.
+        let mut carried = object(tool);
+        carried.carried_by[0] = Some(0);
+        let mut k = Knocks::new(&m, 1, 1);
+        k.tick(&m, carried.view(), &[(&kin, None)]);
+        let far = object(tool + Vector3::new(0.0, 0.0, 5.0));
+        k.tick(&m, far.view(), &[(&kin, None)]);
+        assert_eq!(k.by_robot, [0]);
+    }
+}
