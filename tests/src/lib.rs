@@ -1,6 +1,10 @@
-//! Shared helpers for the system tests: repository paths, the deploy setup, and a HAL
-//! wrapper that injects faults and records commands.
+//! Shared helpers for the system tests: repository paths, the deploy setup, a HAL
+//! wrapper that injects faults and records commands, and fakes of the robot's ROS 2 side
+//! ([`fake_kortex`]: ros2_kortex's arm and the Clearpath base; [`fake_gripper`]: ros2_kortex's
+//! gripper controller).
 
+pub mod fake_gripper;
+pub mod fake_kortex;
 pub mod fuzz;
 
 use rgf_controller::app::Setup;
