@@ -144,9 +144,11 @@ pub fn candidate_from_msg(m: &CandidateMsg) -> Result<GraspCandidate, InputError
     }
     let (lo, hi) = (m.angle_min, m.angle_max);
     let pi = std::f64::consts::PI;
-    if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= -pi && hi <= pi) {
+    // The NLP's interval (problem.rs): the angle between the tool's and the candidate's
+    // approach axes, unsigned (either way about the free axis), so 0 <= min <= max <= pi.
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= 0.0 && hi <= pi) {
         return Err(InputError::Candidate(
-            "interval must satisfy -pi <= angle_min <= angle_max <= pi",
+            "interval must satisfy 0 <= angle_min <= angle_max <= pi (the unsigned angle from the approach axis)",
         ));
     }
     Ok(GraspCandidate {

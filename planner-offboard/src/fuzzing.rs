@@ -125,7 +125,7 @@ pub fn planner_seeds() -> Vec<Vec<u8>> {
                 pose,
                 free_axis: GraspCandidate::AXIS_Z,
                 approach_axis: GraspCandidate::AXIS_X,
-                angle_min: -1.0,
+                angle_min: 0.0,
                 angle_max: 1.0,
             }),
         ),

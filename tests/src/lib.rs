@@ -235,3 +235,71 @@ impl Drop for ScratchDeploy {
         let _ = std::fs::remove_dir_all(&self.dir);
     }
 }
+
+/// A child process of a system test: killed (SIGKILL) when dropped, so a failing test
+/// leaves nothing running.
+#[derive(Debug)]
+pub struct Running {
+    child: Option<std::process::Child>,
+    name: String,
+}
+
+impl Running {
+    /// Spawns `cmd` (stdout piped, stdin null, stderr inherited), named `name` in panics.
+    pub fn spawn(name: &str, mut cmd: std::process::Command) -> Self {
+        use std::process::Stdio;
+        let child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {name}: {e}"));
+        Self {
+            child: Some(child),
+            name: name.into(),
+        }
+    }
+
+    /// Its exit status, if it has exited.
+    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
+    }
+
+    /// SIGTERM (a requested stop), a bounded wait for the exit, and what it printed.
+    pub fn terminate(mut self, within: std::time::Duration) -> String {
+        use std::io::Read;
+        let mut c = self.child.take().expect("running");
+        let st = std::process::Command::new("kill")
+            .args(["-TERM", &c.id().to_string()])
+            .status()
+            .expect("kill");
+        assert!(st.success(), "kill -TERM {}", self.name);
+        let t0 = std::time::Instant::now();
+        while c.try_wait().expect("wait").is_none() {
+            if t0.elapsed() > within {
+                let _ = c.kill();
+                let _ = c.wait();
+                panic!("{} did not exit within {within:?} of SIGTERM", self.name);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let mut s = String::new();
+        c.stdout
+            .take()
+            .expect("piped")
+            .read_to_string(&mut s)
+            .expect("read stdout");
+        s
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}

@@ -350,7 +350,7 @@ mod tests {
             pose,
             free_axis: CandidateMsg::AXIS_X,
             approach_axis: CandidateMsg::AXIS_Z,
-            angle_min: -0.5,
+            angle_min: 0.0,
             angle_max: 0.5,
         }
     }
@@ -376,7 +376,7 @@ mod tests {
         assert_eq!(jobs[2].object, 2);
         assert_eq!(jobs[2].grasp.position, [2.0, 0.0, 0.0]);
         assert_eq!(jobs[2].place.position, [-2.0, 0.0, 0.0]);
-        assert_eq!(jobs[1].grasp.approach.unwrap().angle, [-0.5, 0.5]);
+        assert_eq!(jobs[1].grasp.approach.unwrap().angle, [0.0, 0.5]);
     }
 
     #[test]
@@ -406,6 +406,15 @@ mod tests {
         assert!(
             e.to_string()
                 .starts_with("task 7: job 1 place: grasp candidate"),
+            "{e}"
+        );
+        // An interval the NLP refuses (its angle is unsigned, from the approach axis) is
+        // refused here, not accepted and then failed at every planner cycle.
+        let mut m = task(2);
+        m.jobs[1].grasp.angle_min = -0.5;
+        let e = jobs_from_msg(&m).unwrap_err();
+        assert!(
+            e.to_string().contains("0 <= angle_min <= angle_max <= pi"),
             "{e}"
         );
         let mut m = task(2);

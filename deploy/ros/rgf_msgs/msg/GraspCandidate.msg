@@ -15,6 +15,8 @@ geometry_msgs/Pose pose
 uint8 free_axis
 # AXIS_*: the candidate's axis the tool approaches along.
 uint8 approach_axis
-# Approach-angle interval about the free axis (rad), angle_min <= angle_max.
+# Approach-angle interval (rad): the tool's approach axis may turn about free_axis, either
+# way, by an angle in [angle_min, angle_max] from approach_axis; 0 <= angle_min <=
+# angle_max <= pi (else the candidate is refused).
 float64 angle_min
 float64 angle_max
