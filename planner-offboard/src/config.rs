@@ -243,8 +243,9 @@ impl NodeConfig {
         );
         let n = &self.nlp;
         let pi = std::f64::consts::PI;
-        e.range(n.angle[0], (-pi, false, pi), "nlp.angle[0]", "rad");
-        e.range(n.angle[1], (-pi, false, pi), "nlp.angle[1]", "rad");
+        // The NLP's interval: the unsigned angle from the approach axis (problem.rs).
+        e.range(n.angle[0], (0.0, false, pi), "nlp.angle[0]", "rad");
+        e.range(n.angle[1], (0.0, false, pi), "nlp.angle[1]", "rad");
         e.range(
             n.align_tolerance,
             (0.0, false, pi),

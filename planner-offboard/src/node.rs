@@ -250,7 +250,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 }
             }
         }
-        task.take(secs(Instant::now()), &ns);
+        task.take(secs(Instant::now()), &ns, cfg.cycle.state_timeout_s);
         if task.running() {
             // The task owns the subgoal; after it, only a candidate newer than its end leads.
             cand = None;
@@ -266,6 +266,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         let fresh_state =
             state.filter(|(_, t)| t.elapsed().as_secs_f64() <= cfg.cycle.state_timeout_s);
         let Some((q, _)) = fresh_state else {
+            task.blind(secs(Instant::now()));
             rep.no_state += 1;
             last_status = "no fresh joint state".into();
             publish_diag(
@@ -311,6 +312,12 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         }
         let from_task = task_cand.map(|c| (c, Instant::now(), candidate_pose(&c)));
         let Some((c, _, cand_pose)) = from_task.or(cand) else {
+            if let Some((seq, placed, jobs)) = task.ended() {
+                // Done, and nothing new asked: an outcome, not a warning.
+                last_status = format!("task {seq} ended: {placed} of {jobs} placed");
+                publish_diag(&diag_pub, &ns, DiagnosticStatus::OK, &last_status, &mut rep);
+                continue;
+            }
             rep.no_candidate += 1;
             last_status = "no grasp candidate".into();
             publish_diag(

@@ -132,6 +132,8 @@ pub struct FakeKortex {
     pub max_twist: f64,
     /// The last trajectory received.
     pub last_traj: Option<JointTrajectory>,
+    /// Publications DDS refused (joint states, odometry, the world).
+    pub publish_errors: u64,
 }
 
 impl std::fmt::Debug for FakeKortex {
@@ -190,6 +192,7 @@ impl FakeKortex {
             twists: 0,
             max_twist: 0.0,
             last_traj: None,
+            publish_errors: 0,
         }
     }
 
@@ -226,8 +229,8 @@ impl FakeKortex {
     }
 
     /// Publishes `m` on the joint-state topic (e.g. a broken [`Self::joint_state`]).
-    pub fn publish_joint_state(&self, m: JointState) {
-        let _ = self.js_pub.publish(m);
+    pub fn publish_joint_state(&mut self, m: JointState) {
+        self.publish_errors += u64::from(self.js_pub.publish(m).is_err());
     }
 
     /// Takes what arrived, integrates the time since the last step (at most 50 ms) of arm
@@ -236,10 +239,11 @@ impl FakeKortex {
     pub fn step(&mut self) {
         let now = Instant::now();
         if self.publish_world {
-            let _ = self.perception.publish(ObstacleArray {
+            let world = self.perception.publish(ObstacleArray {
                 header: Header::new(builtin::Time::now(), "world"),
                 obstacles: vec![],
             });
+            self.publish_errors += u64::from(world.is_err());
         }
         self.take_trajectories(now);
         self.take_twists(now);
@@ -294,7 +298,7 @@ impl FakeKortex {
         self.base[2] += tw[2] * dt;
     }
 
-    fn publish_odometry(&self, tw: [f64; 3]) {
+    fn publish_odometry(&mut self, tw: [f64; 3]) {
         let mut o = Odometry {
             header: Header::new(builtin::Time::now(), "odom"),
             child_frame_id: "base_link".into(),
@@ -306,6 +310,6 @@ impl FakeKortex {
         o.twist.twist.linear.x = tw[0];
         o.twist.twist.linear.y = tw[1];
         o.twist.twist.angular.z = tw[2];
-        let _ = self.odom_pub.publish(o);
+        self.publish_errors += u64::from(self.odom_pub.publish(o).is_err());
     }
 }

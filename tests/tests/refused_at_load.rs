@@ -244,6 +244,12 @@ fn every_bad_planner_value_is_refused() {
             "nlp.angle: [2, 1]",
         ),
         (
+            // The NLP's interval is unsigned: a negative bound would fail every cycle.
+            "angle = [0.0, 1.5707963267948966]",
+            "angle = [-0.5, 1.0]",
+            "nlp.angle[0]: -0.5 must be in [0, 3.14",
+        ),
+        (
             "radius = 0.5",
             "radius = -0.6",
             "nlp.collision_links[0].radius",

@@ -159,8 +159,7 @@ fn the_planner_node_picks_places_and_fails_an_empty_grasp_over_dds() {
             "200",
         ],
     );
-    let mut ctl = ctl;
-    let mut planner = planner;
+    let (mut ctl, mut planner) = (ctl, planner);
     grip.set_object(Some(OBJECT_RAD));
 
     // Until the task has ended: the task is resent until the node reports it (a resend is
@@ -216,7 +215,7 @@ fn the_planner_node_picks_places_and_fails_an_empty_grasp_over_dds() {
     }
     let out = planner.terminate(Duration::from_secs(5));
     let report = last_json(&out);
-    drop(ctl);
+    let ctl_report = last_json(&ctl.terminate(Duration::from_secs(10)));
     let s = last.expect("no task_state heard");
     eprintln!("task_state at the end: {s:?}");
     eprintln!("fake gripper: {:?}", grip.counters());
@@ -272,4 +271,8 @@ fn the_planner_node_picks_places_and_fails_an_empty_grasp_over_dds() {
     );
     assert!(t["gripper_commands"].as_u64().unwrap() >= 5, "{t}");
     assert_eq!(t["publish_errors"], 0, "{t}");
+    // Every gripper command the node sent reached the controller's loop.
+    let c = &ctl_report["ros"]["counters"];
+    assert_eq!(c["gripper_commands_accepted"], t["gripper_commands"], "{c}");
+    assert_eq!(peer.publish_errors, 0);
 }

@@ -93,6 +93,14 @@ impl TaskLink {
             .map_err(|e| e.to_string())
     }
 
+    /// The hand as last heard, if no older than `state_timeout_s` and not faulted.
+    fn heard(&self, state_timeout_s: f64) -> Option<rgf_hal::GripperState> {
+        self.gripper
+            .as_ref()
+            .filter(|(_, at)| at.elapsed().as_secs_f64() <= state_timeout_s)
+            .and_then(|(m, _)| gripper_observed(m))
+    }
+
     /// Whether a task is under way (it owns the subgoal).
     pub fn running(&self) -> bool {
         self.driver.as_ref().is_some_and(|d| d.running())
@@ -100,13 +108,21 @@ impl TaskLink {
 
     /// Every message since the last call: tasks taken or refused (logged), the hand's state
     /// kept. `now_s`: the node's clock.
-    pub fn take(&mut self, now_s: f64, ns: &str) {
+    pub fn take(&mut self, now_s: f64, ns: &str, state_timeout_s: f64) {
         while let Ok(Some((m, _))) = self.gripper_states.take() {
             self.report.gripper_states += 1;
             self.gripper = Some((m, Instant::now()));
         }
         while let Ok(Some((m, _))) = self.tasks.take() {
-            match take_task(&mut self.driver, self.cfg, &m, now_s, self.gripper_seq0) {
+            let held = self.heard(state_timeout_s).map(|g| g.held);
+            match take_task(
+                &mut self.driver,
+                self.cfg,
+                &m,
+                now_s,
+                self.gripper_seq0,
+                held,
+            ) {
                 Ok(true) => {
                     self.report.tasks_taken += 1;
                     tracing::info!("{ns}: task {} taken: {} jobs", m.seq, m.jobs.len());
@@ -133,12 +149,8 @@ impl TaskLink {
         if !self.running() {
             return None;
         }
+        let gripper = self.heard(state_timeout_s);
         let d = self.driver.as_mut()?;
-        let gripper = self
-            .gripper
-            .as_ref()
-            .filter(|(_, at)| at.elapsed().as_secs_f64() <= state_timeout_s)
-            .and_then(|(m, _)| gripper_observed(m));
         let obs = Observation {
             tool_position: tool.0,
             tool_rotation: tool.1,
@@ -153,6 +165,21 @@ impl TaskLink {
             }
         }
         Some(step)
+    }
+
+    /// A cycle without a fresh joint state: the task's phase clock stops (the controller
+    /// holds), and its state goes out as it is.
+    pub fn blind(&mut self, now_s: f64) {
+        if let Some(d) = self.driver.as_mut().filter(|d| d.running()) {
+            d.task.blind(now_s);
+            self.publish_state();
+        }
+    }
+
+    /// The task that ran last, if it has ended: (seq, placed, jobs).
+    pub fn ended(&self) -> Option<(u64, u32, usize)> {
+        let d = self.driver.as_ref().filter(|d| !d.running())?;
+        Some((d.task_seq(), d.task.stats.placed, d.task.jobs_len()))
     }
 
     /// The task's driver (once a task was taken): the subgoal a plan or a recovery sends.

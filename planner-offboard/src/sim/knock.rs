@@ -7,8 +7,8 @@
 //! tool: the same joints move them as move the tool frame) of the robot whose current job
 //! is that object, while that job's phase touches it by design (Grasp, Close, Open,
 //! Retreat). Its other links touching it are knocks, as is any other robot's. One knock
-//! per contact (from the first sphere touching to the last letting go), charged to the
-//! robot that touched; a contact begun by design stays so until it ends.
+//! per contact start (the hand's, or the other links'), charged to the robot that touched;
+//! a hand contact begun by design stays so until it ends.
 
 use crate::task::Phase;
 use nalgebra::{Matrix3, Vector3};
@@ -18,8 +18,9 @@ use rgf_controller::model::Model;
 /// Knock counting over a run.
 #[derive(Debug, Clone)]
 pub(super) struct Knocks {
-    /// Per (object, robot, sphere): overlapping at the last tick.
-    touching: Vec<bool>,
+    /// Per (object, robot): its hand's spheres, and its other spheres, overlapping the
+    /// object at the last tick.
+    touching: Vec<(bool, bool)>,
     /// Per model sphere: rigid with the tool.
     hand: Vec<bool>,
     n_robots: usize,
@@ -50,7 +51,7 @@ impl Knocks {
             .map(|s| model.frames()[s.frame].dof_mask == ee_mask)
             .collect();
         Self {
-            touching: vec![false; n_objects * n_robots * hand.len()],
+            touching: vec![(false, false); n_objects * n_robots],
             hand,
             n_robots,
             by_robot: vec![0; n_robots],
@@ -58,14 +59,16 @@ impl Knocks {
     }
 
     /// One tick: the objects (grasp point, width, carried) and each robot's kinematics at
-    /// its measured state and what it works on.
+    /// its measured state and what it works on. A knock is a contact's start — of the
+    /// hand's spheres (unless the robot works on the object in a phase that touches it:
+    /// then that hand contact is by design until it ends), or of any other sphere — while
+    /// no one carries the object; both starting on one tick count once.
     pub fn tick(
         &mut self,
         model: &Model<9>,
         objects: ObjectView<'_>,
         robots: &[(&Data<9>, Working)],
     ) {
-        let n_s = self.hand.len();
         let ObjectView {
             pose,
             width_m,
@@ -73,25 +76,27 @@ impl Knocks {
         } = objects;
         for (k, &(centre, _)) in pose.iter().enumerate() {
             let radius = width_m[k] / 2.0;
-            let carried = carried_by[k].is_some();
             for (r, (kin, working)) in robots.iter().enumerate() {
                 let own = matches!(
                     working,
                     Some((o, Phase::Grasp | Phase::Close | Phase::Open | Phase::Retreat)) if *o == k
                 );
-                let slots = (k * self.n_robots + r) * n_s..(k * self.n_robots + r + 1) * n_s;
-                let was_touching = self.touching[slots.clone()].contains(&true);
-                let mut new_contact = false;
+                let (mut hand_in, mut body_in) = (false, false);
                 for (s, spec) in model.spheres().iter().enumerate() {
                     let f = kin.frame(spec.frame);
                     let p = f.position + f.rotation * spec.center;
-                    let inside = (p - centre).norm() < spec.radius + radius;
-                    let slot = slots.start + s;
-                    new_contact |= inside && !self.touching[slot] && !(own && self.hand[s]);
-                    self.touching[slot] = inside;
+                    if (p - centre).norm() < spec.radius + radius {
+                        if self.hand[s] {
+                            hand_in = true;
+                        } else {
+                            body_in = true;
+                        }
+                    }
                 }
-                // A contact begun by design (or while carried) is no knock while it lasts.
-                if new_contact && !was_touching && !carried {
+                let slot = &mut self.touching[k * self.n_robots + r];
+                let knock = (body_in && !slot.1) || (hand_in && !slot.0 && !own);
+                *slot = (hand_in, body_in);
+                if knock && carried_by[k].is_none() {
                     self.by_robot[r] += 1;
                 }
             }
@@ -173,6 +178,25 @@ mod tests {
             k.tick(&m, at_tool.view(), &[(&kin, working)]);
             assert_eq!(k.by_robot, [2], "{working:?}");
         }
+        // The hand on its target by design, then a wrist sphere reaching it too (an object
+        // wide enough): a knock, though the hand touched first.
+        let wrist = m
+            .spheres()
+            .iter()
+            .position(|s| m.frames()[s.frame].name == "upper_wrist_link")
+            .unwrap();
+        let spec = &m.spheres()[wrist];
+        let f = kin.frame(spec.frame);
+        let wrist_at = f.position + f.rotation * spec.center;
+        let reach = (wrist_at - tool).norm() + 0.01;
+        let small = object(tool);
+        let mut wide = object(tool);
+        wide.width_m[0] = 2.0 * reach;
+        let mut k = Knocks::new(&m, 1, 1);
+        k.tick(&m, small.view(), &[(&kin, Some((0, Phase::Grasp)))]);
+        assert_eq!(k.by_robot, [0]);
+        k.tick(&m, wide.view(), &[(&kin, Some((0, Phase::Grasp)))]);
+        assert_eq!(k.by_robot, [1], "the wrist's contact is a knock");
         // Carried: no knock. Far away: no knock.
         let mut carried = object(tool);
         carried.carried_by[0] = Some(0);

@@ -24,7 +24,7 @@
 
 use super::knock::{Knocks, ObjectView, Working};
 use super::scenario::Scene;
-use crate::task::drive::{gripper_observed, jobs_from_msg, Step, TaskDriver};
+use crate::task::drive::{gripper_observed, take_task, Step, TaskDriver};
 use crate::task::{JobOutcome, Observation, TaskConfig, TaskStats};
 use nalgebra::{Matrix3, Vector3};
 use rgf_controller::kinematics::Data;
@@ -135,9 +135,11 @@ impl Hand {
         cfg: TaskConfig,
         (task, objects): (PickPlaceTask, Vec<usize>),
     ) -> Result<Self, String> {
-        let jobs = jobs_from_msg(&task).map_err(|e| e.to_string())?;
+        // As the node takes it: the hand is not heard yet at the start.
+        let mut driver = None;
+        take_task(&mut driver, Some(cfg), &task, 0.0, 0, None).map_err(|e| e.to_string())?;
         Ok(Self {
-            driver: TaskDriver::new(cfg, jobs, task.seq, 0.0, 0),
+            driver: driver.ok_or("the task was not taken")?,
             objects,
             reach_m: cfg.reach_m,
             carried: None,

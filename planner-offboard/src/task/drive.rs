@@ -88,6 +88,14 @@ pub enum TaskInputError {
         /// The task's seq.
         seq: u64,
     },
+    /// The hand holds an object (heard held, or the last task stopped holding it and the
+    /// hand is not heard): a new task would open it in mid-air. A person takes the object
+    /// out (and opens the hand) first.
+    #[error("task {seq}: the hand holds an object; take it out and open the hand first")]
+    Holding {
+        /// The task's seq.
+        seq: u64,
+    },
 }
 
 /// The jobs of a task message (a job's `object` is its index in the message) and their
@@ -121,16 +129,19 @@ pub fn jobs_from_msg(m: &PickPlaceTask) -> Result<(Vec<Job>, Vec<String>), TaskI
     Ok((jobs, names))
 }
 
-/// A task message for `current` (the task taken last, if any): taken (`Ok(true)`: a new
-/// driver, its gripper commands numbered on from the last task's, or from `gripper_seq0`),
-/// a resend of the current one ignored (`Ok(false)`), or refused — while another task
-/// runs, with a seq not above the last, a bad job, or no `[task]` (`cfg`).
+/// A task message for `current` (the task taken last, if any), with the hand as last heard
+/// (`held`: `None` when not heard): taken (`Ok(true)`: a new driver, its gripper commands
+/// numbered on from the last task's, or from `gripper_seq0`), a resend of the current one
+/// ignored (`Ok(false)`), or refused — while another task runs, while the hand holds an
+/// object (a task starts by opening it), with a seq not above the last, a bad job, or no
+/// `[task]` (`cfg`).
 pub fn take_task(
     current: &mut Option<TaskDriver>,
     cfg: Option<TaskConfig>,
     m: &PickPlaceTask,
     now_s: f64,
     gripper_seq0: u64,
+    held: Option<bool>,
 ) -> Result<bool, TaskInputError> {
     let seq = m.seq;
     let Some(cfg) = cfg else {
@@ -153,6 +164,12 @@ pub fn take_task(
         if seq < last {
             return Err(TaskInputError::OutOfOrder { seq, last });
         }
+    }
+    let stopped_holding = current
+        .as_ref()
+        .is_some_and(|d| d.task.stats.stopped_holding);
+    if held == Some(true) || (held.is_none() && stopped_holding) {
+        return Err(TaskInputError::Holding { seq });
     }
     let jobs = jobs_from_msg(m)?;
     let first = current.as_ref().map_or(gripper_seq0, |d| d.gripper_seq());
@@ -435,19 +452,19 @@ mod tests {
         let mut cur = None;
         let mut m = task(1);
         assert_eq!(
-            take_task(&mut cur, None, &m, 0.0, 50),
+            take_task(&mut cur, None, &m, 0.0, 50, None),
             Err(TaskInputError::NotConfigured { seq: 7 })
         );
-        assert_eq!(take_task(&mut cur, Some(cfg), &m, 0.0, 50), Ok(true));
+        assert_eq!(take_task(&mut cur, Some(cfg), &m, 0.0, 50, None), Ok(true));
         let first = cur
             .as_mut()
             .unwrap()
             .gripper_command(builtin::Time::from_nanos(0));
         assert_eq!(first.unwrap().seq, 51);
         // A resend is ignored; another task while this one runs is refused, naming it.
-        assert_eq!(take_task(&mut cur, Some(cfg), &m, 1.0, 50), Ok(false));
+        assert_eq!(take_task(&mut cur, Some(cfg), &m, 1.0, 50, None), Ok(false));
         m.seq = 8;
-        let busy = take_task(&mut cur, Some(cfg), &m, 1.0, 50).unwrap_err();
+        let busy = take_task(&mut cur, Some(cfg), &m, 1.0, 50, None).unwrap_err();
         assert!(
             matches!(
                 busy,
@@ -477,17 +494,75 @@ mod tests {
         assert!(!d.running(), "{:?}", d.task.current());
         m.seq = 6;
         assert_eq!(
-            take_task(&mut cur, Some(cfg), &m, 100.0, 50),
+            take_task(&mut cur, Some(cfg), &m, 100.0, 50, None),
             Err(TaskInputError::OutOfOrder { seq: 6, last: 7 })
         );
         m.seq = 9;
-        assert_eq!(take_task(&mut cur, Some(cfg), &m, 100.0, 50), Ok(true));
+        assert_eq!(
+            take_task(&mut cur, Some(cfg), &m, 100.0, 50, None),
+            Ok(true)
+        );
         let d = cur.as_mut().unwrap();
         assert_eq!(d.task_seq(), 9);
         // Gripper commands go on from the last task's (51 was its last taken), never back
         // to 51: the controller's bridge would refuse it as out of order.
         let next = d.gripper_command(builtin::Time::from_nanos(0)).unwrap();
         assert_eq!(next.seq, 52);
+    }
+
+    /// The negative case of a new task: one that would open a hand holding an object.
+    #[test]
+    fn no_new_task_while_the_hand_holds_an_object() {
+        let cfg = crate::task::tests::cfg();
+        let held = GripperState {
+            position: 0.4,
+            target: 1.0,
+            moving: false,
+            held: true,
+            stamp: Time::ZERO,
+        };
+        let mut cur = None;
+        let mut m = task(1);
+        // After a planner restart, with the hand heard holding: refused.
+        assert_eq!(
+            take_task(&mut cur, Some(cfg), &m, 0.0, 50, Some(true)),
+            Err(TaskInputError::Holding { seq: 7 })
+        );
+        assert_eq!(
+            take_task(&mut cur, Some(cfg), &m, 0.0, 50, Some(false)),
+            Ok(true)
+        );
+        // The job grasps and lifts, then Lift times out: the task stops holding.
+        let d = cur.as_mut().unwrap();
+        let at = |p: [f64; 3], back: f64| Observation {
+            tool_position: Vector3::from(p) - Vector3::z() * back,
+            tool_rotation: Matrix3::identity(),
+            gripper: Some(held),
+            waiting: false,
+        };
+        d.begin(0.0, &at([0.0; 3], cfg.pregrasp_m));
+        d.planned(&Vector3::zeros(), &Matrix3::identity());
+        d.begin(0.1, &at([0.0; 3], cfg.pregrasp_m));
+        d.planned(&Vector3::zeros(), &Matrix3::identity());
+        d.begin(0.2, &at([0.0; 3], 0.0));
+        d.begin(0.3, &at([0.0; 3], 0.0));
+        assert_eq!(d.task.current().map(|c| c.1), Some(Phase::Lift));
+        d.begin(0.4 + cfg.phase_timeout_s + 1.0, &at([0.0; 3], 0.0));
+        assert!(d.task.stats.stopped_holding && !d.running());
+        // A new task is refused while the hand is heard holding or not heard at all …
+        m.seq = 8;
+        for hand in [Some(true), None] {
+            assert_eq!(
+                take_task(&mut cur, Some(cfg), &m, 30.0, 50, hand),
+                Err(TaskInputError::Holding { seq: 8 }),
+                "{hand:?}"
+            );
+        }
+        // … and taken once the hand is heard open and empty.
+        assert_eq!(
+            take_task(&mut cur, Some(cfg), &m, 30.0, 50, Some(false)),
+            Ok(true)
+        );
     }
 
     #[test]

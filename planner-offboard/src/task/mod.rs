@@ -263,6 +263,11 @@ impl Task {
             .then_some((self.current, self.phase))
     }
 
+    /// How many jobs it was given.
+    pub fn jobs_len(&self) -> usize {
+        self.jobs.len()
+    }
+
     /// Every ended job: (object, outcome, seconds it took).
     pub fn outcomes(&self) -> &[(usize, JobOutcome, f64)] {
         &self.outcomes
@@ -271,6 +276,13 @@ impl Task {
     /// The gripper command to send now, once (then `None` until the next phase needs one).
     pub fn take_gripper_command(&mut self) -> Option<GripperCommand> {
         self.gripper_out.take()
+    }
+
+    /// Nothing can be observed at `now_s` (no fresh joint state: the controller holds):
+    /// the phase clock stops, for as long as it lasts.
+    pub fn blind(&mut self, now_s: f64) {
+        self.since_s += (now_s - self.last_s).max(0.0);
+        self.last_s = now_s;
     }
 
     /// Advances the phase from what is observed at `now_s`.

@@ -5,6 +5,28 @@ use super::*;
 use crate::receding::GraspCandidate;
 use nalgebra::{Matrix3, Vector3};
 
+#[test]
+fn a_blind_spell_stops_the_phase_clock() {
+    let mut t = Task::new(cfg(), vec![job(0)], 0.0);
+    let far = Observation {
+        tool_position: Vector3::new(9.0, 9.0, 9.0),
+        tool_rotation: Matrix3::identity(),
+        gripper: None,
+        waiting: false,
+    };
+    t.update(0.0, &far);
+    // 30 s without a joint state, then seen again: still approaching, not timed out.
+    t.blind(30.0);
+    t.update(30.1, &far);
+    assert_eq!(t.current(), Some((0, Phase::Approach)));
+    assert_eq!(t.stats.retries, 0);
+    // The negative case: the same 30 s observed (the robot simply not getting there).
+    let mut t = Task::new(cfg(), vec![job(0)], 0.0);
+    t.update(0.0, &far);
+    t.update(30.1, &far);
+    assert_eq!(t.stats.retries, 1, "the approach timed out");
+}
+
 pub(super) fn cfg() -> TaskConfig {
     TaskConfig {
         pregrasp_m: 0.1,
