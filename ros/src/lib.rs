@@ -50,6 +50,6 @@ pub mod topics {
     pub const GRIPPER_STATE: &str = "gripper_state";
     /// Task layer in: `rgf_msgs/PickPlaceTask`, the objects to move.
     pub const TASK: &str = "task";
-    /// Task layer out: `rgf_msgs/TaskState`, each planner cycle.
+    /// Task layer out: `rgf_msgs/TaskState`, each planner cycle while a task runs.
     pub const TASK_STATE: &str = "task_state";
 }

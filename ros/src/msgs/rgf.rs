@@ -169,14 +169,15 @@ pub struct PickPlaceTask {
 }
 ros_type!(PickPlaceTask, "rgf_msgs", "PickPlaceTask");
 
-/// `rgf_msgs/TaskState`: the task layer's phase and counts, each planner cycle.
+/// `rgf_msgs/TaskState`: the task layer's phase and counts (each planner cycle while a
+/// task runs, and at its end).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TaskState {
     /// stamp: the planner cycle.
     pub header: std_msgs::Header,
-    /// The task taken last (0: none).
+    /// The task taken last.
     pub task_seq: u64,
-    /// The phase (`approach` … `home`; empty: no task runs).
+    /// The phase (`approach` … `home`; empty: it ended).
     pub phase: String,
     /// The current job's index.
     pub job: u32,
