@@ -158,7 +158,12 @@ impl TaskLink {
             waiting,
         };
         let step = d.begin(now_s, &obs);
-        if let Some(c) = d.gripper_command(builtin::Time::now()) {
+        let heard_seq = self
+            .gripper
+            .as_ref()
+            .filter(|(_, at)| at.elapsed().as_secs_f64() <= state_timeout_s)
+            .map(|(m, _)| m.last_seq);
+        if let Some(c) = d.gripper_command(builtin::Time::now(), now_s, heard_seq) {
             match self.commands.publish(c) {
                 Ok(()) => self.report.gripper_commands += 1,
                 Err(_) => self.report.publish_errors += 1,

@@ -172,7 +172,8 @@ impl Hand {
             waiting,
         };
         let step = self.driver.begin(t, &obs);
-        if let Some(m) = self.driver.gripper_command(stamp) {
+        let heard_seq = self.state.as_ref().map(|m| m.last_seq);
+        if let Some(m) = self.driver.gripper_command(stamp, t, heard_seq) {
             self.pending = Some(m);
         }
         step

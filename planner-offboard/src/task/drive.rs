@@ -22,7 +22,7 @@ use crate::cycle::{candidate_from_msg, InputError};
 use crate::receding::GraspCandidate;
 use crate::recovery::Behaviour;
 use nalgebra::{Matrix3, Vector3};
-use rgf_hal::{GripperState, Time};
+use rgf_hal::{GripperCommand, GripperState, Time};
 use rgf_ros::msgs::builtin;
 use rgf_ros::msgs::rgf::{
     GripperCommand as GripperCommandMsg, GripperState as GripperStateMsg, PickPlaceTask,
@@ -233,7 +233,24 @@ pub struct TaskDriver {
     offset: Offset,
     last_subgoal: Option<(Vector3<f64>, Matrix3<f64>)>,
     held: bool,
+    sent: Option<Sent>,
 }
+
+/// The last gripper command sent.
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    command: GripperCommand,
+    seq: u64,
+    at_s: f64,
+    /// The job and phase that gave it.
+    given_in: Option<(usize, Phase)>,
+}
+
+/// A gripper command the loop has not accepted (the heard `gripper_state.last_seq` is
+/// below its seq) is sent again, with a fresh seq, this long after the last try (s): the
+/// loop refuses commands while halted, paused or stopping, and a lost one is never
+/// carried out.
+pub const GRIPPER_RESEND_S: f64 = 1.0;
 
 impl TaskDriver {
     /// Task `task_seq` over `jobs` (named `names`), starting at `now_s`; its gripper
@@ -253,6 +270,7 @@ impl TaskDriver {
             offset: Offset::None,
             last_subgoal: None,
             held: false,
+            sent: None,
         }
     }
 
@@ -286,10 +304,37 @@ impl TaskDriver {
         }
     }
 
-    /// The gripper command the task gives now, once, as the controller's message.
-    pub fn gripper_command(&mut self, stamp: builtin::Time) -> Option<GripperCommandMsg> {
-        let c = self.task.take_gripper_command()?;
+    /// The gripper command to send at `now_s`, as the controller's message: the one the task
+    /// gives now, or — while the phase that gave the last one lasts — that one again with a
+    /// fresh seq, when the loop has not accepted it (`heard_seq`, the heard
+    /// `gripper_state.last_seq`, below its seq; `None`: not heard, nothing resent) for
+    /// [`GRIPPER_RESEND_S`].
+    pub fn gripper_command(
+        &mut self,
+        stamp: builtin::Time,
+        now_s: f64,
+        heard_seq: Option<u64>,
+    ) -> Option<GripperCommandMsg> {
+        let phase = self.task.current();
+        let c = match self.task.take_gripper_command() {
+            Some(c) => c,
+            None => {
+                let last = self.sent?;
+                let unaccepted = heard_seq.is_some_and(|s| s < last.seq);
+                let due = now_s - last.at_s >= GRIPPER_RESEND_S;
+                if !(unaccepted && due && last.given_in == phase) {
+                    return None;
+                }
+                last.command
+            }
+        };
         self.gripper_seq += 1;
+        self.sent = Some(Sent {
+            command: c,
+            seq: self.gripper_seq,
+            at_s: now_s,
+            given_in: phase,
+        });
         Some(GripperCommandMsg {
             header: Header::new(stamp, ""),
             seq: self.gripper_seq,
@@ -459,7 +504,7 @@ mod tests {
         let first = cur
             .as_mut()
             .unwrap()
-            .gripper_command(builtin::Time::from_nanos(0));
+            .gripper_command(builtin::Time::from_nanos(0), 0.0, None);
         assert_eq!(first.unwrap().seq, 51);
         // A resend is ignored; another task while this one runs is refused, naming it.
         assert_eq!(take_task(&mut cur, Some(cfg), &m, 1.0, 50, None), Ok(false));
@@ -506,7 +551,9 @@ mod tests {
         assert_eq!(d.task_seq(), 9);
         // Gripper commands go on from the last task's (51 was its last taken), never back
         // to 51: the controller's bridge would refuse it as out of order.
-        let next = d.gripper_command(builtin::Time::from_nanos(0)).unwrap();
+        let next = d
+            .gripper_command(builtin::Time::from_nanos(0), 100.0, None)
+            .unwrap();
         assert_eq!(next.seq, 52);
     }
 
@@ -609,9 +656,23 @@ mod tests {
         };
         assert_eq!(c.position, [0.0, 0.0, 0.0]);
         // The task opens the hand first: command 1001, then none until the next.
-        let open = d.gripper_command(builtin::Time::from_nanos(5)).unwrap();
+        let open = d
+            .gripper_command(builtin::Time::from_nanos(5), 0.0, None)
+            .unwrap();
         assert_eq!((open.seq, open.position), (1001, 0.0));
-        assert!(d.gripper_command(builtin::Time::from_nanos(6)).is_none());
+        assert!(d
+            .gripper_command(builtin::Time::from_nanos(6), 0.1, Some(1001))
+            .is_none());
+        // Not accepted by the loop (heard last_seq still 1000): sent again with a fresh seq,
+        // once GRIPPER_RESEND_S has passed; not before, and not once accepted.
+        let t = builtin::Time::from_nanos(7);
+        assert!(d.gripper_command(t, 0.5, Some(1000)).is_none());
+        let again = d.gripper_command(t, GRIPPER_RESEND_S, Some(1000)).unwrap();
+        assert_eq!((again.seq, again.position), (1002, 0.0));
+        assert!(d
+            .gripper_command(t, 2.0 * GRIPPER_RESEND_S, Some(1002))
+            .is_none());
+        assert!(d.gripper_command(t, 3.0 * GRIPPER_RESEND_S, None).is_none());
         // The approach subgoal is backed off pregrasp_m along −z_tool.
         let p = d.planned(&Vector3::zeros(), &Matrix3::identity());
         assert!((p - Vector3::new(0.0, 0.0, -cfg.pregrasp_m)).norm() < 1e-12);
