@@ -179,7 +179,7 @@ pub struct PickSummary {
     pub placed_rate: f64,
     /// Objects released outside the Open phase.
     pub drops: u32,
-    /// Objects on a table touched by a robot not working on them ([`super::knock`]).
+    /// Objects on a table touched by a robot not working on them (`sim/knock.rs`).
     pub knocks: u32,
     /// Runs with a knock.
     pub runs_with_knock: usize,

@@ -1,6 +1,6 @@
 //! Pick and place in a run: the task layer per robot that has jobs — the node's
 //! [`TaskDriver`], given its jobs as the node is (an `rgf_msgs/PickPlaceTask` through
-//! [`jobs_from_msg`]) — and the simulated objects it moves.
+//! [`take_task`]) — and the simulated objects it moves.
 //!
 //! The task sees the tool pose at the measured state and the gripper as the controller's
 //! loop last read it, through the `rgf_msgs/GripperState` the bridge would publish and the
@@ -16,7 +16,7 @@
 //! no longer reports held the object stays where it is (no gravity is modelled); outside
 //! the Open phase that is a drop. Objects are not obstacles yet (not to the robots, not to
 //! each other): a robot touching one it was not to is scored as a knock
-//! ([`super::knock`]), and the object stays where it lies.
+//! (`sim/knock.rs`), and the object stays where it lies.
 //!
 //! Scored per object with a place: placed = its grasp point within the scene's
 //! `success.position_tolerance_m` of the place and its free axis within
@@ -47,7 +47,7 @@ pub(super) struct Objects {
     pub carried_by: Vec<Option<usize>>,
     /// Width between the fingers (m).
     pub width_m: Vec<f64>,
-    /// Robots touching objects they were not to ([`super::knock`]).
+    /// Robots touching objects they were not to (`sim/knock.rs`).
     knocks: Knocks,
 }
 
@@ -232,7 +232,7 @@ pub struct PickResult {
     pub placed: usize,
     /// Objects released outside the Open phase.
     pub drops: u32,
-    /// Objects on a table it touched without working on them ([`super::knock`]).
+    /// Objects on a table it touched without working on them (`sim/knock.rs`).
     pub knocks: u32,
     /// The task's counters.
     pub task: TaskStats,
