@@ -154,7 +154,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
     let diag_pub = node.publisher::<DiagnosticArray>(&t.diagnostics, qos::reliable(10))?;
     // Sequence numbers keep increasing across restarts: they start at the start time (µs).
     let mut seq = (system_now_ns() / 1000) as u64;
-    let mut task = TaskLink::new(&mut node, t, cfg.task, seq)?;
+    let mut task = TaskLink::new(&mut node, t, cfg.task, seq, cfg.cycle.state_timeout_s)?;
 
     let mut poll = Poll::new().map_err(|e| e.to_string())?;
     poll.registry()
@@ -250,7 +250,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                 }
             }
         }
-        task.take(secs(Instant::now()), &ns, cfg.cycle.state_timeout_s);
+        task.take(secs(Instant::now()), &ns);
         if task.running() {
             // The task owns the subgoal; after it, only a candidate newer than its end leads.
             cand = None;
@@ -281,7 +281,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         // Pick and place: the task's candidate this cycle (the same driver as rgf-sim's).
         let tool = tool_pose(&mut kin, ee, &q);
         let now_s = secs(Instant::now());
-        let task_cand = match task.begin(now_s, tool, cycle.waiting(), cfg.cycle.state_timeout_s) {
+        let task_cand = match task.begin(now_s, tool, cycle.waiting()) {
             Some(Step::Plan(c)) => Some(c),
             Some(Step::Hold(last)) => {
                 // The hand works: the last subgoal again, fresh.
@@ -310,7 +310,13 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             cand =
                 cand.filter(|(_, t, _)| t.elapsed().as_secs_f64() <= cfg.cycle.candidate_timeout_s);
         }
-        let from_task = task_cand.map(|c| (c, Instant::now(), candidate_pose(&c)));
+        let from_task = task_cand.map(|c| {
+            let pose = Pose {
+                position: c.position.into(),
+                orientation: c.orientation.into(),
+            };
+            (c, Instant::now(), pose)
+        });
         let Some((c, _, cand_pose)) = from_task.or(cand) else {
             if let Some((seq, placed, jobs)) = task.ended() {
                 // Done, and nothing new asked: an outcome, not a warning.
@@ -443,21 +449,6 @@ fn tool_pose(
     kin.update(q);
     kin.point(ee, &mut p, &mut j);
     (p, kin.rotation(ee))
-}
-
-/// A candidate's pose as the markers draw it.
-fn candidate_pose(c: &GraspCandidate) -> Pose {
-    use rgf_ros::msgs::geometry_msgs::{Point, Quaternion};
-    let ([x, y, z], [qx, qy, qz, qw]) = (c.position, c.orientation);
-    Pose {
-        position: Point { x, y, z },
-        orientation: Quaternion {
-            x: qx,
-            y: qy,
-            z: qz,
-            w: qw,
-        },
-    }
 }
 
 /// A warning status: logged (with `detail`) when it differs from the last one, kept as

@@ -55,20 +55,25 @@ pub struct TaskLink {
     gripper: Option<(GripperStateMsg, Instant)>,
     /// The first gripper command's seq, less one.
     gripper_seq0: u64,
+    /// `cycle.state_timeout_s`.
+    state_timeout_s: f64,
     /// Counters.
     pub report: TaskReport,
 }
 
 impl TaskLink {
-    /// The topics on `node`; tasks are refused without `cfg` (`[task]`).
+    /// The topics on `node`; tasks are refused without `cfg` (`[task]`); the hand is heard
+    /// through a `gripper_state` no older than `state_timeout_s`.
     pub fn new(
         node: &mut RosNode,
         t: &Topics,
         cfg: Option<TaskConfig>,
         gripper_seq0: u64,
+        state_timeout_s: f64,
     ) -> Result<Self, String> {
         Ok(Self {
             cfg,
+            state_timeout_s,
             tasks: node.subscription(&t.task, qos::reliable(4))?,
             gripper_states: node.subscription(&t.gripper_state, qos::sensor(1))?,
             commands: node.publisher(&t.gripper_command, qos::reliable(10))?,
@@ -93,12 +98,12 @@ impl TaskLink {
             .map_err(|e| e.to_string())
     }
 
-    /// The hand as last heard, if no older than `state_timeout_s` and not faulted.
-    fn heard(&self, state_timeout_s: f64) -> Option<rgf_hal::GripperState> {
+    /// The last `gripper_state`, if no older than `cycle.state_timeout_s`.
+    fn fresh_gripper(&self) -> Option<&GripperStateMsg> {
         self.gripper
             .as_ref()
-            .filter(|(_, at)| at.elapsed().as_secs_f64() <= state_timeout_s)
-            .and_then(|(m, _)| gripper_observed(m))
+            .filter(|(_, at)| at.elapsed().as_secs_f64() <= self.state_timeout_s)
+            .map(|(m, _)| m)
     }
 
     /// Whether a task is under way (it owns the subgoal).
@@ -108,13 +113,16 @@ impl TaskLink {
 
     /// Every message since the last call: tasks taken or refused (logged), the hand's state
     /// kept. `now_s`: the node's clock.
-    pub fn take(&mut self, now_s: f64, ns: &str, state_timeout_s: f64) {
+    pub fn take(&mut self, now_s: f64, ns: &str) {
         while let Ok(Some((m, _))) = self.gripper_states.take() {
             self.report.gripper_states += 1;
             self.gripper = Some((m, Instant::now()));
         }
         while let Ok(Some((m, _))) = self.tasks.take() {
-            let held = self.heard(state_timeout_s).map(|g| g.held);
+            let held = self
+                .fresh_gripper()
+                .and_then(gripper_observed)
+                .map(|g| g.held);
             match take_task(
                 &mut self.driver,
                 self.cfg,
@@ -144,12 +152,12 @@ impl TaskLink {
         now_s: f64,
         tool: (nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>),
         waiting: bool,
-        state_timeout_s: f64,
     ) -> Option<Step> {
         if !self.running() {
             return None;
         }
-        let gripper = self.heard(state_timeout_s);
+        let heard = self.fresh_gripper();
+        let (gripper, heard_seq) = (heard.and_then(gripper_observed), heard.map(|m| m.last_seq));
         let d = self.driver.as_mut()?;
         let obs = Observation {
             tool_position: tool.0,
@@ -158,11 +166,6 @@ impl TaskLink {
             waiting,
         };
         let step = d.begin(now_s, &obs);
-        let heard_seq = self
-            .gripper
-            .as_ref()
-            .filter(|(_, at)| at.elapsed().as_secs_f64() <= state_timeout_s)
-            .map(|(m, _)| m.last_seq);
         if let Some(c) = d.gripper_command(builtin::Time::now(), now_s, heard_seq) {
             match self.commands.publish(c) {
                 Ok(()) => self.report.gripper_commands += 1,

@@ -15,7 +15,7 @@ use super::result::RunResult;
 use super::scenario::{PersonShape, Scene};
 use rgf_controller::model::Model;
 use rgf_ros::msgs::builtin::Time;
-use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Vector3};
+use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Vector3};
 use rgf_ros::msgs::sensor_msgs::JointState;
 use rgf_ros::msgs::std_msgs::{ColorRGBA, Header};
 use rgf_ros::msgs::visualization_msgs::{Marker, MarkerArray};
@@ -33,17 +33,8 @@ fn header(t_ns: u64) -> Header {
 
 fn pose(p: [f64; 3], q: [f64; 4]) -> Pose {
     Pose {
-        position: Point {
-            x: p[0],
-            y: p[1],
-            z: p[2],
-        },
-        orientation: Quaternion {
-            x: q[0],
-            y: q[1],
-            z: q[2],
-            w: q[3],
-        },
+        position: p.into(),
+        orientation: q.into(),
     }
 }
 

@@ -152,6 +152,12 @@ impl From<Point> for [f64; 3] {
         [p.x, p.y, p.z]
     }
 }
+/// `[x, y, z, w]`, the project's one quaternion order.
+impl From<[f64; 4]> for Quaternion {
+    fn from([x, y, z, w]: [f64; 4]) -> Self {
+        Self { x, y, z, w }
+    }
+}
 impl From<[f64; 3]> for Vector3 {
     fn from([x, y, z]: [f64; 3]) -> Self {
         Self { x, y, z }
