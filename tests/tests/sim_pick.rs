@@ -11,6 +11,7 @@
 use rgf_controller::app::Setup;
 use rgf_planner::config::NodeConfig;
 use rgf_planner::sim::{batch, Method, RunResult, Scenario, SimConfig};
+use rgf_planner::task::JobOutcome;
 use std::path::Path;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -39,7 +40,10 @@ fn one_robot_moves_three_objects_between_tables() {
         assert_eq!((p.objects, p.placed, p.drops), (3, 3, 0), "{p:?}");
         assert!(p.place_error.iter().all(|&(d, a)| d <= 0.02 && a <= 0.1));
         assert_eq!(p.task.retries, 0);
-        assert!(p.outcomes.iter().all(|o| format!("{:?}", o.1) == "Placed"));
+        assert!(
+            p.outcomes.iter().all(|o| o.1 == JobOutcome::Placed),
+            "{p:?}"
+        );
         assert_eq!(p.phase_at_end, None, "the task ended");
         assert!(p.task.home_reached, "home after the last job");
         assert!(robot.min_clearance_m >= 0.0);

@@ -23,7 +23,6 @@ pub(super) struct Knocks {
     touching: Vec<(bool, bool)>,
     /// Per model sphere: rigid with the tool.
     hand: Vec<bool>,
-    n_robots: usize,
     /// Knocks by each robot.
     pub by_robot: Vec<u32>,
 }
@@ -53,7 +52,6 @@ impl Knocks {
         Self {
             touching: vec![(false, false); n_objects * n_robots],
             hand,
-            n_robots,
             by_robot: vec![0; n_robots],
         }
     }
@@ -93,7 +91,8 @@ impl Knocks {
                         }
                     }
                 }
-                let slot = &mut self.touching[k * self.n_robots + r];
+                let n_robots = self.by_robot.len();
+                let slot = &mut self.touching[k * n_robots + r];
                 let knock = (body_in && !slot.1) || (hand_in && !slot.0 && !own);
                 *slot = (hand_in, body_in);
                 if knock && carried_by[k].is_none() {
