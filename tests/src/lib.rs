@@ -260,6 +260,17 @@ impl Running {
         }
     }
 
+    /// A binary of this workspace ([`deployed_bin`]) on ROS_DOMAIN_ID `domain`, DDS on
+    /// loopback only, run from the repository root with `args`.
+    pub fn deployed(bin: &str, package: &str, domain: u16, args: &[&str]) -> Self {
+        let mut c = std::process::Command::new(deployed_bin(bin, package));
+        c.env("ROS_DOMAIN_ID", domain.to_string())
+            .env("RGF_DDS_NETWORKS", "127.0.0.1")
+            .current_dir(repo(""))
+            .args(args);
+        Self::spawn(bin, c)
+    }
+
     /// Its exit status, if it has exited.
     pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
         self.child
@@ -268,20 +279,27 @@ impl Running {
     }
 
     /// SIGTERM (a requested stop), a bounded wait for the exit, and what it printed.
-    pub fn terminate(mut self, within: std::time::Duration) -> String {
-        use std::io::Read;
-        let mut c = self.child.take().expect("running");
+    pub fn terminate(self, within: std::time::Duration) -> String {
+        let id = self.child.as_ref().expect("running").id();
         let st = std::process::Command::new("kill")
-            .args(["-TERM", &c.id().to_string()])
+            .args(["-TERM", &id.to_string()])
             .status()
             .expect("kill");
         assert!(st.success(), "kill -TERM {}", self.name);
+        self.output(within)
+    }
+
+    /// A bounded wait for its own exit, and what it printed (killed and a panic after
+    /// `within`).
+    pub fn output(mut self, within: std::time::Duration) -> String {
+        use std::io::Read;
+        let mut c = self.child.take().expect("running");
         let t0 = std::time::Instant::now();
         while c.try_wait().expect("wait").is_none() {
             if t0.elapsed() > within {
                 let _ = c.kill();
                 let _ = c.wait();
-                panic!("{} did not exit within {within:?} of SIGTERM", self.name);
+                panic!("{} did not exit within {within:?}", self.name);
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
         }

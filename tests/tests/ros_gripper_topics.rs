@@ -10,18 +10,17 @@
 use rgf_ros::msgs::rgf::{GripperCommand, GripperState, ObstacleArray};
 use rgf_ros::msgs::{builtin, std_msgs::Header};
 use rgf_ros::node::{qos, RosNode};
-use rgf_system_tests::{deployed_bin, last_json, repo};
-use std::process::{Command, Stdio};
+use rgf_system_tests::{last_json, Running};
 use std::time::{Duration, Instant};
 
 #[test]
 fn gripper_commands_in_gripper_state_out_over_dds() {
     let domain = 67;
-    let mut child = Command::new(deployed_bin("rgf-controller", "rgf-controller"))
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RGF_DDS_NETWORKS", "127.0.0.1")
-        .current_dir(repo(""))
-        .args([
+    let child = Running::deployed(
+        "rgf-controller",
+        "rgf-controller",
+        domain,
+        &[
             "--config",
             "deploy/dinova/controller.toml",
             "--hal",
@@ -31,12 +30,8 @@ fn gripper_commands_in_gripper_state_out_over_dds() {
             "robot1",
             "--duration",
             "14",
-        ])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("rgf-controller");
+        ],
+    );
     std::env::set_var("RGF_DDS_NETWORKS", "127.0.0.1");
     let mut node = RosNode::new("robot1", "rgf_test_task", domain).expect("node");
     let cmd = node
@@ -92,23 +87,7 @@ fn gripper_commands_in_gripper_state_out_over_dds() {
     let s = spin_until("open", 4.0, &|s| s.position < 0.05 && s.last_seq == 3);
     assert!(!s.moving || s.target == 0.0, "{s:?}");
     // The report.
-    let t0 = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "controller did not exit"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let mut out = String::new();
-    use std::io::Read;
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
-    let r = last_json(&out);
+    let r = last_json(&child.output(Duration::from_secs(20)));
     let c = &r["ros"]["counters"];
     assert_eq!(c["gripper_commands_received"], 4, "{c}");
     assert_eq!(c["gripper_commands_accepted"], 2, "{c}");

@@ -27,8 +27,7 @@ use rgf_ros::msgs::std_msgs::Header;
 use rgf_ros::node::{qos, RosNode};
 use rgf_system_tests::fake_gripper::FakeGripperController;
 use rgf_system_tests::fake_kortex::{cmd_vel_deploy, FakeKortex};
-use rgf_system_tests::{deployed_bin, last_json, repo, Running};
-use std::process::Command;
+use rgf_system_tests::{deployed_bin, last_json, Running};
 use std::time::{Duration, Instant};
 
 const DOMAIN: u16 = 69;
@@ -83,15 +82,6 @@ fn task(seq: u64) -> PickPlaceTask {
     }
 }
 
-fn start(name: &str, bin: &str, package: &str, args: &[&str]) -> Running {
-    let mut c = Command::new(deployed_bin(bin, package));
-    c.env("ROS_DOMAIN_ID", DOMAIN.to_string())
-        .env("RGF_DDS_NETWORKS", "127.0.0.1")
-        .current_dir(repo(""))
-        .args(args);
-    Running::spawn(name, c)
-}
-
 #[test]
 fn the_planner_node_picks_places_and_fails_an_empty_grasp_over_dds() {
     // Built first: nothing below may wait on cargo with the fake's topics silent.
@@ -127,10 +117,10 @@ fn the_planner_node_picks_places_and_fails_an_empty_grasp_over_dds() {
         spin(&mut grip, &mut peer);
     }
     let c = config.to_str().unwrap();
-    let ctl = start(
+    let ctl = Running::deployed(
         "rgf-controller",
         "rgf-controller",
-        "rgf-controller",
+        DOMAIN,
         &[
             "--config",
             c,
@@ -144,10 +134,10 @@ fn the_planner_node_picks_places_and_fails_an_empty_grasp_over_dds() {
         ],
     );
     let p = scratch.path("planner.toml");
-    let planner = start(
-        "rgf-planner node",
+    let planner = Running::deployed(
         "rgf-planner",
         "rgf-planner",
+        DOMAIN,
         &[
             "node",
             "--config",
