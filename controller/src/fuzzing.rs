@@ -282,6 +282,8 @@ mod cdr {
                     orientation_constrained: false,
                     joint_names: vec![],
                     q_final: vec![],
+                    touch_point: pose.position,
+                    touch_radius: 0.05,
                 }),
             ),
             enc(

@@ -62,6 +62,9 @@ pub struct CycleConfig {
     pub obstacle_timeout_s: f64,
     /// Whether the controller tracks the orientation.
     pub orientation_constrained: bool,
+    /// The hand may touch static spheres no larger than this, centred within it of where
+    /// it grasps or sets down (m; `rgf_controller::fabrics::touch`).
+    pub touch_radius_m: f64,
 }
 
 /// `[nlp]`.
@@ -240,6 +243,12 @@ impl NodeConfig {
             (0.0, true, 10.0),
             "cycle.obstacle_timeout_s",
             "s",
+        );
+        e.range(
+            c.touch_radius_m,
+            (0.0, true, rgf_controller::fabrics::MAX_TOUCH_RADIUS_M),
+            "cycle.touch_radius_m",
+            "m",
         );
         let n = &self.nlp;
         let pi = std::f64::consts::PI;

@@ -22,13 +22,20 @@
 //! nearest (surface to surface) to any of the planner's collision links at the current state
 //! — the wrist near a table top counts as much as the chassis — ties in input order.
 //!
+//! **The object it grasps is not in its way.** Perception reports the objects lying on the
+//! tables like any obstacle; the planner drops the ones the candidate's touch exempts
+//! ([`Touch::exempts`]: static spheres no larger than `cycle.touch_radius_m`, centred
+//! within it of the candidate) so that its plan may end at the grasp point. Its subgoal
+//! carries the same kind of touch for the controller ([`subgoal_msg`]), which lets only
+//! the hand reach them; everything else keeps its distance.
+//!
 //! **No plan, no subgoal — for a while.** An `Err` means nothing is sent this cycle; the
 //! controller's subgoal expires and it holds. With `[recovery]` configured,
 //! [`PlannerCycle::step`] ends a long run of failed cycles with a recovery subgoal (the
 //! candidate for the fabric alone, or backing off for a peer that outranks this robot:
 //! [`crate::recovery`]).
 //!
-//! Why over 600 lines: its unit tests (from line 516); the cycle itself is about 510 lines.
+//! Why over 600 lines: its unit tests (from line 567); the cycle itself is about 560 lines.
 
 use crate::config::NodeConfig;
 use crate::controller_kin::ControllerKin;
@@ -39,6 +46,7 @@ use crate::problem::Obstacle as Sphere;
 use crate::receding::{Approach, CurrentConfig, GraspCandidate, Plan, PlanError, RecedingPlanner};
 use crate::recovery::{Behaviour, Recovery, Seen};
 use nalgebra::{Matrix3, Vector3};
+use rgf_controller::fabrics::Touch;
 use rgf_controller::ros::convert;
 use rgf_ros::msgs::builtin;
 use rgf_ros::msgs::geometry_msgs::{Point, Pose, PoseStamped, Quaternion};
@@ -201,6 +209,9 @@ pub struct PlannerCycle {
     moving_nearby: bool,
     /// The protective spheres of the moving obstacles in `perception`.
     perception_moving: Vec<Sphere>,
+    /// Per sphere of `perception`, the obstacle it came from (for [`Touch::exempts`]).
+    perception_origin: Vec<rgf_controller::fabrics::Obstacle>,
+    touch_radius_m: f64,
     ee_frame: usize,
     orientation_constrained: bool,
     recovery: Option<Recovery>,
@@ -270,6 +281,8 @@ impl PlannerCycle {
             outranked_nearby: false,
             moving_nearby: false,
             perception_moving: Vec::new(),
+            perception_origin: Vec::new(),
+            touch_radius_m: cfg.cycle.touch_radius_m,
             ee_frame,
             orientation_constrained: cfg.cycle.orientation_constrained,
             recovery: cfg.recovery.clone().map(Recovery::new),
@@ -289,6 +302,7 @@ impl PlannerCycle {
         world_frame(&m.header.frame_id)?;
         let mut out = Vec::new();
         let mut moving = Vec::new();
+        let mut origin = Vec::new();
         let mut planes = 0;
         for (index, o) in m.obstacles.iter().enumerate() {
             let why = |e: String| InputError::Obstacle { index, why: e };
@@ -298,6 +312,7 @@ impl PlannerCycle {
             if ob.velocity.norm() > MOVING_SPEED {
                 moving.extend_from_slice(&out[before..]);
             }
+            origin.resize(out.len(), ob);
             match res {
                 Ok(Intake::LeftToFabric) => planes += 1,
                 Ok(Intake::Spheres(_)) => {}
@@ -307,6 +322,7 @@ impl PlannerCycle {
         self.stats.planes_left_to_fabric += planes;
         self.perception = Some((now_s, out));
         self.perception_moving = moving;
+        self.perception_origin = origin;
         Ok(())
     }
 
@@ -356,8 +372,8 @@ impl PlannerCycle {
     }
 
     /// Ages the sources at `now_s` and keeps the `nlp.max_obstacles` spheres nearest to any
-    /// collision link at `q`.
-    fn select(&mut self, now_s: f64, q: &Config) {
+    /// collision link at `q`, but none of perception's that `touch` exempts.
+    fn select(&mut self, now_s: f64, q: &Config, touch: Touch) {
         let max_age = self.max_age_s;
         let mut expired = 0;
         for s in std::iter::once(&mut self.perception).chain(self.peers.iter_mut()) {
@@ -389,11 +405,16 @@ impl PlannerCycle {
             self.moving_nearby =
                 self.perception.is_some() && self.perception_moving.iter().any(|s| gap(s) <= near);
         }
-        let mut all: Vec<(f64, Sphere)> = std::iter::once(&self.perception)
-            .chain(self.peers.iter())
-            .flatten()
-            .flat_map(|(_, v)| v.iter().map(|o| (gap(o), *o)))
-            .collect();
+        let origin = &self.perception_origin;
+        let exempt = |k: usize| origin.get(k).is_some_and(|o| touch.exempts(o));
+        let seen = self.perception.iter().flat_map(|(_, v)| {
+            v.iter()
+                .enumerate()
+                .filter(|&(k, _)| !exempt(k))
+                .map(|(_, o)| o)
+        });
+        let peers = self.peers.iter().flatten().flat_map(|(_, v)| v.iter());
+        let mut all: Vec<(f64, Sphere)> = seen.chain(peers).map(|o| (gap(o), *o)).collect();
         // Stable: ties keep input order.
         all.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.stats.spheres_dropped += all.len().saturating_sub(self.max_obstacles) as u64;
@@ -410,7 +431,7 @@ impl PlannerCycle {
         q: &Config,
         candidate: &GraspCandidate,
     ) -> Result<Plan, PlanError> {
-        self.select(now_s, q);
+        self.select(now_s, q, self.touch(candidate));
         self.planner
             .update(&CurrentConfig { q: *q }, candidate, &self.selected)
     }
@@ -429,7 +450,7 @@ impl PlannerCycle {
             .as_mut()
             .and_then(|r| r.yielding(now_s).map(|target| (target, r.mode())));
         if let Some((target, mode)) = yielding {
-            self.select(now_s, q);
+            self.select(now_s, q, self.touch(candidate));
             return Ok(self.backing_off(target, mode));
         }
         let res = self.plan(now_s, q, candidate);
@@ -456,6 +477,14 @@ impl PlannerCycle {
                 })
             }
             Behaviour::Yielding { target, .. } => Ok(self.backing_off(target, mode)),
+        }
+    }
+
+    /// Where the hand may touch when it goes for `candidate`.
+    fn touch(&self, candidate: &GraspCandidate) -> Touch {
+        Touch {
+            point: candidate.position,
+            radius: self.touch_radius_m,
         }
     }
 
@@ -490,33 +519,48 @@ impl PlannerCycle {
 }
 
 /// The `rgf_msgs/Subgoal` the node publishes for a plan: the tool pose (`position`,
-/// `rotation`, normally FK(q_T)), valid for `validity_s` from `stamp`.
+/// `rotation`, normally FK(q_T)), valid for `validity_s` from `stamp`; where the hand may
+/// touch (`None`: nowhere, sent as radius 0).
 pub fn subgoal_msg(
     seq: u64,
     stamp: builtin::Time,
     validity_s: f64,
-    position: &Vector3<f64>,
-    rotation: &Matrix3<f64>,
+    (position, rotation): (&Vector3<f64>, &Matrix3<f64>),
     orientation_constrained: bool,
+    touch: Option<Touch>,
     q_final: &Config,
 ) -> SubgoalMsg {
     let [x, y, z, w] = rgf_controller::quat::from_rotation(rotation);
+    let point = |p: [f64; 3]| Point {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+    };
     SubgoalMsg {
         header: Header::new(stamp, "world"),
         seq,
         valid_until: builtin::Time::from_nanos(stamp.to_nanos() + (validity_s * 1e9) as i64),
         pose: Pose {
-            position: Point {
-                x: position.x,
-                y: position.y,
-                z: position.z,
-            },
+            position: point((*position).into()),
             orientation: Quaternion { x, y, z, w },
         },
         orientation_constrained,
         joint_names: JOINTS.iter().map(|s| s.to_string()).collect(),
         q_final: q_final.to_vec(),
+        touch_point: point(touch.map_or([0.0; 3], |t| t.point)),
+        touch_radius: touch.map_or(0.0, |t| t.radius),
     }
+}
+
+/// Where the hand may touch: within `radius_m` of `point` (the task's [`Task::touch`] or
+/// the grasp candidate's position), nowhere without a point.
+///
+/// [`Task::touch`]: crate::task::Task::touch
+pub fn touch_at(point: Option<[f64; 3]>, radius_m: f64) -> Option<Touch> {
+    point.map(|point| Touch {
+        point,
+        radius: radius_m,
+    })
 }
 
 #[cfg(test)]
@@ -535,6 +579,60 @@ mod tests {
             c.recovery = None;
         }
         c
+    }
+
+    /// The spheres a candidate's touch leaves out of the selection: perception's static ones
+    /// no larger than `cycle.touch_radius_m` (0.05), centred within it of the candidate;
+    /// not one larger, moving or farther away.
+    #[test]
+    fn the_object_at_the_candidate_is_not_in_the_plans_way() {
+        use rgf_controller::fabrics::{Obstacle, Shape};
+        let mut cycle = PlannerCycle::new(&config(false), "robot1", &[]).unwrap();
+        let at = |x: f64, radius: f64| {
+            Obstacle::fixed(Shape::Sphere {
+                center: Vector3::new(x, 0.0, 0.55),
+                radius,
+            })
+        };
+        let mut moving = at(0.8, 0.02);
+        moving.velocity = Vector3::new(0.0, 0.01, 0.0);
+        let obstacles = [
+            at(0.8, 0.02),  // the object: left out
+            at(0.83, 0.03), // centred 3 cm off, no larger: left out
+            at(1.1, 0.02),  // the neighbour
+            at(0.8, 0.08),  // larger than the touch
+            moving,
+        ];
+        let m = ObstacleArray {
+            header: Header::new(builtin::Time::from_nanos(0), "world"),
+            obstacles: obstacles.iter().map(convert::obstacle_msg).collect(),
+        };
+        cycle.take_obstacles(0.0, &m, Vector3::zeros()).unwrap();
+        let candidate = GraspCandidate {
+            position: [0.8, 0.0, 0.55],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            approach: None,
+        };
+        // What `plan` gives the NLP.
+        cycle.select(0.0, &[0.0; 9], cycle.touch(&candidate));
+        let kept: Vec<([f64; 3], f64)> = cycle
+            .selected()
+            .iter()
+            .map(|s| (s.center, s.radius))
+            .collect();
+        assert_eq!(kept.len(), 3, "{kept:?}");
+        assert!(kept.contains(&([1.1, 0.0, 0.55], 0.02)), "{kept:?}");
+        assert!(kept.contains(&([0.8, 0.0, 0.55], 0.08)), "{kept:?}");
+        assert!(kept
+            .iter()
+            .any(|s| s.0 == [0.8, 0.0, 0.55] && s.1 > 0.02 && s.1 < 0.08));
+        // With the grasp 1 m away all five are kept.
+        let far = GraspCandidate {
+            position: [1.8, 0.0, 0.55],
+            ..candidate
+        };
+        cycle.select(0.0, &[0.0; 9], cycle.touch(&far));
+        assert_eq!(cycle.selected().len(), 5);
     }
 
     /// A grasp 5 m above the floor: no plan exists.

@@ -16,7 +16,8 @@ use markers::markers;
 use nalgebra::Vector3;
 use rgf_planner::config::NodeConfig;
 use rgf_planner::cycle::{
-    candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, Decision, PlannerCycle,
+    candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, touch_at, Decision,
+    PlannerCycle,
 };
 use rgf_planner::kin::{Config, Kinematics, JOINTS};
 use rgf_planner::receding::GraspCandidate;
@@ -291,8 +292,12 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                         cfg.cycle.subgoal_validity_s,
                         cfg.cycle.orientation_constrained,
                     );
-                    let msg =
-                        subgoal_msg(seq, builtin::Time::now(), validity, &p, &r, constrained, &q);
+                    let touch = touch_at(
+                        task.driver().and_then(|d| d.task.touch()),
+                        cfg.cycle.touch_radius_m,
+                    );
+                    let at = builtin::Time::now();
+                    let msg = subgoal_msg(seq, at, validity, (&p, &r), constrained, touch, &q);
                     send_subgoal(&sub_pub, msg, &mut rep);
                 }
                 task.publish_state();
@@ -335,6 +340,12 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             );
             continue;
         };
+        // The hand may touch what the task works on, or the candidate's object.
+        let touch_point = match (task.driver(), task_cand) {
+            (Some(d), Some(_)) => d.task.touch(),
+            _ => Some(c.position),
+        };
+        let touch = touch_at(touch_point, cfg.cycle.touch_radius_m);
         let t0 = Instant::now();
         match cycle.step(secs(t0), &q, &c) {
             Ok(Decision::Recover {
@@ -353,9 +364,9 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                     seq,
                     builtin::Time::now(),
                     validity,
-                    &position,
-                    &rotation,
+                    (&position, &rotation),
                     orientation_constrained,
+                    touch,
                     &q,
                 );
                 send_subgoal(&sub_pub, msg, &mut rep);
@@ -375,9 +386,9 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                     seq,
                     stamp,
                     cfg.cycle.subgoal_validity_s,
-                    &position,
-                    &sg.ee_rotation,
+                    (&position, &sg.ee_rotation),
                     cfg.cycle.orientation_constrained,
+                    touch,
                     &sg.q_final,
                 );
                 let pose = msg.pose;

@@ -23,9 +23,11 @@ pub mod obstacle;
 pub mod params;
 mod self_collision;
 mod step;
+pub mod touch;
 
 pub use obstacle::{Obstacle, Shape};
 pub use params::{Attractor, Barrier, Damper, DistanceConvention, FabricParams, ForcingType};
+pub use touch::{Touch, Touchable, MAX_TOUCH_RADIUS_M};
 
 use crate::kinematics::{self, Data, PointKin};
 use crate::model::{Model, MAX_SPHERES};
@@ -94,6 +96,8 @@ pub struct AttractorTask {
 pub struct Goal {
     /// The tasks, primary first.
     pub tasks: heapless::Vec<AttractorTask, MAX_ATTRACTORS>,
+    /// Obstacles the hand may touch (the goal is at them; [`touch`]).
+    pub touch: Touchable,
 }
 
 impl Goal {
@@ -523,7 +527,7 @@ impl Fabric {
         step::sphere_motion(model, data);
         let mut geo = step::Geometry::new(p.base_inertia);
         let mut report = StepReport::default();
-        step::obstacle_leaves(p, model, data, obstacles, &mut geo, &mut report);
+        step::obstacle_leaves(p, model, data, obstacles, goal.touch, &mut geo, &mut report);
         self_collision::self_collision_leaves(p, model, data, &mut geo, &mut report);
         data.report = report;
         step::joint_limit_leaves(p, model, state, &mut geo);

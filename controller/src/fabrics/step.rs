@@ -21,7 +21,7 @@
 use super::{
     clamp_velocity, finite, leaf, pull_back_sphere, Command, DistanceConvention, FabricData,
     FabricParams, ForcingType, Goal, LeafId, Obstacle, Root, Shape, SphereWs, State, StepError,
-    StepReport, TaskMap, MAX_OBSTACLES,
+    StepReport, TaskMap, Touchable, MAX_OBSTACLES,
 };
 use crate::kinematics::{self, AxisKin, Data, PointKin};
 use crate::model::{JointMotion, Model};
@@ -159,13 +159,16 @@ impl Default for SphereSoa {
     }
 }
 
-/// The sphere obstacles (the common case) in structure-of-arrays form, so the distance
-/// pass over them vectorizes; whether other shapes (or spheres beyond the capacity) are
-/// present, which take the general path.
-fn sphere_obstacles(obstacles: &[Obstacle]) -> (SphereSoa, bool) {
+/// The sphere obstacles (the common case) but those in `skip`, in structure-of-arrays
+/// form, so the distance pass over them vectorizes; whether other shapes (or spheres
+/// beyond the capacity) are present, which take the general path.
+fn sphere_obstacles(obstacles: &[Obstacle], skip: Touchable) -> (SphereSoa, bool) {
     let mut soa = SphereSoa::default();
     let mut others = false;
     for (oi, o) in obstacles.iter().enumerate() {
+        if skip.contains(oi) {
+            continue;
+        }
         match o.shape {
             Shape::Sphere { center, radius } if oi < MAX_OBSTACLES => {
                 let k = soa.n;
@@ -189,13 +192,26 @@ pub(super) fn obstacle_leaves<const N: usize>(
     model: &Model<N>,
     data: &mut FabricData<N>,
     obstacles: &[Obstacle],
+    touch: Touchable,
     geo: &mut Geometry<N>,
     report: &mut StepReport,
 ) {
-    let (soa, others) = sphere_obstacles(obstacles);
+    let (soa, others) = sphere_obstacles(obstacles, Touchable::NONE);
+    // The hand's view: without the obstacles it may touch (`fabrics/touch.rs`; only
+    // spheres within the capacity are ever touchable, so the other shapes are the same).
+    let hand = if touch.is_empty() {
+        soa
+    } else {
+        sphere_obstacles(obstacles, touch).0
+    };
     for (si, s) in model.spheres().iter().enumerate() {
         let ws = &mut data.ws[si];
-        let mut active = sphere_leaves(p, ws, si, s.radius, &soa, obstacles, report);
+        let soa = if model.is_hand_sphere(si) {
+            &hand
+        } else {
+            &soa
+        };
+        let mut active = sphere_leaves(p, ws, si, s.radius, soa, obstacles, report);
         if others {
             active += shape_leaves(p, ws, si, s.radius, obstacles, report);
         }

@@ -338,6 +338,13 @@ impl<const N: usize> Model<N> {
     pub fn ee_frame(&self) -> usize {
         self.ee_frame
     }
+    /// Whether collision sphere `i` is on the hand: its frame is moved by exactly the
+    /// joints that move the end-effector frame (rigid with the tool).
+    pub fn is_hand_sphere(&self, i: usize) -> bool {
+        self.spheres
+            .get(i)
+            .is_some_and(|s| self.frames[s.frame].dof_mask == self.frames[self.ee_frame].dof_mask)
+    }
     /// Whether DoF `dof` is revolute (or continuous), as opposed to prismatic.
     pub fn is_revolute(&self, dof: usize) -> bool {
         matches!(

@@ -7,7 +7,7 @@
 //! Why over 600 lines: its unit tests (one per rejection); the conversions themselves are about 500
 //! lines.
 
-use crate::fabrics::{Obstacle, Shape, MAX_OBSTACLES};
+use crate::fabrics::{Obstacle, Shape, Touch, MAX_OBSTACLES};
 use crate::kinematics::Data;
 use crate::proxies::{world_proxies, Proxy};
 use crate::rt::input::{
@@ -120,6 +120,8 @@ pub struct Counters {
     pub rejected_bad_obstacle: u64,
     /// Rejected: a gripper value outside [0, 1].
     pub rejected_out_of_range: u64,
+    /// Rejected: a subgoal's touch radius outside (0, 0.15] m or its point not finite.
+    pub rejected_bad_touch: u64,
     /// Rejected: too many obstacles.
     pub rejected_too_many: u64,
     /// Rejected: wrong frame.
@@ -141,6 +143,7 @@ impl Counters {
             Reject::Input(Rejection::BadOrientation) => &mut self.rejected_bad_orientation,
             Reject::Input(Rejection::BadObstacle) => &mut self.rejected_bad_obstacle,
             Reject::Input(Rejection::OutOfRange) => &mut self.rejected_out_of_range,
+            Reject::Input(Rejection::BadTouch) => &mut self.rejected_bad_touch,
             Reject::Future => &mut self.rejected_future,
             Reject::WrongFrame => &mut self.rejected_wrong_frame,
             Reject::TooMany => &mut self.rejected_too_many,
@@ -159,6 +162,7 @@ impl Counters {
             + self.rejected_bad_orientation
             + self.rejected_bad_obstacle
             + self.rejected_out_of_range
+            + self.rejected_bad_touch
             + self.rejected_too_many
             + self.rejected_wrong_frame
             + self.rejected_malformed
@@ -224,6 +228,11 @@ pub fn subgoal(
         valid_until,
         position: m.pose.position.into(),
         orientation: m.orientation_constrained.then_some([o.x, o.y, o.z, o.w]),
+        // 0: nowhere; anything else is checked (a NaN radius is a bad touch, not none).
+        touch: (m.touch_radius != 0.0).then_some(Touch {
+            point: m.touch_point.into(),
+            radius: m.touch_radius,
+        }),
     };
     check_subgoal(&s, map.loop_now, last_seq, lim)?;
     Ok(s)
@@ -530,6 +539,8 @@ mod tests {
             orientation_constrained: false,
             joint_names: vec![],
             q_final: vec![],
+            touch_point: Default::default(),
+            touch_radius: 0.0,
         }
     }
 
@@ -559,6 +570,17 @@ mod tests {
         };
         let s = subgoal(&c, &map(), None, &lim()).unwrap();
         assert_eq!(s.orientation, Some([0.0, 1.0, 0.0, 0.0]));
+        assert_eq!(s.touch, None, "touch_radius 0: nowhere");
+        c.touch_point = [1.0, 0.4, 0.6].into();
+        c.touch_radius = 0.04;
+        let s = subgoal(&c, &map(), None, &lim()).unwrap();
+        assert_eq!(
+            s.touch,
+            Some(Touch {
+                point: [1.0, 0.4, 0.6],
+                radius: 0.04
+            })
+        );
     }
 
     #[test]
@@ -590,6 +612,15 @@ mod tests {
         let mut m = good();
         m.header.frame_id = "base_link".into();
         assert_eq!(r(m, None), Reject::WrongFrame);
+        for radius in [-0.01, 0.2, f64::NAN] {
+            let mut m = good();
+            m.touch_radius = radius;
+            assert_eq!(r(m, None), Reject::Input(Rejection::BadTouch), "{radius}");
+        }
+        let mut m = good();
+        m.touch_radius = 0.05;
+        m.touch_point.x = f64::INFINITY;
+        assert_eq!(r(m, None), Reject::Input(Rejection::BadTouch));
         let mut c = Counters::default();
         c.count(Reject::Future);
         c.count(Reject::Input(Rejection::Stale));

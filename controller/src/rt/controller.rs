@@ -10,7 +10,9 @@ use super::limits::CommandLimits;
 use super::operator::{HaltCause, OperatorGate};
 use super::sources::ObstacleSources;
 use super::stats::LoopStats;
-use crate::fabrics::{self, Command, Fabric, FabricData, Goal, Obstacles, State, StepError};
+use crate::fabrics::{
+    self, Command, Fabric, FabricData, Goal, Obstacles, State, StepError, Touchable,
+};
 use crate::kinematics::{self, Data};
 use crate::model::Model;
 use nalgebra::SVector;
@@ -85,6 +87,9 @@ pub struct Controller {
     sources: ObstacleSources,
     /// The merged set the fabric and governor see this tick.
     obstacles: Obstacles,
+    /// The merged obstacles the hand may touch: those the last subgoal's touch exempts
+    /// (`fabrics/touch.rs`), kept while that subgoal is held (the hand may be at them).
+    touch: Touchable,
     obstacles_required: bool,
     limits: CommandLimits,
     mode: Mode,
@@ -147,6 +152,7 @@ impl Controller {
             last_seq: None,
             sources: ObstacleSources::new(),
             obstacles: Obstacles::new(),
+            touch: Touchable::NONE,
             obstacles_required: input.obstacles_required,
             limits,
             mode: Mode::Holding,
@@ -386,8 +392,11 @@ impl Controller {
                     self.governor.scale(
                         &self.model,
                         &self.obstacles,
-                        &V9::from(s.q),
-                        &V9::from(s.qd),
+                        self.touch,
+                        &State {
+                            q: V9::from(s.q),
+                            qd: V9::from(s.qd),
+                        },
                         &self.cmd,
                         &limited,
                     )
@@ -433,7 +442,7 @@ impl Controller {
             self.stats.goal_inside_obstacle_ticks += 1;
             fresh = None;
         }
-        match fresh {
+        let mut goal = match fresh {
             Some((sg, _)) => {
                 self.mode = Mode::Running;
                 let rot = sg.rotation();
@@ -448,7 +457,9 @@ impl Controller {
                 self.mode = Mode::Holding;
                 Goal::none()
             }
-        }
+        };
+        goal.touch = self.touch;
+        goal
     }
 
     /// Rolls the fabric over the period in `substeps` steps from the measured state `s`;
@@ -511,6 +522,10 @@ impl Controller {
             })
         };
         let dropped = self.sources.merge(&mut self.obstacles, spheres);
+        self.touch = match self.subgoal.and_then(|(sg, _)| sg.touch) {
+            Some(t) => t.touchable(&self.obstacles),
+            None => Touchable::NONE,
+        };
         if dropped > 0 {
             self.stats.obstacles_dropped += u64::from(dropped);
             self.stats.obstacles_dropped_max = self.stats.obstacles_dropped_max.max(dropped);

@@ -5,7 +5,7 @@
 //! Times are [`Time`] on the loop's monotonic clock; the bridge converts ROS stamps.
 
 use super::sources::Source;
-use crate::fabrics::{Obstacle, MAX_OBSTACLES};
+use crate::fabrics::{Obstacle, Touch, MAX_OBSTACLES};
 use heapless::spsc::Queue;
 use nalgebra::{Matrix3, Vector3};
 use rgf_hal::Time;
@@ -24,6 +24,9 @@ pub struct Subgoal {
     /// Tool-frame orientation as a unit quaternion `[x, y, z, w]` ([`crate::quat`]), if
     /// constrained.
     pub orientation: Option<[f64; 4]>,
+    /// Where the hand may touch (the object it grasps or sets down), if anywhere
+    /// ([`crate::fabrics::touch`]).
+    pub touch: Option<Touch>,
 }
 
 impl Subgoal {
@@ -35,6 +38,7 @@ impl Subgoal {
             valid_until: stamp + std::time::Duration::from_secs_f64(valid_for_s.max(0.0)),
             position,
             orientation: None,
+            touch: None,
         }
     }
 
@@ -102,6 +106,9 @@ pub enum Rejection {
     /// A gripper position or effort outside [0, 1].
     #[error("gripper value outside [0, 1]")]
     OutOfRange,
+    /// A touch radius outside (0, `MAX_TOUCH_RADIUS_M`] or a non-finite touch point.
+    #[error("touch radius outside (0, 0.15] m or touch point not finite")]
+    BadTouch,
 }
 
 /// Limits an input must respect.
@@ -133,6 +140,9 @@ pub fn check_subgoal(
         if (n - 1.0).abs() > 1e-3 {
             return Err(Rejection::BadOrientation);
         }
+    }
+    if s.touch.is_some_and(|t| !t.is_valid()) {
+        return Err(Rejection::BadTouch);
     }
     if let Some(l) = last_seq {
         if s.seq <= l {
@@ -217,6 +227,20 @@ mod tests {
         );
         q.orientation = Some([0.0, 0.0, 1.0, 0.0]);
         assert_eq!(check_subgoal(&q, now, None, &lim()), Ok(()));
+        let mut t = good;
+        t.touch = Some(Touch {
+            point: [1.0, 0.0, 0.5],
+            radius: 0.05,
+        });
+        assert_eq!(check_subgoal(&t, now, None, &lim()), Ok(()));
+        t.touch = Some(Touch {
+            point: [1.0, 0.0, 0.5],
+            radius: 0.5,
+        });
+        assert_eq!(
+            check_subgoal(&t, now, None, &lim()),
+            Err(Rejection::BadTouch)
+        );
         let r = q.rotation().unwrap();
         assert!((r[(0, 0)] + 1.0).abs() < 1e-12 && (r[(2, 2)] - 1.0).abs() < 1e-12);
     }

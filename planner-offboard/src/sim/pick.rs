@@ -14,9 +14,11 @@
 //! fingers (the mock gripper closes on its width). A hand that reports held picks up the
 //! object between its fingers: the object then moves rigidly with the tool. When the hand
 //! no longer reports held the object stays where it is (no gravity is modelled); outside
-//! the Open phase that is a drop. Objects are not obstacles yet (not to the robots, not to
-//! each other): a robot touching one it was not to is scored as a knock
-//! (`sim/knock.rs`), and the object stays where it lies.
+//! the Open phase that is a drop. An object lying still is an obstacle perception reports
+//! (a sphere of its width, [`object_shape`]); the hand of the robot working on it may touch
+//! it (the subgoal's touch), nothing else should. A robot touching one it was not to is
+//! scored as a knock (`sim/knock.rs`), and the object stays where it lies (objects are not
+//! pushed, and not obstacles to each other).
 //!
 //! Scored per object with a place: placed = its grasp point within the scene's
 //! `success.position_tolerance_m` of the place and its free axis within
@@ -24,9 +26,11 @@
 
 use super::knock::{Knocks, ObjectView, Working};
 use super::scenario::Scene;
+use super::world::object_shape;
 use crate::task::drive::{gripper_observed, take_task, Step, TaskDriver};
 use crate::task::{JobOutcome, Observation, TaskConfig, TaskStats};
 use nalgebra::{Matrix3, Vector3};
+use rgf_controller::fabrics::Obstacle;
 use rgf_controller::kinematics::Data;
 use rgf_controller::model::Model;
 use rgf_hal::mock::gripper::MockGripper;
@@ -63,6 +67,17 @@ impl Objects {
             carried_by: vec![None; scene.objects.len()],
             width_m: scene.objects.iter().map(|o| o.width_m).collect(),
         }
+    }
+
+    /// The objects lying still (not carried), as perception reports them.
+    pub fn lying(&self) -> Vec<Obstacle> {
+        self.pose
+            .iter()
+            .zip(&self.width_m)
+            .zip(&self.carried_by)
+            .filter(|(_, by)| by.is_none())
+            .map(|((&(p, _), &w), _)| object_shape(p, w))
+            .collect()
     }
 
     /// One tick of knock scoring: each robot's kinematics and what it works on.

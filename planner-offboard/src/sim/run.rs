@@ -28,7 +28,7 @@ use super::scenario::Scene;
 use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
-use crate::cycle::{candidate_from_msg, subgoal_msg, Decision, PlannerCycle};
+use crate::cycle::{candidate_from_msg, subgoal_msg, touch_at, Decision, PlannerCycle};
 use crate::recovery::Behaviour;
 use crate::task::drive::Step;
 use nalgebra::{SVector, Vector3};
@@ -241,6 +241,7 @@ fn plan_cycle(
     let validity = cfg.node.cycle.subgoal_validity_s;
     let constrained = cfg.node.cycle.orientation_constrained;
     let q = b.state.q;
+    let radius = cfg.node.cycle.touch_radius_m;
     // Pick and place: the task's candidate this cycle, as the node's ([`pick`]).
     let mut task_goal = None;
     if let Some(h) = b.hand.as_mut() {
@@ -256,29 +257,40 @@ fn plan_cycle(
                 // The hand works: the last subgoal again, fresh.
                 if let Some((p, r)) = last {
                     b.seq += 1;
-                    b.pending = Some(subgoal_msg(b.seq, stamp, validity, &p, &r, constrained, &q));
+                    let touch = touch_at(h.driver.task.touch(), radius);
+                    let m = subgoal_msg(b.seq, stamp, validity, (&p, &r), constrained, touch, &q);
+                    b.pending = Some(m);
                 }
                 return;
             }
             Step::Plan(candidate) => task_goal = Some(candidate),
         }
     }
+    // The hand may touch what the task works on, or the scene's object (as the node).
+    let touch = touch_at(
+        match b.hand.as_ref() {
+            Some(h) => h.driver.task.touch(),
+            None => Some(obj.position.into()),
+        },
+        radius,
+    );
     let Some(cycle) = b.cycle.as_mut() else {
         // Vanilla: the candidate itself, re-sent at the planner's rate.
         b.seq += 1;
         if let (Some(c), Some(h)) = (task_goal, b.hand.as_mut()) {
             let r = rgf_controller::quat::to_rotation(c.orientation);
             let p = h.driver.planned(&Vector3::from(c.position), &r);
-            b.pending = Some(subgoal_msg(b.seq, stamp, validity, &p, &r, constrained, &q));
+            let m = subgoal_msg(b.seq, stamp, validity, (&p, &r), constrained, touch, &q);
+            b.pending = Some(m);
             return;
         }
         let m = subgoal_msg(
             b.seq,
             stamp,
             validity,
-            &obj.position,
-            &obj.rotation,
+            (&obj.position, &obj.rotation),
             constrained,
+            touch,
             &q,
         );
         b.pending = Some(m);
@@ -336,9 +348,9 @@ fn plan_cycle(
                 b.seq,
                 stamp,
                 validity,
-                &position,
-                &rotation,
+                (&position, &rotation),
                 orientation_constrained,
+                touch,
                 &q,
             );
             b.pending = Some(m);
@@ -375,9 +387,9 @@ fn plan_cycle(
         b.seq,
         stamp,
         validity,
-        &target.0,
-        &target.1,
+        (&target.0, &target.1),
         constrained,
+        touch,
         &sub.q_final,
     );
     b.pending = Some(m);
@@ -472,7 +484,8 @@ pub fn run(
     for step in 0..=n_steps {
         let t = step as f64 * 0.02;
         let now = t0 + Duration::from_millis(step * 20);
-        let world = World::at(scene, t);
+        let mut world = World::at(scene, t);
+        world.objects = objects.lying();
         if step % plan_every == 0 {
             for i in 0..bots.len() {
                 let working = match &bots[i].hand {

@@ -1,7 +1,7 @@
 //! The world of a scene at a time: the exact shapes (ground truth), and what the world
 //! publishes to the robots — perception's `rgf_msgs/ObstacleArray` (tables as boxes, people
-//! as capsules or spheres with their velocity, static spheres) and each object's
-//! `rgf_msgs/GraspCandidate`. The in-process simulator and the DDS world process publish the
+//! as capsules or spheres with their velocity, static spheres, the objects lying on the
+//! tables as spheres) and each object's `rgf_msgs/GraspCandidate`. The in-process simulator and the DDS world process publish the
 //! same messages; the robots take them in through their real conversion code.
 //!
 //! ROS time in a simulation is [`ROS_EPOCH_NS`] plus the loop clock.
@@ -69,10 +69,24 @@ pub struct World {
     pub people: Vec<Vec<Obstacle>>,
     /// People's [x, y] and [vx, vy].
     pub people_xy: Vec<([f64; 2], [f64; 2])>,
+    /// The objects lying still (not carried), as perception reports them: spheres of
+    /// diameter their width about their grasp points ([`object_shape`]). Not in
+    /// [`Self::obstacles`]: touching one is scored as a knock (`sim/knock.rs`), not a
+    /// contact.
+    pub objects: Vec<Obstacle>,
+}
+
+/// How perception reports an object lying still: a sphere of diameter `width_m` (between
+/// the fingers) about its grasp point.
+pub fn object_shape(grasp_point: Vector3<f64>, width_m: f64) -> Obstacle {
+    Obstacle::fixed(Shape::Sphere {
+        center: grasp_point,
+        radius: width_m / 2.0,
+    })
 }
 
 impl World {
-    /// The scene's world at `t` (s since the start).
+    /// The scene's world at `t` (s since the start), every object where the scene puts it.
     pub fn at(scene: &Scene, t: f64) -> Self {
         let tables = scene
             .tables
@@ -102,11 +116,17 @@ impl World {
             .zip(&people_xy)
             .map(|(p, (xy, v))| person_shapes(p, *xy, *v))
             .collect();
+        let objects = scene
+            .objects
+            .iter()
+            .map(|o| object_shape(o.position, o.width_m))
+            .collect();
         Self {
             tables,
             spheres,
             people,
             people_xy,
+            objects,
         }
     }
 
@@ -118,11 +138,16 @@ impl World {
             .chain(self.people.iter().flatten())
     }
 
-    /// What perception publishes: every shape, stamped `stamp`, in the world frame.
+    /// What perception publishes: every shape and the objects lying still, stamped
+    /// `stamp`, in the world frame.
     pub fn perception_msg(&self, stamp: builtin::Time) -> ObstacleArray {
         ObstacleArray {
             header: Header::new(stamp, "world"),
-            obstacles: self.obstacles().map(obstacle_msg).collect(),
+            obstacles: self
+                .obstacles()
+                .chain(&self.objects)
+                .map(obstacle_msg)
+                .collect(),
         }
     }
 }

@@ -225,6 +225,10 @@ pub struct Task {
     home: Option<(Vector3<f64>, Matrix3<f64>)>,
     /// A gripper command not yet taken by the caller.
     gripper_out: Option<GripperCommand>,
+    /// The tool position at the last observation.
+    tool: Option<Vector3<f64>>,
+    /// Where the last object was set down.
+    released: Option<[f64; 3]>,
     outcomes: Vec<(usize, JobOutcome, f64)>,
     started_s: f64,
     /// Counters.
@@ -232,6 +236,9 @@ pub struct Task {
 }
 
 const OPEN_AT: f64 = 0.05;
+/// The hand is near an object while the tool is within this many `pregrasp_m` of it: near
+/// enough that its spheres may come within the fabric's and governor's reach of it.
+const NEAR_PREGRASPS: f64 = 2.0;
 /// The home pose's approach may tilt this much about its aligned axis (rad).
 const HOME_SLACK_RAD: f64 = 0.3;
 
@@ -250,6 +257,8 @@ impl Task {
             target: None,
             home: None,
             gripper_out: Some(open()),
+            tool: None,
+            released: None,
             outcomes: Vec::new(),
             started_s: now_s,
             stats: TaskStats::default(),
@@ -289,6 +298,7 @@ impl Task {
     pub fn update(&mut self, now_s: f64, obs: &Observation) {
         self.home
             .get_or_insert((obs.tool_position, obs.tool_rotation));
+        self.tool = Some(obs.tool_position);
         if self.current().is_none() {
             return;
         }
@@ -331,6 +341,7 @@ impl Task {
                 self.enter(now_s, Phase::Open);
             }
             Phase::Open if g.is_some_and(|g| !g.held && !g.moving && g.position < OPEN_AT) => {
+                self.released = self.jobs.get(self.current).map(|j| j.place.position);
                 self.enter(now_s, Phase::Retreat)
             }
             Phase::Retreat if reached => self.end_job(now_s, JobOutcome::Placed),
@@ -379,6 +390,32 @@ impl Task {
             Phase::Place => plan(job.place, Offset::None),
             Phase::Retreat => plan(job.place, back),
             Phase::Home => Goal::Finished,
+        }
+    }
+
+    /// Where the hand may touch this cycle (`rgf_controller::fabrics::touch`): the job's
+    /// grasp point from Grasp to Close (the object it closes on), its place from Place to
+    /// Retreat (the object it sets down and backs away from). Approaching or going home,
+    /// the object last set down while the hand is still near it (it leaves it), else the
+    /// job's grasp point once the hand is near it (within `NEAR_PREGRASPS` × `pregrasp_m`
+    /// of the tool): the hand beside an object it works on is not held off it by the
+    /// fabric's barrier and the governor's margin. Nowhere while lifting and carrying (the
+    /// object is in the hand, not on a table).
+    pub fn touch(&self) -> Option<[f64; 3]> {
+        let near = |p: [f64; 3]| {
+            self.tool.is_some_and(|t| {
+                (t - Vector3::from(p)).norm() < NEAR_PREGRASPS * self.cfg.pregrasp_m
+            })
+        };
+        let leaving = self.released.filter(|&p| near(p));
+        let job = self.jobs.get(self.current);
+        match self.phase {
+            Phase::Grasp | Phase::Close => job.map(|j| j.grasp.position),
+            Phase::Place | Phase::Open | Phase::Retreat => job.map(|j| j.place.position),
+            Phase::Approach | Phase::Home => {
+                leaving.or_else(|| job.map(|j| j.grasp.position).filter(|&p| near(p)))
+            }
+            Phase::Lift | Phase::Carry => None,
         }
     }
 

@@ -389,3 +389,28 @@ fn a_subgoal_is_reached_only_with_both_axes_aligned() {
     off.tool_position += Vector3::new(0.0, 0.021, 0.0);
     assert!(!task.reached(&off), "2.1 cm off");
 }
+
+#[test]
+fn the_hand_may_touch_what_it_works_on_and_what_it_just_left_while_near_it() {
+    let mut task = Task::new(cfg(), vec![job(0), job(1)], 0.0);
+    let mut w = World::new(true);
+    // Far from everything (the tool 0.8 m up, 1.1 m from the grasp): nowhere.
+    w.cycle(&mut task, false);
+    assert_eq!(task.current(), Some((0, Phase::Approach)));
+    assert_eq!(task.touch(), None);
+    until(&mut task, &mut w, Phase::Grasp);
+    assert_eq!(task.touch(), Some(job(0).grasp.position));
+    until(&mut task, &mut w, Phase::Lift);
+    assert_eq!(task.touch(), None, "carrying: the object is in the hand");
+    until(&mut task, &mut w, Phase::Retreat);
+    assert_eq!(task.touch(), Some(job(0).place.position));
+    // The next job's approach starts with the tool 0.1 m back from the object it set
+    // down: it may still touch that one ...
+    until(&mut task, &mut w, Phase::Approach);
+    assert_eq!(task.current(), Some((1, Phase::Approach)));
+    assert_eq!(task.touch(), Some(job(0).place.position));
+    // ... and once it is at the next pregrasp (2 m away), only the next object.
+    w.cycle(&mut task, true);
+    assert_eq!(task.current(), Some((1, Phase::Approach)));
+    assert_eq!(task.touch(), Some(job(1).grasp.position));
+}

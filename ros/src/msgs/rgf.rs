@@ -20,6 +20,11 @@ pub struct Subgoal {
     pub joint_names: Vec<String>,
     /// q_T.
     pub q_final: Vec<f64>,
+    /// Where the hand may touch (with `touch_radius`).
+    pub touch_point: Point,
+    /// 0: nowhere; else static spheres no larger than it, centred within it of
+    /// `touch_point`, m.
+    pub touch_radius: f64,
 }
 ros_type!(Subgoal, "rgf_msgs", "Subgoal");
 

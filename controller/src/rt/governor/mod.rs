@@ -34,7 +34,7 @@
 //! obstacle pairs that any braking path could bring within the margin; in free space the
 //! governor costs one forward-kinematics pass.
 
-use crate::fabrics::{Obstacles, MAX_OBSTACLES};
+use crate::fabrics::{Obstacles, State, Touchable, MAX_OBSTACLES};
 use crate::kinematics::{self, Data};
 use crate::model::{Model, MAX_SPHERES};
 use nalgebra::{SVector, Vector3};
@@ -407,7 +407,15 @@ impl Governor {
 
     /// The pre-pass: levers at the measured state, and the pairs some braking path (the
     /// longer of s = 0 and s = 1, per DoF) could bring within the margin.
-    fn select_pairs(&mut self, model: &Model<N>, obstacles: &Obstacles, q: &V, reach: &V, t: f64) {
+    fn select_pairs(
+        &mut self,
+        model: &Model<N>,
+        obstacles: &Obstacles,
+        touch: Touchable,
+        q: &V,
+        reach: &V,
+        t: f64,
+    ) {
         kinematics::placements(model, &mut self.kin, q);
         self.pairs.clear();
         for (i, sp) in model.spheres().iter().enumerate() {
@@ -425,6 +433,9 @@ impl Governor {
             }
             let reach_i = self.travel(i, reach);
             for (k, o) in obstacles.iter().enumerate() {
+                if touch.skips(model, i, k) {
+                    continue;
+                }
                 let c = o.shape.surface_distance(&p) - sp.radius;
                 if c - reach_i - o.velocity.norm() * t <= self.cfg.margin_m {
                     // Capacity is spheres × obstacles: cannot overflow.
@@ -434,17 +445,19 @@ impl Governor {
         }
     }
 
-    /// The factor in [0, 1] for the fabric's command `v` at the measured state (`q`,
-    /// `qd`); `sent` is the command written last tick (it advances the modelled reference).
+    /// The factor in [0, 1] for the fabric's command `v` at the measured state; `sent` is
+    /// the command written last tick (it advances the modelled reference). The hand's
+    /// spheres are not judged against the obstacles in `touch` (`fabrics/touch.rs`).
     pub fn scale(
         &mut self,
         model: &Model<N>,
         obstacles: &Obstacles,
-        q: &V,
-        qd: &V,
+        touch: Touchable,
+        state: &State<N>,
         sent: &V,
         v: &V,
     ) -> f64 {
+        let (q, qd) = (&state.q, &state.qd);
         self.sent(q, qd, sent);
         // The braking paths start from the modelled reference, or from the measured
         // velocity where that is faster the same way (the drives trail their reference
@@ -483,7 +496,7 @@ impl Governor {
                 })
                 .fold(0.0, f64::max)
         });
-        self.select_pairs(model, obstacles, q, &reach, p1.t_end.max(p0.t_end));
+        self.select_pairs(model, obstacles, touch, q, &reach, p1.t_end.max(p0.t_end));
         if self.pairs.is_empty() {
             return 1.0;
         }

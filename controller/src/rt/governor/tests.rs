@@ -65,7 +65,8 @@ fn closed_loop(want: V, obstacle: Shape, drive: Drive, governor: Option<f64>) ->
     eprintln!("start: tool at {:?}, clearance {start:.3} m", ee.as_slice());
     for _ in 0..(secs / 0.04) as usize {
         let moving = from_drive(&trail[0], q[2]);
-        let s = g.scale(&m, &obs, &q, &moving, &sent, &want);
+        let state = State { q, qd: moving };
+        let s = g.scale(&m, &obs, Touchable::NONE, &state, &sent, &want);
         sent = want * if governor.is_some() { s } else { 1.0 };
         // The base driver turns the command into its body frame once per write and
         // ramps its body-frame reference toward it (which turns with the chassis).

@@ -16,3 +16,9 @@ bool orientation_constrained
 # The planned final configuration q_T (optional; empty or one value per name).
 string[] joint_names
 float64[] q_final
+# Where the hand may touch: static spheres no larger than touch_radius, centred within
+# touch_radius of touch_point (the object being grasped, or the one just set down) are no
+# obstacle to the hand's collision spheres (the arm's other links still avoid them).
+# touch_radius 0: nowhere; otherwise in (0, 0.15] m, else the subgoal is rejected.
+geometry_msgs/Point touch_point
+float64 touch_radius
