@@ -117,6 +117,8 @@ class Subgoal(IdlStruct, typename="rgf_msgs::msg::dds_::Subgoal_"):
     orientation_constrained: bool = False
     joint_names: sequence[str] = field(default_factory=list)
     q_final: sequence[float64] = field(default_factory=list)
+    touch_point: Point = field(default_factory=Point)
+    touch_radius: float64 = 0.0
 
 
 @dataclass
