@@ -8,8 +8,12 @@
 //! - A [`Touch`] (from the subgoal: a world point and a radius) names the obstacles it
 //!   exempts by one rule, [`Touch::exempts`]: a **static sphere no larger than the radius,
 //!   centred within it**. Boxes (tables), capsules (people) and anything moving are never
-//!   exempt, so a wrong or hostile touch can at most let the hand reach one small thing
-//!   lying still where the goal is.
+//!   exempt, and the controller applies it to perception's obstacles only (never a peer
+//!   robot's spheres: `rt/sources.rs` [`ObstacleSources::perceived`]), so a wrong or
+//!   hostile touch can at most let the hand reach one small thing lying still where the
+//!   goal is.
+//!
+//! [`ObstacleSources::perceived`]: crate::rt::sources::ObstacleSources::perceived
 //! - The exempt obstacles of one merged set are a [`Touchable`] bit set over its indices;
 //!   the fabric's obstacle leaves and the braking governor skip exactly the (hand sphere,
 //!   touchable obstacle) pairs.
@@ -79,6 +83,20 @@ impl Touchable {
         k < MAX_OBSTACLES && self.0 & (1 << k) != 0
     }
 
+    /// Adds obstacle `k` (nothing beyond the capacity).
+    #[inline]
+    pub fn insert(&mut self, k: usize) {
+        if k < MAX_OBSTACLES {
+            self.0 |= 1 << k;
+        }
+    }
+
+    /// The obstacles in both sets.
+    #[inline]
+    pub fn intersection(self, other: Self) -> Self {
+        Self(self.0 & other.0)
+    }
+
     /// How many obstacles are in the set.
     pub fn len(self) -> u32 {
         self.0.count_ones()
@@ -135,6 +153,11 @@ mod tests {
         assert_eq!(m.len(), 2);
         assert!(m.contains(0) && m.contains(1) && !m.contains(2));
         assert!(!m.contains(MAX_OBSTACLES + 3));
+        let mut only_first = Touchable::NONE;
+        only_first.insert(0);
+        only_first.insert(MAX_OBSTACLES + 3);
+        assert_eq!(m.intersection(only_first).len(), 1);
+        assert!(m.intersection(only_first).contains(0));
     }
 
     #[test]

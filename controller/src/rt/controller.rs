@@ -523,7 +523,9 @@ impl Controller {
         };
         let dropped = self.sources.merge(&mut self.obstacles, spheres);
         self.touch = match self.subgoal.and_then(|(sg, _)| sg.touch) {
-            Some(t) => t.touchable(&self.obstacles),
+            Some(t) => t
+                .touchable(&self.obstacles)
+                .intersection(self.sources.perceived()),
             None => Touchable::NONE,
         };
         if dropped > 0 {

@@ -16,7 +16,7 @@
 //! Fixed capacity, no allocation: [`MAX_PEERS`] peers, [`MAX_OBSTACLES`] obstacles per
 //! source; the ranking uses an array on the struct.
 
-use crate::fabrics::{Obstacle, Obstacles, MAX_OBSTACLES};
+use crate::fabrics::{Obstacle, Obstacles, Touchable, MAX_OBSTACLES};
 use nalgebra::Vector3;
 use rgf_hal::Time;
 
@@ -64,6 +64,8 @@ pub struct ObstacleSources {
     slots: [Slot; SLOTS],
     /// (distance, slot, index) of every fresh obstacle, for the ranking.
     rank: [(f64, u8, u8); SLOTS * MAX_OBSTACLES],
+    /// The merged obstacles (indices into the last merge's output) from perception.
+    perceived: Touchable,
 }
 
 impl Default for ObstacleSources {
@@ -82,6 +84,7 @@ impl ObstacleSources {
         Self {
             slots: [EMPTY; SLOTS],
             rank: [(0.0, 0, 0); SLOTS * MAX_OBSTACLES],
+            perceived: Touchable::NONE,
         }
     }
 
@@ -126,9 +129,14 @@ impl ObstacleSources {
         I: Iterator<Item = (Vector3<f64>, f64)>,
     {
         out.clear();
+        self.perceived = Touchable::NONE;
         let total: usize = self.slots.iter().map(|s| s.obstacles.len()).sum();
         if total <= MAX_OBSTACLES {
-            for o in self.slots.iter().flat_map(|s| s.obstacles.iter()) {
+            let all = self.slots.iter().enumerate();
+            for (k, o) in all.flat_map(|(k, s)| s.obstacles.iter().map(move |o| (k, o))) {
+                if k == 0 {
+                    self.perceived.insert(out.len());
+                }
                 if out.push(*o).is_err() {
                     break; // unreachable: total ≤ capacity
                 }
@@ -153,6 +161,9 @@ impl ObstacleSources {
         let rank = &mut self.rank[..n];
         rank.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         for &(_, k, i) in rank.iter() {
+            if k == 0 && out.len() < MAX_OBSTACLES {
+                self.perceived.insert(out.len());
+            }
             if out
                 .push(self.slots[k as usize].obstacles[i as usize])
                 .is_err()
@@ -161,6 +172,12 @@ impl ObstacleSources {
             }
         }
         (n - out.len()) as u32
+    }
+
+    /// Which obstacles of the last [`Self::merge`]'s output came from perception (the only
+    /// ones a subgoal's touch may exempt: `fabrics/touch.rs`).
+    pub fn perceived(&self) -> Touchable {
+        self.perceived
     }
 }
 
@@ -198,6 +215,9 @@ mod tests {
         assert_eq!(s.expire(Time::from_secs_f64(10.4), 0.5), 0);
         s.merge(&mut out, std::iter::empty);
         assert_eq!(out.len(), 3);
+        // Only perception's obstacle may be exempted by a touch, not the peer's.
+        let p = s.perceived();
+        assert!(p.len() == 1 && p.contains(0), "{p:?}");
         assert!(s.perception_fresh());
         assert_eq!(s.expire(Time::from_secs_f64(10.6), 0.5), 2);
         s.merge(&mut out, std::iter::empty);
@@ -240,6 +260,12 @@ mod tests {
             kept.contains(&12.0),
             "the obstacle at the far robot sphere is kept"
         );
+        // Ranked, perception's are where they landed: exactly the ones with x ≥ 10.
+        let p = s.perceived();
+        for (k, o) in out.iter().enumerate() {
+            assert_eq!(p.contains(k), x_of(o) >= 10.0, "obstacle {k}");
+        }
+        assert!(!p.is_empty());
         // Deterministic: the same inputs give the same order.
         let mut again = Obstacles::new();
         s.merge(&mut again, robot);
