@@ -30,6 +30,28 @@ const AS_MODELLED: Drive = Drive {
 /// robot moves as that reference was `drive.lag_s` before. Returns the smallest
 /// clearance between any sphere and `obstacle` along the way.
 fn closed_loop(want: V, obstacle: Shape, drive: Drive, governor: Option<f64>) -> f64 {
+    let run = run_loop(want, obstacle, drive, governor, Touchable::NONE);
+    run.hand.min(run.body)
+}
+
+/// What one closed loop saw.
+struct Run {
+    /// Smallest clearance of the hand's spheres to the obstacle (m).
+    hand: f64,
+    /// ... of every other sphere.
+    body: f64,
+    /// The configuration at every 40 ms tick.
+    q: Vec<V>,
+}
+
+/// [`closed_loop`] with the obstacle (index 0) in `touch` or not; both clearances.
+fn run_loop(
+    want: V,
+    obstacle: Shape,
+    drive: Drive,
+    governor: Option<f64>,
+    touch: Touchable,
+) -> Run {
     let secs = 6.0;
     let m = model();
     let cfg = GovernorConfig {
@@ -48,7 +70,8 @@ fn closed_loop(want: V, obstacle: Shape, drive: Drive, governor: Option<f64>) ->
     // The reference of the last `lag_s` (1 ms steps), oldest first: what moves the robot.
     let delay = (drive.lag_s * 1000.0).round() as usize;
     let mut trail = std::collections::VecDeque::from(vec![V::zeros(); delay + 1]);
-    let mut min_c = f64::INFINITY;
+    let (mut hand, mut body) = (f64::INFINITY, f64::INFINITY);
+    let mut path = Vec::new();
     let accel = m.acceleration_limit() * drive.factor;
     kinematics::forward(&m, &mut kin, &q, &V::zeros());
     kinematics::spheres(&m, &mut kin);
@@ -66,7 +89,8 @@ fn closed_loop(want: V, obstacle: Shape, drive: Drive, governor: Option<f64>) ->
     for _ in 0..(secs / 0.04) as usize {
         let moving = from_drive(&trail[0], q[2]);
         let state = State { q, qd: moving };
-        let s = g.scale(&m, &obs, Touchable::NONE, &state, &sent, &want);
+        path.push(q);
+        let s = g.scale(&m, &obs, touch, &state, &sent, &want);
         sent = want * if governor.is_some() { s } else { 1.0 };
         // The base driver turns the command into its body frame once per write and
         // ramps its body-frame reference toward it (which turns with the chassis).
@@ -80,11 +104,21 @@ fn closed_loop(want: V, obstacle: Shape, drive: Drive, governor: Option<f64>) ->
             kinematics::spheres(&m, &mut kin);
             for (i, sp) in m.spheres().iter().enumerate() {
                 let d = obstacle.distance(&kin.spheres[i].p);
-                min_c = min_c.min(d.core - d.core_radius - sp.radius);
+                let c = d.core - d.core_radius - sp.radius;
+                let min = if m.is_hand_sphere(i) {
+                    &mut hand
+                } else {
+                    &mut body
+                };
+                *min = min.min(c);
             }
         }
     }
-    min_c
+    Run {
+        hand,
+        body,
+        q: path,
+    }
 }
 
 /// The three motions of issue #14: the base driving at full speed at a sphere at
@@ -183,6 +217,85 @@ fn ungoverned_or_assuming_faster_drives_ends_in_contact() {
     assert!(
         c < 0.0,
         "{name}: still clear ({c:.4} m): the lag does not matter here"
+    );
+}
+
+/// The touch (`fabrics/touch.rs`): the arm swings the gripper down (the third case) at a
+/// small ball lying on the ungoverned path of a sphere of the hand — or of the wrist's,
+/// the last link before the hand — where nothing is at the start. The governor keeps the hand off the
+/// ball unless the ball is touchable; then the hand reaches it. A touchable ball on the
+/// wrist's path still stops the wrist clear: the touch exempts the hand's pairs only.
+#[test]
+fn the_hand_may_reach_what_it_may_touch_and_no_other_link_does() {
+    let m = model();
+    let (_, want, _) = cases()[2];
+    let nowhere = Shape::Sphere {
+        center: Vector3::new(9.0, 9.0, 9.0),
+        radius: 0.03,
+    };
+    let free = run_loop(want, nowhere, AS_MODELLED, None, Touchable::NONE);
+    let n = m.spheres().len();
+    let hand_i = (0..n).rev().find(|&i| m.is_hand_sphere(i)).expect("a hand");
+    let wrist_i = (0..n)
+        .rev()
+        .find(|&i| !m.is_hand_sphere(i))
+        .expect("a wrist");
+    let centres = |q: &V| {
+        let mut kin = Data::new(&m);
+        kinematics::forward(&m, &mut kin, q, &V::zeros());
+        kinematics::spheres(&m, &mut kin);
+        (0..n).map(|i| kin.spheres[i].p).collect::<Vec<_>>()
+    };
+    let start = centres(&free.q[0]);
+    // A ball on sphere `i`'s ungoverned path, the first (from 0.4 s on) clear of every
+    // sphere at the start by 5 cm: the contact, if any, is the robot's doing.
+    let ball = |i: usize| {
+        (10..free.q.len())
+            .map(|k| centres(&free.q[k])[i])
+            .find(|c| {
+                m.spheres()
+                    .iter()
+                    .zip(&start)
+                    .all(|(sp, p)| (c - p).norm() - sp.radius - 0.03 > 0.05)
+            })
+            .map(|center| Shape::Sphere {
+                center,
+                radius: 0.03,
+            })
+            .expect("a point on the path clear of the start")
+    };
+    let mut it = Touchable::NONE;
+    it.insert(0);
+    let gov = Some(0.0);
+    // The hand's ball: kept off, unless touchable.
+    let kept = run_loop(want, ball(hand_i), AS_MODELLED, gov, Touchable::NONE);
+    let reached = run_loop(want, ball(hand_i), AS_MODELLED, gov, it);
+    eprintln!(
+        "hand's ball: {:.4} m not touchable, {:.4} m touchable",
+        kept.hand, reached.hand
+    );
+    assert!(
+        kept.hand > 0.0 && kept.body > 0.0,
+        "kept off: {:.4}",
+        kept.hand
+    );
+    assert!(
+        reached.hand < 0.0,
+        "touchable: the hand reaches it ({:.4})",
+        reached.hand
+    );
+    // The wrist's ball, touchable: the wrist still stops clear; ungoverned it would not.
+    let wrist = run_loop(want, ball(wrist_i), AS_MODELLED, gov, it);
+    let loose = run_loop(want, ball(wrist_i), AS_MODELLED, None, it);
+    eprintln!(
+        "wrist's ball, touchable: {:.4} m governed, {:.4} m ungoverned",
+        wrist.body, loose.body
+    );
+    assert!(wrist.body > 0.0, "the wrist is stopped: {:.4}", wrist.body);
+    assert!(
+        loose.body < 0.0,
+        "the case tests nothing: {:.4}",
+        loose.body
     );
 }
 
