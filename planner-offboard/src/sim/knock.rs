@@ -43,11 +43,9 @@ pub(super) type Working = Option<(usize, Phase)>;
 
 impl Knocks {
     pub fn new(model: &Model<9>, n_objects: usize, n_robots: usize) -> Self {
-        let ee_mask = model.frames()[model.ee_frame()].dof_mask;
-        let hand: Vec<bool> = model
-            .spheres()
-            .iter()
-            .map(|s| model.frames()[s.frame].dof_mask == ee_mask)
+        // The controller's hand (`fabrics/touch.rs`): the spheres its touch may exempt.
+        let hand: Vec<bool> = (0..model.spheres().len())
+            .map(|i| model.is_hand_sphere(i))
             .collect();
         Self {
             touching: vec![(false, false); n_objects * n_robots],

@@ -409,8 +409,17 @@ fn the_hand_may_touch_what_it_works_on_and_what_it_just_left_while_near_it() {
     until(&mut task, &mut w, Phase::Approach);
     assert_eq!(task.current(), Some((1, Phase::Approach)));
     assert_eq!(task.touch(), Some(job(0).place.position));
-    // ... and once it is at the next pregrasp (2 m away), only the next object.
-    w.cycle(&mut task, true);
+    // ... half-way (far from both): nowhere; 0.15 m before the next grasp (not yet at its
+    // pregrasp): only the next object.
+    let at = |p: Vector3<f64>| Observation {
+        tool_position: p,
+        ..w.obs()
+    };
+    let next = Vector3::from(job(1).grasp.position);
+    task.update(w.t + 0.1, &at(Vector3::new(0.0, 0.5, 0.55)));
+    assert_eq!(task.current(), Some((1, Phase::Approach)));
+    assert_eq!(task.touch(), None);
+    task.update(w.t + 0.2, &at(next - Vector3::new(0.15, 0.0, 0.0)));
     assert_eq!(task.current(), Some((1, Phase::Approach)));
     assert_eq!(task.touch(), Some(job(1).grasp.position));
 }
