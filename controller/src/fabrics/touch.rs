@@ -7,11 +7,14 @@
 //!   other links, the base and the peers keep every obstacle.
 //! - A [`Touch`] (from the subgoal: a world point and a radius) names the obstacles it
 //!   exempts by one rule, [`Touch::exempts`]: a **static sphere no larger than the radius,
-//!   centred within it**. Boxes (tables), capsules (people) and anything moving are never
-//!   exempt, and the controller applies it to perception's obstacles only (never a peer
-//!   robot's spheres: `rt/sources.rs` [`ObstacleSources::perceived`]), so a wrong or
-//!   hostile touch can at most let the hand reach one small thing lying still where the
-//!   goal is.
+//!   centred within it**. Boxes, capsules and anything moving are never exempt, and the
+//!   controller applies it to perception's obstacles only (never a peer robot's spheres:
+//!   `rt/sources.rs` [`ObstacleSources::perceived`]). So a wrong or hostile touch can at
+//!   most let the hand reach small things perceived lying still within the radius of its
+//!   point. Limits: the point is not tied to the subgoal's pose (the task names an object
+//!   the hand is leaving while its goal is elsewhere); `rgf_msgs/Obstacle` has no class,
+//!   so a still person perceived as spheres that small would be exempt too; an exempt
+//!   sphere may reach up to twice the radius from the point.
 //!
 //! [`ObstacleSources::perceived`]: crate::rt::sources::ObstacleSources::perceived
 //! - The exempt obstacles of one merged set are a [`Touchable`] bit set over its indices;

@@ -87,8 +87,10 @@ pub struct Controller {
     sources: ObstacleSources,
     /// The merged set the fabric and governor see this tick.
     obstacles: Obstacles,
-    /// The merged obstacles the hand may touch: those the last subgoal's touch exempts
-    /// (`fabrics/touch.rs`), kept while that subgoal is held (the hand may be at them).
+    /// The merged obstacles the hand may touch: those the subgoal's touch exempts
+    /// (`fabrics/touch.rs`), while that subgoal is fresh. Once it expires the hand avoids
+    /// them again; a hand still at one then meets a static obstacle it is inside, which
+    /// the governor answers by braking (the robot holds where it is).
     touch: Touchable,
     obstacles_required: bool,
     limits: CommandLimits,
@@ -421,12 +423,18 @@ impl Controller {
         }
     }
 
+    /// The last subgoal while it is fresh: before its `valid_until` and no older than
+    /// `loop.subgoal_timeout_s`.
+    fn fresh_subgoal(&self, now: Time) -> Option<(Subgoal, Time)> {
+        self.subgoal.filter(|(sg, received)| {
+            now < sg.valid_until && now.secs_since(*received) <= self.cfg.subgoal_timeout_s
+        })
+    }
+
     /// The fabric's goal this tick: the subgoal's pose while it is fresh and may be
     /// pursued (perception fresh when required, not inside a box); otherwise none (hold).
     fn goal(&mut self, now: Time) -> Goal {
-        let mut fresh = self.subgoal.filter(|(sg, received)| {
-            now < sg.valid_until && now.secs_since(*received) <= self.cfg.subgoal_timeout_s
-        });
+        let mut fresh = self.fresh_subgoal(now);
         // Without fresh perception the robot does not know what is in its way: hold (the
         // fabric still avoids what is fresh, e.g. the peers).
         if fresh.is_some() && self.obstacles_required && !self.sources.perception_fresh() {
@@ -522,7 +530,7 @@ impl Controller {
             })
         };
         let dropped = self.sources.merge(&mut self.obstacles, spheres);
-        self.touch = match self.subgoal.and_then(|(sg, _)| sg.touch) {
+        self.touch = match self.fresh_subgoal(now).and_then(|(sg, _)| sg.touch) {
             Some(t) => t
                 .touchable(&self.obstacles)
                 .intersection(self.sources.perceived()),

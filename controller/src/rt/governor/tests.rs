@@ -284,6 +284,7 @@ fn the_hand_may_reach_what_it_may_touch_and_no_other_link_does() {
         "touchable: the hand reaches it ({:.4})",
         reached.hand
     );
+    assert!(reached.body > 0.0, "and only the hand: {:.4}", reached.body);
     // The wrist's ball, touchable: the wrist still stops clear; ungoverned it would not.
     let wrist = run_loop(want, ball(wrist_i), AS_MODELLED, gov, it);
     let loose = run_loop(want, ball(wrist_i), AS_MODELLED, None, it);
