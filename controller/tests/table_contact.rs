@@ -6,14 +6,14 @@
 //! scene, same seed, only those three settings differ.
 
 mod common;
+mod mock_loop;
 
 use nalgebra::{Matrix3, Vector3};
-use rgf_controller::app::Setup;
 use rgf_controller::fabrics::{Obstacle, Shape};
-use rgf_controller::kinematics::{self, Data};
-use rgf_controller::rt::{Controller, Input, ObstacleSet, Source, Subgoal};
-use rgf_hal::mock::MockRobot;
-use rgf_hal::{Clock, Lifecycle, Robot, SimClock, Time};
+use rgf_controller::kinematics::Data;
+use rgf_controller::rt::config::ControllerConfig;
+use rgf_controller::rt::{Input, ObstacleSet, Source, Subgoal};
+use rgf_hal::{Robot, Time};
 use std::time::Duration;
 
 /// A 0.5 m × 1.2 m table, 0.42 m high, its near edge at x = −0.25 m.
@@ -35,26 +35,14 @@ fn min_table_clearance(deployed: bool) -> f64 {
 /// `goal` (orientation `xyzw` if given): smallest clearance to the table (m) and the
 /// ticks the controller held because the goal was inside it.
 fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], xyzw: Option<[f64; 4]>) -> (f64, u64) {
-    let setup = Setup::load(&common::repo("deploy/dinova/controller.toml")).expect("deploy");
-    let mut cfg = setup.loaded.config.clone();
-    if !deployed {
-        cfg.rt.substeps = 1;
-        cfg.fabrics.implicit_damping = false;
-        cfg.rt.braking_governor = false;
-    }
-    let model = setup.model.clone();
-    let mut ctrl = Controller::new(
-        model.clone(),
-        rgf_controller::fabrics::Fabric::new(cfg.fabrics).expect("params"),
-        cfg.rt,
-        cfg.input,
-    );
-    let mut hw = MockRobot::from_config(&setup.hal);
-    let mut clock = SimClock::default();
-    hw.configure(&mut clock).expect("configure");
-    hw.activate(&mut clock).expect("activate");
-    hw.place_base([start_x, 0.0, 0.0]);
-    let t0 = clock.now() + Duration::from_millis(40);
+    let edit = |cfg: &mut ControllerConfig| {
+        if !deployed {
+            cfg.rt.substeps = 1;
+            cfg.fabrics.implicit_damping = false;
+            cfg.rt.braking_governor = false;
+        }
+    };
+    let (model, mut ctrl, mut hw, t0) = mock_loop::deployed(edit, [start_x, 0.0, 0.0]);
     let table = table();
     let mut kin = Data::new(&model);
     let mut min_c = f64::INFINITY;
@@ -73,15 +61,8 @@ fn at_table(deployed: bool, start_x: f64, goal: [f64; 3], xyzw: Option<[f64; 4]>
         let mut sg = Subgoal::at(k + 1, now, 0.5, goal);
         sg.orientation = xyzw;
         ctrl.handle(now, Input::Subgoal(sg));
-        let read = hw.read(now).map_err(|e| rgf_hal::error::Error::kind(&e));
-        if let Ok(s) = &read {
-            kinematics::forward(
-                &model,
-                &mut kin,
-                &nalgebra::SVector::from(s.q),
-                &nalgebra::SVector::from(s.qd),
-            );
-            kinematics::spheres(&model, &mut kin);
+        let read = mock_loop::read(&model, &mut kin, &mut hw, now);
+        if read.is_ok() {
             for (i, sp) in model.spheres().iter().enumerate() {
                 let d = table.shape.distance(&kin.spheres[i].p);
                 min_c = min_c.min(d.core - sp.radius);

@@ -5,14 +5,13 @@
 //! of it (the governor's 1 cm margin).
 
 mod common;
+mod mock_loop;
 
 use nalgebra::Vector3;
-use rgf_controller::app::Setup;
 use rgf_controller::fabrics::{Obstacle, Shape, Touch};
-use rgf_controller::kinematics::{self, Data};
-use rgf_controller::rt::{Controller, Input, ObstacleSet, Source, Subgoal};
-use rgf_hal::mock::MockRobot;
-use rgf_hal::{Clock, Lifecycle, Robot, SimClock, Time};
+use rgf_controller::kinematics::Data;
+use rgf_controller::rt::{Input, ObstacleSet, Source, Subgoal};
+use rgf_hal::{Robot, Time};
 use std::time::Duration;
 
 const BALL: [f64; 3] = [0.35, 0.0, 0.55];
@@ -27,21 +26,7 @@ enum Case {
 /// Smallest clearance (m) of the hand's spheres and of every other sphere to the ball over
 /// 10 s, the base starting 0.9 m behind it.
 fn run(case: Case) -> (f64, f64) {
-    let setup = Setup::load(&common::repo("deploy/dinova/controller.toml")).expect("deploy");
-    let cfg = setup.loaded.config.clone();
-    let model = setup.model.clone();
-    let mut ctrl = Controller::new(
-        model.clone(),
-        rgf_controller::fabrics::Fabric::new(cfg.fabrics).expect("params"),
-        cfg.rt,
-        cfg.input,
-    );
-    let mut hw = MockRobot::from_config(&setup.hal);
-    let mut clock = SimClock::default();
-    hw.configure(&mut clock).expect("configure");
-    hw.activate(&mut clock).expect("activate");
-    hw.place_base([BALL[0] - 0.9, 0.0, 0.0]);
-    let t0 = clock.now() + Duration::from_millis(40);
+    let (model, mut ctrl, mut hw, t0) = mock_loop::deployed(|_| {}, [BALL[0] - 0.9, 0.0, 0.0]);
     let ball = Obstacle::fixed(Shape::Sphere {
         center: Vector3::from(BALL),
         radius: 0.03,
@@ -82,15 +67,8 @@ fn run(case: Case) -> (f64, f64) {
             });
         }
         ctrl.handle(now, Input::Subgoal(sg));
-        let read = hw.read(now).map_err(|e| rgf_hal::error::Error::kind(&e));
-        if let Ok(s) = &read {
-            kinematics::forward(
-                &model,
-                &mut kin,
-                &nalgebra::SVector::from(s.q),
-                &nalgebra::SVector::from(s.qd),
-            );
-            kinematics::spheres(&model, &mut kin);
+        let read = mock_loop::read(&model, &mut kin, &mut hw, now);
+        if read.is_ok() {
             for (i, sp) in model.spheres().iter().enumerate() {
                 let c = ball.shape.surface_distance(&kin.spheres[i].p) - sp.radius;
                 let min = if model.is_hand_sphere(i) {
