@@ -45,6 +45,7 @@ use crate::problem::AxisName;
 use crate::problem::Obstacle as Sphere;
 use crate::receding::{Approach, CurrentConfig, GraspCandidate, Plan, PlanError, RecedingPlanner};
 use crate::recovery::{Behaviour, Recovery, Seen};
+use crate::task::Task;
 use nalgebra::{Matrix3, Vector3};
 use rgf_controller::fabrics::Touch;
 use rgf_controller::ros::convert;
@@ -552,11 +553,18 @@ pub fn subgoal_msg(
     }
 }
 
-/// Where the hand may touch: within `radius_m` of `point` (the task's [`Task::touch`] or
-/// the grasp candidate's position), nowhere without a point.
-///
-/// [`Task::touch`]: crate::task::Task::touch
-pub fn touch_at(point: Option<[f64; 3]>, radius_m: f64) -> Option<Touch> {
+/// Where the hand may touch this cycle, one rule for the node and rgf-sim: with a task
+/// leading, where it works ([`Task::touch`]); otherwise at the grasp candidate; within
+/// `radius_m` of that point, nowhere without one.
+pub fn hand_touch(
+    task: Option<&Task>,
+    candidate: Option<[f64; 3]>,
+    radius_m: f64,
+) -> Option<Touch> {
+    let point = match task {
+        Some(t) => t.touch(),
+        None => candidate,
+    };
     point.map(|point| Touch {
         point,
         radius: radius_m,

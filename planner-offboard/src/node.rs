@@ -16,7 +16,7 @@ use markers::markers;
 use nalgebra::Vector3;
 use rgf_planner::config::NodeConfig;
 use rgf_planner::cycle::{
-    candidate_from_msg, candidate_from_pose, joint_state, subgoal_msg, touch_at, Decision,
+    candidate_from_msg, candidate_from_pose, hand_touch, joint_state, subgoal_msg, Decision,
     PlannerCycle,
 };
 use rgf_planner::kin::{Config, Kinematics, JOINTS};
@@ -292,10 +292,8 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
                         cfg.cycle.subgoal_validity_s,
                         cfg.cycle.orientation_constrained,
                     );
-                    let touch = touch_at(
-                        task.driver().and_then(|d| d.task.touch()),
-                        cfg.cycle.touch_radius_m,
-                    );
+                    let driving = task.driver().map(|d| &d.task);
+                    let touch = hand_touch(driving, None, cfg.cycle.touch_radius_m);
                     let at = builtin::Time::now();
                     let msg = subgoal_msg(seq, at, validity, (&p, &r), constrained, touch, &q);
                     send_subgoal(&sub_pub, msg, &mut rep);
@@ -340,12 +338,8 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
             );
             continue;
         };
-        // The hand may touch what the task works on, or the candidate's object.
-        let touch_point = match (task.driver(), task_cand) {
-            (Some(d), Some(_)) => d.task.touch(),
-            _ => Some(c.position),
-        };
-        let touch = touch_at(touch_point, cfg.cycle.touch_radius_m);
+        let leading = task_cand.and(task.driver()).map(|d| &d.task);
+        let touch = hand_touch(leading, Some(c.position), cfg.cycle.touch_radius_m);
         let t0 = Instant::now();
         match cycle.step(secs(t0), &q, &c) {
             Ok(Decision::Recover {

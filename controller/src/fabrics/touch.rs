@@ -15,11 +15,11 @@
 //!   the hand is leaving while its goal is elsewhere); `rgf_msgs/Obstacle` has no class,
 //!   so a still person perceived as spheres that small would be exempt too; an exempt
 //!   sphere may reach up to twice the radius from the point.
-//!
-//! [`ObstacleSources::perceived`]: crate::rt::sources::ObstacleSources::perceived
 //! - The exempt obstacles of one merged set are a [`Touchable`] bit set over its indices;
 //!   the fabric's obstacle leaves and the braking governor skip exactly the (hand sphere,
 //!   touchable obstacle) pairs.
+//!
+//! [`ObstacleSources::perceived`]: crate::rt::sources::ObstacleSources::perceived
 
 use super::obstacle::{Obstacle, Shape};
 use super::MAX_OBSTACLES;
@@ -63,9 +63,9 @@ impl Touch {
     /// The obstacles of `set` this touch exempts.
     pub fn touchable(&self, set: &[Obstacle]) -> Touchable {
         let mut t = Touchable::NONE;
-        for (k, o) in set.iter().enumerate().take(MAX_OBSTACLES) {
+        for (k, o) in set.iter().enumerate() {
             if self.exempts(o) {
-                t.0 |= 1 << k;
+                t.insert(k);
             }
         }
         t

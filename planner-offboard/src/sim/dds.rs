@@ -34,7 +34,7 @@ use super::run::{Method, SimConfig};
 use super::scenario::{Scenario, Scene};
 use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, World};
-use crate::cycle::{joint_state, subgoal_msg, touch_at};
+use crate::cycle::{hand_touch, joint_state, subgoal_msg};
 use rgf_controller::app::Setup;
 use rgf_controller::ros::convert::{self, TimeMap};
 use rgf_hal::Time;
@@ -392,7 +392,11 @@ impl Robot {
                     cfg.node.cycle.subgoal_validity_s,
                     (&obj.position, &obj.rotation),
                     cfg.node.cycle.orientation_constrained,
-                    touch_at(Some(obj.position.into()), cfg.node.cycle.touch_radius_m),
+                    hand_touch(
+                        None,
+                        Some(obj.position.into()),
+                        cfg.node.cycle.touch_radius_m,
+                    ),
                     &self.track.q,
                 );
                 errors += u64::from(p.publish(m).is_err());

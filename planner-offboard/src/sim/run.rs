@@ -28,7 +28,7 @@ use super::scenario::Scene;
 use super::score::{angle_between, robot_result, run_result, score_tick, RunEnd, Track};
 use super::world::{candidate_msg, time_map, World};
 use crate::config::NodeConfig;
-use crate::cycle::{candidate_from_msg, subgoal_msg, touch_at, Decision, PlannerCycle};
+use crate::cycle::{candidate_from_msg, hand_touch, subgoal_msg, Decision, PlannerCycle};
 use crate::recovery::Behaviour;
 use crate::task::drive::Step;
 use nalgebra::{SVector, Vector3};
@@ -257,7 +257,7 @@ fn plan_cycle(
                 // The hand works: the last subgoal again, fresh.
                 if let Some((p, r)) = last {
                     b.seq += 1;
-                    let touch = touch_at(h.driver.task.touch(), radius);
+                    let touch = hand_touch(Some(&h.driver.task), None, radius);
                     let m = subgoal_msg(b.seq, stamp, validity, (&p, &r), constrained, touch, &q);
                     b.pending = Some(m);
                 }
@@ -266,14 +266,8 @@ fn plan_cycle(
             Step::Plan(candidate) => task_goal = Some(candidate),
         }
     }
-    // The hand may touch what the task works on, or the scene's object (as the node).
-    let touch = touch_at(
-        match b.hand.as_ref() {
-            Some(h) => h.driver.task.touch(),
-            None => Some(obj.position.into()),
-        },
-        radius,
-    );
+    let leading = b.hand.as_ref().map(|h| &h.driver.task);
+    let touch = hand_touch(leading, Some(obj.position.into()), radius);
     let Some(cycle) = b.cycle.as_mut() else {
         // Vanilla: the candidate itself, re-sent at the planner's rate.
         b.seq += 1;

@@ -1,8 +1,9 @@
 //! The world of a scene at a time: the exact shapes (ground truth), and what the world
 //! publishes to the robots — perception's `rgf_msgs/ObstacleArray` (tables as boxes, people
 //! as capsules or spheres with their velocity, static spheres, the objects lying on the
-//! tables as spheres) and each object's `rgf_msgs/GraspCandidate`. The in-process simulator and the DDS world process publish the
-//! same messages; the robots take them in through their real conversion code.
+//! tables as spheres) and each object's `rgf_msgs/GraspCandidate`. The in-process
+//! simulator and the DDS world process publish the same messages; the robots take them in
+//! through their real conversion code.
 //!
 //! ROS time in a simulation is [`ROS_EPOCH_NS`] plus the loop clock.
 

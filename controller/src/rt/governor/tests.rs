@@ -222,9 +222,10 @@ fn ungoverned_or_assuming_faster_drives_ends_in_contact() {
 
 /// The touch (`fabrics/touch.rs`): the arm swings the gripper down (the third case) at a
 /// small ball lying on the ungoverned path of a sphere of the hand — or of the wrist's,
-/// the last link before the hand — where nothing is at the start. The governor keeps the hand off the
-/// ball unless the ball is touchable; then the hand reaches it. A touchable ball on the
-/// wrist's path still stops the wrist clear: the touch exempts the hand's pairs only.
+/// the last link before the hand — where nothing is at the start. The governor keeps the
+/// hand off the ball unless the ball is touchable; then the hand reaches it. A touchable
+/// ball on the wrist's path still stops the wrist clear: the touch exempts the hand's
+/// pairs only.
 #[test]
 fn the_hand_may_reach_what_it_may_touch_and_no_other_link_does() {
     let m = model();
