@@ -1,12 +1,12 @@
 //! rgf-sim system test of pick and place (`rgf_planner::task`, `rgf_planner::sim::pick`):
 //! the task layer, the controller's gripper lane and the mock gripper, end to end.
 //!
-//! - `pick-place-one`, seed 1, vanilla and RGF: every object is placed within 2 cm and
-//!   0.1 rad of its place, every job ends placed, no drop, no knock (the objects are
+//! - `pick-place-one`, vanilla seed 1 and RGF seed 2: every object is placed within 2 cm
+//!   and 0.1 rad of its place, every job ends placed, no drop, no knock (the objects are
 //!   obstacles; only the hand working on one touches it), no collision, the tool home at
-//!   the end. (Seed 2 in RGF no longer places all three since objects became obstacles:
-//!   the hand carried over a placed neighbour is pinned by its barrier —
-//!   docs/pick-and-place.md, "Not done yet".)
+//!   the end. RGF seed 2 is the case the preplace mends: carried straight to above its
+//!   place, the hand passed over the object set down before it and was pinned there by its
+//!   barrier until the carry timed out (docs/pick-and-place.md).
 //! - the negative case: the same scene with the places lifted 1 m (out of reach above the
 //!   table) places nothing — the first job ends in a carry timeout, reported as such, and
 //!   the task stops holding the object (not opening the hand in mid-air: no drop); the run
@@ -20,14 +20,14 @@ use std::path::Path;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 
-fn runs(sc: &Scenario, mode: Method, seeds: usize) -> Vec<RunResult> {
+fn runs(sc: &Scenario, mode: Method, seed: u64, seeds: usize) -> Vec<RunResult> {
     let root = Path::new(ROOT);
     let setup = Setup::load(&root.join("deploy/dinova/controller.toml")).unwrap();
     let node = NodeConfig::load(&root.join("deploy/dinova/planner.toml")).unwrap();
     assert!(node.task.is_some(), "planner.toml configures the task");
     let mut cfg = SimConfig::new(node);
     cfg.trace = false;
-    batch::run_batch(&setup, &cfg, sc, mode, 1, seeds, 2, &|| {}).unwrap()
+    batch::run_batch(&setup, &cfg, sc, mode, seed, seeds, 2, &|| {}).unwrap()
 }
 
 fn scene() -> Scenario {
@@ -36,7 +36,7 @@ fn scene() -> Scenario {
 
 #[test]
 fn one_robot_moves_three_objects_between_tables() {
-    let both = [Method::Vanilla, Method::Rgf].map(|m| runs(&scene(), m, 1));
+    let both = [(Method::Vanilla, 1), (Method::Rgf, 2)].map(|(m, seed)| runs(&scene(), m, seed, 1));
     for r in both.iter().flatten() {
         let robot = &r.robots[0];
         let p = robot.pick.as_ref().expect("a pick-and-place robot");
@@ -66,7 +66,7 @@ fn a_place_out_of_reach_fails_clearly_and_places_nothing() {
             p[2] += 1.0;
         }
     }
-    let r = &runs(&sc, Method::Rgf, 1)[0];
+    let r = &runs(&sc, Method::Rgf, 1, 1)[0];
     let p = r.robots[0].pick.as_ref().unwrap();
     println!("{:?}", p.outcomes);
     assert_ne!(r.success, 1);

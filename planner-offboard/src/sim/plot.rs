@@ -1,14 +1,17 @@
 //! Pictures of a run (PNG, plotters' bitmap backend): a top view — tables, the robots'
 //! footprints at start (light) and end, their tool paths, the people's paths, the grasp
 //! candidates (grey arrows) and the adapted grasps the controller was given (coloured
-//! arrows) — and a clearance-over-time panel per robot.
+//! arrows) — and a clearance-over-time panel per robot. A robot running the pick-and-place
+//! task has its phases drawn too: a dot on its tool path where each phase began, and a
+//! strip under its clearance, one colour per phase.
 //!
 //! Text is drawn by plotters' pure-Rust `ab_glyph` path with the font shipped in the
 //! repository (`planner-offboard/assets/fonts/`, a DejaVu Sans subset), registered as
 //! "sans-serif" on the first draw: no fontconfig, no system font.
 
-use super::result::RunResult;
+use super::result::{RunResult, Sample};
 use super::scenario::Scene;
+use crate::task::{drive::phase_name, Phase};
 use nalgebra::Vector3;
 use plotters::prelude::*;
 use std::path::Path;
@@ -23,6 +26,48 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
 ];
+
+/// One colour per task phase, in [`Phase`]'s order (Approach … Home).
+const PHASE_COLORS: [RGBColor; 9] = [
+    RGBColor(158, 202, 225),
+    RGBColor(49, 130, 189),
+    RGBColor(8, 48, 107),
+    RGBColor(161, 217, 155),
+    RGBColor(49, 163, 84),
+    RGBColor(253, 174, 107),
+    RGBColor(230, 85, 13),
+    RGBColor(188, 189, 220),
+    RGBColor(117, 107, 177),
+];
+
+const PHASES: [Phase; 9] = [
+    Phase::Approach,
+    Phase::Grasp,
+    Phase::Close,
+    Phase::Lift,
+    Phase::Carry,
+    Phase::Place,
+    Phase::Open,
+    Phase::Retreat,
+    Phase::Home,
+];
+
+fn phase_color(p: Phase) -> RGBColor {
+    PHASE_COLORS[p as usize]
+}
+
+/// The trace's runs of one phase: (start time, end time, phase, tool [x, y] at the start).
+fn phase_spans(tr: &[Sample]) -> Vec<(f64, f64, Phase, [f64; 2])> {
+    let mut spans: Vec<(f64, f64, Phase, [f64; 2])> = Vec::new();
+    for s in tr {
+        match (spans.last_mut(), s.phase) {
+            (Some(last), Some(p)) if last.2 == p => last.1 = s.t,
+            (_, Some(p)) => spans.push((s.t, s.t, p, [s.ee[0], s.ee[1]])),
+            (_, None) => {}
+        }
+    }
+    spans
+}
 
 /// Chassis footprint half extents (m), from the robot's chassis spheres.
 const CHASSIS: [f64; 2] = [0.43, 0.30];
@@ -127,16 +172,24 @@ fn draw_inner(
     let root = BitMapBackend::new(path, (1500, 900)).into_drawing_area();
     root.fill(&WHITE)?;
     let (left, right) = root.split_horizontally(860);
-    let title = format!(
-        "{} | {} | seed {} | {}",
-        run.scenario,
-        run.mode.name(),
-        run.seed,
+    let picks: Vec<_> = run.robots.iter().filter_map(|r| r.pick.as_ref()).collect();
+    let outcome = if picks.is_empty() {
         match run.success {
             1 => "all grasped",
             -1 => "collision",
             _ => "not reached / deadlock",
         }
+        .to_string()
+    } else {
+        let placed: usize = picks.iter().map(|p| p.placed).sum();
+        let objects: usize = picks.iter().map(|p| p.objects).sum();
+        format!("placed {placed} / {objects}")
+    };
+    let title = format!(
+        "{} | {} | seed {} | {outcome}",
+        run.scenario,
+        run.mode.name(),
+        run.seed,
     );
     let mut top = ChartBuilder::on(&left)
         .caption(title, ("sans-serif", 24))
@@ -241,6 +294,11 @@ fn draw_inner(
                 .map_or(String::new(), |t| format!(" at {t:.1} s"))
         ))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
+        top.draw_series(
+            phase_spans(tr)
+                .into_iter()
+                .map(|(_, _, p, xy)| Circle::new((xy[0], xy[1]), 5, phase_color(p).filled())),
+        )?;
         // Candidate (grey) and the adapted grasp the controller was given last (colour):
         // arrows from 0.2 m behind the grasp point along the approach axis.
         let obj = &scene.objects[r.object];
@@ -291,6 +349,12 @@ fn draw_inner(
         .fold(0.0f64, f64::min)
         .max(-0.5)
         - 0.02;
+    // Below the curves, one phase strip per robot that runs the task.
+    let spans: Vec<_> = run.trace.iter().map(|tr| phase_spans(tr)).collect();
+    let rows = spans.iter().filter(|s| !s.is_empty()).count();
+    let row_h = 0.05 * (cmax * 1.05 - cmin);
+    let strip_top = cmin;
+    let cmin = cmin - rows as f64 * row_h;
     let mut ch = ChartBuilder::on(&right)
         .caption("min clearance (true geometry)", ("sans-serif", 22))
         .margin(12)
@@ -331,6 +395,24 @@ fn draw_inner(
             )))?;
         }
     }
+    let mut seen = [false; PHASE_COLORS.len()];
+    for (row, s) in spans.iter().filter(|s| !s.is_empty()).enumerate() {
+        let y1 = strip_top - row as f64 * row_h;
+        let y0 = y1 - 0.8 * row_h;
+        for &(t0, t1, p, _) in s {
+            seen[p as usize] = true;
+            ch.draw_series(std::iter::once(Rectangle::new(
+                [(t0, y0), (t1 + 0.1, y1)],
+                phase_color(p).filled(),
+            )))?;
+        }
+    }
+    for p in PHASES.into_iter().filter(|&p| seen[p as usize]) {
+        let c = phase_color(p);
+        ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+            .label(phase_name(p))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.filled()));
+    }
     ch.configure_series_labels()
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
@@ -344,6 +426,56 @@ fn draw_inner(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn sample(t: f64, x: f64, phase: Option<Phase>) -> Sample {
+        Sample {
+            t,
+            q: [0.0; 9],
+            qd: [0.0; 9],
+            ee: [x, 0.0, 0.5],
+            ee_quat: [0.0, 0.0, 0.0, 1.0],
+            subgoal: None,
+            subgoal_quat: None,
+            clearance: 1.0,
+            phase,
+        }
+    }
+
+    /// A phase strip has one span per run of a phase, from its first sample to its last,
+    /// starting where the tool was; ticks without a task draw nothing.
+    #[test]
+    fn phase_spans_follow_the_trace() {
+        use Phase::*;
+        let phases = [
+            None,
+            Some(Approach),
+            Some(Approach),
+            Some(Grasp),
+            None,
+            Some(Home),
+        ];
+        let tr: Vec<Sample> = phases
+            .iter()
+            .enumerate()
+            .map(|(k, &p)| sample(k as f64 * 0.1, k as f64, p))
+            .collect();
+        let spans = phase_spans(&tr);
+        let got: Vec<(f64, f64, Phase, f64)> =
+            spans.iter().map(|s| (s.0, s.1, s.2, s.3[0])).collect();
+        assert_eq!(
+            got,
+            [
+                (0.1, 0.2, Approach, 1.0),
+                (0.30000000000000004, 0.30000000000000004, Grasp, 3.0),
+                (0.5, 0.5, Home, 5.0)
+            ]
+        );
+        assert!(phase_spans(&tr[..1]).is_empty());
+        // Every phase has its own colour.
+        let mut c: Vec<_> = PHASES.iter().map(|&p| phase_color(p)).collect();
+        c.dedup();
+        assert_eq!(c.len(), PHASES.len());
+    }
 
     /// Text in a picture comes out of the shipped font: without it registered plotters has
     /// no "sans-serif" (FontUnavailable) and nothing is drawn.

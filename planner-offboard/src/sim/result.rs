@@ -22,6 +22,8 @@ pub struct Sample {
     pub subgoal_quat: Option<[f64; 4]>,
     /// True clearance to the nearest thing (m).
     pub clearance: f64,
+    /// The pick-and-place task's phase (`None`: no task, or every job ended).
+    pub phase: Option<crate::task::Phase>,
 }
 
 /// Per-robot outcome and metrics of a run.

@@ -534,6 +534,7 @@ pub fn run(
                 );
                 let held = b.ctrl.gripper.state().is_some_and(|g| g.held);
                 h.objects_tick(k, &mut objects, tool, &mut b.gripper, held);
+                b.track.phase = h.driver.task.current().map(|c| c.1);
             }
         }
         if bots.iter().any(|b| b.hand.is_some()) {

@@ -32,6 +32,8 @@ pub(crate) struct Track {
     pub kin: Data<9>,
     /// The subgoal the controller was last sent (position, rotation), if it has one.
     pub current: Option<([f64; 3], Matrix3<f64>)>,
+    /// The task's phase this tick, if the robot runs one (for the trace).
+    pub phase: Option<crate::task::Phase>,
     /// The robot's loop ended (a HAL fault, the process exited): why, and when (s).
     pub fault: Option<(String, f64)>,
     /// Grasped as commanded.
@@ -63,6 +65,7 @@ impl Track {
             qd: [0.0; 9],
             kin: Data::new(model),
             current: None,
+            phase: None,
             fault: None,
             grasp: Hold::default(),
             any_pose: Hold::default(),
@@ -234,6 +237,7 @@ pub(crate) fn score_tick(
                 subgoal: b.current.map(|c| c.0),
                 subgoal_quat: b.current.map(|c| rgf_controller::quat::from_rotation(&c.1)),
                 clearance: clear[i],
+                phase: b.phase,
             });
         }
     }

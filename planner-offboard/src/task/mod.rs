@@ -5,9 +5,9 @@
 //!            ┌──────────── retry (grasp_retries) ◀──────────┐
 //!            ▼                                              │ closed on nothing / timeout
 //!  Approach ──▶ Grasp ──▶ Close ──▶ Lift ──▶ Carry ──▶ Place ──▶ Open ──▶ Retreat ──▶ next job
-//!  pregrasp    grasp      hand       up        above      place     hand      back off
-//!  (open)      pose       closes,    lift_m    the place  pose      opens     pregrasp_m
-//!                         held?                target
+//!  pregrasp    grasp      hand       up        preplace:  place     hand      back off
+//!  (open)      pose       closes,    lift_m    back and   pose      opens     and up
+//!                         held?                up
 //! ```
 //!
 //! After the last job the tool goes Home, to where it was at the start (clearing the
@@ -24,11 +24,19 @@
 //! | Grasp | the grasp | as planned | tool at the subgoal |
 //! | Close | — (holds the grasp subgoal) | as last sent | the hand reports held |
 //! | Lift | the grasp raised `lift_m` | as planned | tool at the subgoal |
-//! | Carry | the place raised `lift_m` | as planned | tool at the subgoal |
+//! | Carry | the place raised `lift_m` | backed off `pregrasp_m` along −z_tool (the preplace) | tool at the subgoal |
 //! | Place | the place | as planned | tool at the subgoal |
 //! | Open | — (holds) | as last sent | the hand is open and holds nothing |
-//! | Retreat | the place | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
+//! | Retreat | the place raised `lift_m` | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
 //! | Home (after the last job) | the start tool pose, approach within 0.3 rad | as planned | tool at the subgoal (or its timeout) |
+//!
+//! Why the place is approached from a preplace and left up and back: carried straight to
+//! above the place, the hand passed over the objects already set down beside it with a few
+//! centimetres to spare, where the fabric's barrier and the governor's margin pinned it
+//! until the phase timed out; going back to the next object at the place's height, the arm
+//! caught on the table's corner. The preplace mirrors the pregrasp: the hand comes in along
+//! its approach axis, from the side the robot stands on (docs/pick-and-place.md has the
+//! figures before and after).
 //!
 //! "At the subgoal": tool within `reach_m` of the subgoal position and its x (aligned) and z
 //! (approach) axes each within `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
@@ -55,9 +63,10 @@ mod tests;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskConfig {
-    /// Standoff of the pregrasp (and the retreat) along −z_tool, m. (0, 0.5].
+    /// Standoff of the pregrasp, the preplace and the retreat along −z_tool, m. (0, 0.5].
     pub pregrasp_m: f64,
-    /// Height the object is lifted and carried at above its grasp / place, m. (0, 0.5].
+    /// Height the object is lifted and carried at above its grasp / place, and the hand
+    /// retreats to above the place, m. (0, 0.5].
     pub lift_m: f64,
     /// A subgoal is reached with the tool this close, m. (0, 0.1].
     pub reach_m: f64,
@@ -117,13 +126,13 @@ pub enum Phase {
     Close,
     /// Up.
     Lift,
-    /// Above the place spot.
+    /// To the preplace: above the place spot, backed off along the approach axis.
     Carry,
     /// Down onto it.
     Place,
     /// The hand opens.
     Open,
-    /// Back off.
+    /// Back off and up.
     Retreat,
     /// After the last job: the tool back to where it was at the start, clearing the shared
     /// space for the others (done when reached, or at its timeout).
@@ -386,9 +395,9 @@ impl Task {
             Phase::Grasp => plan(job.grasp, Offset::None),
             Phase::Close | Phase::Open => Goal::Hold,
             Phase::Lift => plan(up(&job.grasp), Offset::None),
-            Phase::Carry => plan(up(&job.place), Offset::None),
+            Phase::Carry => plan(up(&job.place), back),
             Phase::Place => plan(job.place, Offset::None),
-            Phase::Retreat => plan(job.place, back),
+            Phase::Retreat => plan(up(&job.place), back),
             Phase::Home => Goal::Finished,
         }
     }

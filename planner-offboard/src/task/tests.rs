@@ -191,7 +191,7 @@ fn two_objects_go_through_every_phase_in_order() {
 }
 
 #[test]
-fn the_pregrasp_stands_back_along_the_tool_axis_and_lift_carry_are_raised() {
+fn pregrasp_and_preplace_stand_back_along_the_tool_axis_and_lift_carry_retreat_are_raised() {
     let mut task = Task::new(cfg(), vec![job(0)], 0.0);
     // Approach: the plan's tool pose backed off 0.1 m along −z_tool = −x.
     let Goal::Plan { candidate, offset } = task.goal() else {
@@ -200,20 +200,24 @@ fn the_pregrasp_stands_back_along_the_tool_axis_and_lift_carry_are_raised() {
     assert_eq!(offset, Offset::Back(0.1));
     let s = task.subgoal(offset, &Vector3::from(candidate.position), &tool_rot());
     assert!((s - Vector3::new(0.9, 0.0, 0.5)).norm() < 1e-12, "{s}");
-    // Lift and carry plan 0.1 m above the grasp and the place.
+    // Lift plans 0.1 m above the grasp; carry and retreat 0.1 m above the place, sent
+    // backed off 0.1 m (the preplace: the hand comes to the place along its approach
+    // axis, never over what stands beside it, and leaves it the same way, up and back).
     let mut w = World::new(true);
-    let mut lift = None;
-    let mut carry = None;
+    let mut seen = std::collections::BTreeMap::new();
     for _ in 0..200 {
         w.cycle(&mut task, true);
-        match (task.current(), task.goal()) {
-            (Some((_, Phase::Lift)), Goal::Plan { candidate, .. }) => lift = Some(candidate),
-            (Some((_, Phase::Carry)), Goal::Plan { candidate, .. }) => carry = Some(candidate),
-            _ => {}
+        if let (Some((_, phase)), Goal::Plan { candidate, offset }) = (task.current(), task.goal())
+        {
+            seen.entry(format!("{phase:?}"))
+                .or_insert((candidate.position, offset));
         }
     }
-    assert_eq!(lift.unwrap().position, [1.0, 0.0, 0.6]);
-    assert_eq!(carry.unwrap().position, [-1.0, 0.0, 0.7]);
+    let back = Offset::Back(0.1);
+    assert_eq!(seen["Lift"], ([1.0, 0.0, 0.6], Offset::None));
+    assert_eq!(seen["Carry"], ([-1.0, 0.0, 0.7], back));
+    assert_eq!(seen["Place"], ([-1.0, 0.0, 0.6], Offset::None));
+    assert_eq!(seen["Retreat"], ([-1.0, 0.0, 0.7], back));
 }
 
 #[test]
