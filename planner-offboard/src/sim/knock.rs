@@ -25,6 +25,21 @@ pub(super) struct Knocks {
     hand: Vec<bool>,
     /// Knocks by each robot.
     pub by_robot: Vec<u32>,
+    /// Each robot's knocks, in order (for the run's JSON: what was touched, by what, when).
+    pub events: Vec<Vec<Knock>>,
+}
+
+/// One knock.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Knock {
+    /// Run time (s).
+    pub t: f64,
+    /// The scene object touched.
+    pub object: usize,
+    /// The robot's task phase then (`None`: no task, or every job ended).
+    pub phase: Option<Phase>,
+    /// Its hand's spheres began the contact (else another link's).
+    pub hand: bool,
 }
 
 /// The objects as knock scoring sees them.
@@ -51,16 +66,18 @@ impl Knocks {
             touching: vec![(false, false); n_objects * n_robots],
             hand,
             by_robot: vec![0; n_robots],
+            events: vec![Vec::new(); n_robots],
         }
     }
 
-    /// One tick: the objects (grasp point, width, carried) and each robot's kinematics at
+    /// One tick at run time `t`: the objects (grasp point, width, carried) and each robot's kinematics at
     /// its measured state and what it works on. A knock is a contact's start — of the
     /// hand's spheres (unless the robot works on the object in a phase that touches it:
     /// then that hand contact is by design until it ends), or of any other sphere — while
     /// no one carries the object; both starting on one tick count once.
     pub fn tick(
         &mut self,
+        t: f64,
         model: &Model<9>,
         objects: ObjectView<'_>,
         robots: &[(&Data<9>, Working)],
@@ -91,10 +108,17 @@ impl Knocks {
                 }
                 let n_robots = self.by_robot.len();
                 let slot = &mut self.touching[k * n_robots + r];
-                let knock = (body_in && !slot.1) || (hand_in && !slot.0 && !own);
+                let body_knock = body_in && !slot.1;
+                let hand_knock = hand_in && !slot.0 && !own;
                 *slot = (hand_in, body_in);
-                if knock && carried_by[k].is_none() {
+                if (body_knock || hand_knock) && carried_by[k].is_none() {
                     self.by_robot[r] += 1;
+                    self.events[r].push(Knock {
+                        t,
+                        object: k,
+                        phase: working.map(|w| w.1),
+                        hand: hand_knock && !body_knock,
+                    });
                 }
             }
         }
@@ -157,23 +181,34 @@ mod tests {
         // Grasping it: no knock, however long it lasts.
         let mut k = Knocks::new(&m, 1, 1);
         for _ in 0..3 {
-            k.tick(&m, at_tool.view(), &[(&kin, Some((0, Phase::Grasp)))]);
+            k.tick(0.0, &m, at_tool.view(), &[(&kin, Some((0, Phase::Grasp)))]);
         }
         assert_eq!(k.by_robot, [0]);
         // … nor when the phase moves on while the fingers still touch it.
-        k.tick(&m, at_tool.view(), &[(&kin, Some((1, Phase::Approach)))]);
+        k.tick(
+            0.0,
+            &m,
+            at_tool.view(),
+            &[(&kin, Some((1, Phase::Approach)))],
+        );
         assert_eq!(k.by_robot, [0]);
         // The same contact while working on another object, or approaching: one knock per
         // contact (though the object touches several hand spheres), again after a let-go.
         let away = object(tool + Vector3::new(0.0, 0.0, 5.0));
         for working in [Some((1, Phase::Grasp)), Some((0, Phase::Approach)), None] {
             let mut k = Knocks::new(&m, 1, 1);
-            k.tick(&m, at_tool.view(), &[(&kin, working)]);
-            k.tick(&m, at_tool.view(), &[(&kin, working)]);
+            k.tick(0.0, &m, at_tool.view(), &[(&kin, working)]);
+            k.tick(0.0, &m, at_tool.view(), &[(&kin, working)]);
             assert_eq!(k.by_robot, [1], "{working:?}");
-            k.tick(&m, away.view(), &[(&kin, working)]);
-            k.tick(&m, at_tool.view(), &[(&kin, working)]);
+            k.tick(0.0, &m, away.view(), &[(&kin, working)]);
+            k.tick(0.0, &m, at_tool.view(), &[(&kin, working)]);
             assert_eq!(k.by_robot, [2], "{working:?}");
+            let e: Vec<_> = k.events[0]
+                .iter()
+                .map(|e| (e.object, e.phase, e.hand))
+                .collect();
+            let phase = working.map(|w| w.1);
+            assert_eq!(e, [(0, phase, true), (0, phase, true)]);
         }
         // The hand on its target by design, then a wrist sphere reaching it too (an object
         // wide enough): a knock, though the hand touched first.
@@ -190,17 +225,19 @@ mod tests {
         let mut wide = object(tool);
         wide.width_m[0] = 2.0 * reach;
         let mut k = Knocks::new(&m, 1, 1);
-        k.tick(&m, small.view(), &[(&kin, Some((0, Phase::Grasp)))]);
+        k.tick(0.0, &m, small.view(), &[(&kin, Some((0, Phase::Grasp)))]);
         assert_eq!(k.by_robot, [0]);
-        k.tick(&m, wide.view(), &[(&kin, Some((0, Phase::Grasp)))]);
+        k.tick(0.0, &m, wide.view(), &[(&kin, Some((0, Phase::Grasp)))]);
         assert_eq!(k.by_robot, [1], "the wrist's contact is a knock");
+        let e = k.events[0][0];
+        assert_eq!((e.object, e.phase, e.hand), (0, Some(Phase::Grasp), false));
         // Carried: no knock. Far away: no knock.
         let mut carried = object(tool);
         carried.carried_by[0] = Some(0);
         let mut k = Knocks::new(&m, 1, 1);
-        k.tick(&m, carried.view(), &[(&kin, None)]);
+        k.tick(0.0, &m, carried.view(), &[(&kin, None)]);
         let far = object(tool + Vector3::new(0.0, 0.0, 5.0));
-        k.tick(&m, far.view(), &[(&kin, None)]);
+        k.tick(0.0, &m, far.view(), &[(&kin, None)]);
         assert_eq!(k.by_robot, [0]);
     }
 }

@@ -24,6 +24,7 @@ pub(crate) mod score;
 pub mod witness;
 pub mod world;
 
+pub use knock::Knock;
 pub use result::RunResult;
 pub use run::{Method, SimConfig};
 pub use scenario::{Scenario, Scene};

@@ -81,13 +81,13 @@ impl Objects {
     }
 
     /// One tick of knock scoring: each robot's kinematics and what it works on.
-    pub fn knock_tick(&mut self, model: &Model<9>, robots: &[(&Data<9>, Working)]) {
+    pub fn knock_tick(&mut self, t: f64, model: &Model<9>, robots: &[(&Data<9>, Working)]) {
         let view = ObjectView {
             pose: &self.pose,
             width_m: &self.width_m,
             carried_by: &self.carried_by,
         };
-        self.knocks.tick(model, view, robots);
+        self.knocks.tick(t, model, view, robots);
     }
 }
 
@@ -249,6 +249,8 @@ pub struct PickResult {
     pub drops: u32,
     /// Objects on a table it touched without working on them (`sim/knock.rs`).
     pub knocks: u32,
+    /// Each knock: when, which object, in which phase, by the hand or another link.
+    pub knock_events: Vec<super::knock::Knock>,
     /// The task's counters.
     pub task: TaskStats,
     /// Per ended job: (object, outcome, seconds it took).
@@ -297,6 +299,7 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
         placed,
         drops: hand.drops,
         knocks: objects.knocks.by_robot[me],
+        knock_events: objects.knocks.events[me].clone(),
         task: task.stats,
         outcomes: task
             .outcomes()

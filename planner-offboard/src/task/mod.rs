@@ -404,12 +404,15 @@ impl Task {
 
     /// Where the hand may touch this cycle (`rgf_controller::fabrics::touch`): the job's
     /// grasp point from Grasp to Close (the object it closes on), its place from Place to
-    /// Retreat (the object it sets down and backs away from). Approaching or going home,
-    /// the object last set down while the hand is still near it (it leaves it), else the
-    /// job's grasp point once the hand is near it (within `NEAR_PREGRASPS` × `pregrasp_m`
-    /// of the tool): the hand beside an object it works on is not held off it by the
-    /// fabric's barrier and the governor's margin. Nowhere while lifting and carrying (the
-    /// object is in the hand, not on a table).
+    /// Retreat (the object it sets down and backs away from, up and back). Approaching the
+    /// next object, the one last set down while the hand is still near it (it leaves it),
+    /// else the job's grasp point once the hand is near it (within `NEAR_PREGRASPS` ×
+    /// `pregrasp_m` of the tool): the hand beside an object it works on is not held off it
+    /// by the fabric's barrier and the governor's margin (held off the one it left, it was
+    /// pinned beside it until the next job timed out). Nowhere while lifting and carrying
+    /// (the object is in the hand, not on a table), nor going home: with no job left there
+    /// is nothing to win by passing close, and the way home may sweep across the last
+    /// object set down (pick-place-swap: a knock in 5 of 100 runs with the touch there).
     pub fn touch(&self) -> Option<[f64; 3]> {
         let near = |p: [f64; 3]| {
             self.tool.is_some_and(|t| {
@@ -421,10 +424,10 @@ impl Task {
         match self.phase {
             Phase::Grasp | Phase::Close => job.map(|j| j.grasp.position),
             Phase::Place | Phase::Open | Phase::Retreat => job.map(|j| j.place.position),
-            Phase::Approach | Phase::Home => {
+            Phase::Approach => {
                 leaving.or_else(|| job.map(|j| j.grasp.position).filter(|&p| near(p)))
             }
-            Phase::Lift | Phase::Carry => None,
+            Phase::Lift | Phase::Carry | Phase::Home => None,
         }
     }
 

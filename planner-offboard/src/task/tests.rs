@@ -395,7 +395,7 @@ fn a_subgoal_is_reached_only_with_both_axes_aligned() {
 }
 
 #[test]
-fn the_hand_may_touch_what_it_works_on_and_what_it_just_left_while_near_it() {
+fn the_hand_may_touch_what_it_works_on_and_what_it_just_left_but_not_going_home() {
     let mut task = Task::new(cfg(), vec![job(0), job(1)], 0.0);
     let mut w = World::new(true);
     // Far from everything (the tool 0.8 m up, 1.1 m from the grasp): nowhere.
@@ -408,17 +408,20 @@ fn the_hand_may_touch_what_it_works_on_and_what_it_just_left_while_near_it() {
     assert_eq!(task.touch(), None, "carrying: the object is in the hand");
     until(&mut task, &mut w, Phase::Retreat);
     assert_eq!(task.touch(), Some(job(0).place.position));
-    // The next job's approach starts with the tool 0.1 m back from the object it set
-    // down: it may still touch that one ...
+    // The next job's approach, the tool where the retreat left it, 0.14 m from the object
+    // it set down (0.1 m back, 0.1 m up): it may still touch that one ...
     until(&mut task, &mut w, Phase::Approach);
     assert_eq!(task.current(), Some((1, Phase::Approach)));
-    assert_eq!(task.touch(), Some(job(0).place.position));
-    // ... half-way (far from both): nowhere; 0.15 m before the next grasp (not yet at its
-    // pregrasp): only the next object.
     let at = |p: Vector3<f64>| Observation {
         tool_position: p,
         ..w.obs()
     };
+    let left = Vector3::from(job(0).place.position);
+    task.update(w.t + 0.05, &at(left + Vector3::new(-0.1, 0.0, 0.1)));
+    assert_eq!(task.current(), Some((1, Phase::Approach)));
+    assert_eq!(task.touch(), Some(job(0).place.position));
+    // ... half-way (far from both): nowhere; 0.15 m before the next grasp (not yet at its
+    // pregrasp): only the next object.
     let next = Vector3::from(job(1).grasp.position);
     task.update(w.t + 0.1, &at(Vector3::new(0.0, 0.5, 0.55)));
     assert_eq!(task.current(), Some((1, Phase::Approach)));
@@ -426,4 +429,16 @@ fn the_hand_may_touch_what_it_works_on_and_what_it_just_left_while_near_it() {
     task.update(w.t + 0.2, &at(next - Vector3::new(0.15, 0.0, 0.0)));
     assert_eq!(task.current(), Some((1, Phase::Approach)));
     assert_eq!(task.touch(), Some(job(1).grasp.position));
+    // Going home beside the last object it set down (as near as the approach above):
+    // nowhere.
+    until(&mut task, &mut w, Phase::Home);
+    assert_eq!(task.stats.placed, 2);
+    let last = Vector3::from(job(1).place.position);
+    let beside = Observation {
+        tool_position: last + Vector3::new(-0.1, 0.0, 0.1),
+        ..w.obs()
+    };
+    task.update(w.t + 0.1, &beside);
+    assert_eq!(task.current(), Some((2, Phase::Home)));
+    assert_eq!(task.touch(), None);
 }
