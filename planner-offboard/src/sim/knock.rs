@@ -38,7 +38,8 @@ pub struct Knock {
     pub object: usize,
     /// The robot's task phase then (`None`: no task, or every job ended).
     pub phase: Option<Phase>,
-    /// Its hand's spheres began the contact (else another link's).
+    /// Only its hand's spheres began the contact (else another link's, the hand's too or
+    /// not).
     pub hand: bool,
 }
 

@@ -3,7 +3,8 @@
 //! candidates (grey arrows) and the adapted grasps the controller was given (coloured
 //! arrows) — and a clearance-over-time panel per robot. A robot running the pick-and-place
 //! task has its phases drawn too: a dot on its tool path where each phase began, and a
-//! strip under its clearance, one colour per phase.
+//! strip under the clearance curves, one colour per phase (one strip per such robot, in
+//! the scene's robot order, the first on top).
 //!
 //! Text is drawn by plotters' pure-Rust `ab_glyph` path with the font shipped in the
 //! repository (`planner-offboard/assets/fonts/`, a DejaVu Sans subset), registered as
