@@ -23,8 +23,6 @@ pub(super) struct Knocks {
     touching: Vec<(bool, bool)>,
     /// Per model sphere: rigid with the tool.
     hand: Vec<bool>,
-    /// Knocks by each robot.
-    pub by_robot: Vec<u32>,
     /// Each robot's knocks, in order (for the run's JSON: what was touched, by what, when).
     pub events: Vec<Vec<Knock>>,
 }
@@ -66,9 +64,14 @@ impl Knocks {
         Self {
             touching: vec![(false, false); n_objects * n_robots],
             hand,
-            by_robot: vec![0; n_robots],
             events: vec![Vec::new(); n_robots],
         }
+    }
+
+    /// Knocks by each robot.
+    #[cfg(test)]
+    fn counts(&self) -> Vec<u32> {
+        self.events.iter().map(|e| e.len() as u32).collect()
     }
 
     /// One tick at run time `t`: the objects (grasp point, width, carried) and each robot's kinematics at
@@ -107,13 +110,12 @@ impl Knocks {
                         }
                     }
                 }
-                let n_robots = self.by_robot.len();
+                let n_robots = self.events.len();
                 let slot = &mut self.touching[k * n_robots + r];
                 let body_knock = body_in && !slot.1;
                 let hand_knock = hand_in && !slot.0 && !own;
                 *slot = (hand_in, body_in);
                 if (body_knock || hand_knock) && carried_by[k].is_none() {
-                    self.by_robot[r] += 1;
                     self.events[r].push(Knock {
                         t,
                         object: k,
@@ -184,7 +186,7 @@ mod tests {
         for _ in 0..3 {
             k.tick(0.0, &m, at_tool.view(), &[(&kin, Some((0, Phase::Grasp)))]);
         }
-        assert_eq!(k.by_robot, [0]);
+        assert_eq!(k.counts(), [0]);
         // … nor when the phase moves on while the fingers still touch it.
         k.tick(
             0.0,
@@ -192,7 +194,7 @@ mod tests {
             at_tool.view(),
             &[(&kin, Some((1, Phase::Approach)))],
         );
-        assert_eq!(k.by_robot, [0]);
+        assert_eq!(k.counts(), [0]);
         // The same contact while working on another object, or approaching: one knock per
         // contact (though the object touches several hand spheres), again after a let-go.
         let away = object(tool + Vector3::new(0.0, 0.0, 5.0));
@@ -200,10 +202,10 @@ mod tests {
             let mut k = Knocks::new(&m, 1, 1);
             k.tick(0.0, &m, at_tool.view(), &[(&kin, working)]);
             k.tick(0.0, &m, at_tool.view(), &[(&kin, working)]);
-            assert_eq!(k.by_robot, [1], "{working:?}");
+            assert_eq!(k.counts(), [1], "{working:?}");
             k.tick(0.0, &m, away.view(), &[(&kin, working)]);
             k.tick(0.0, &m, at_tool.view(), &[(&kin, working)]);
-            assert_eq!(k.by_robot, [2], "{working:?}");
+            assert_eq!(k.counts(), [2], "{working:?}");
             let e: Vec<_> = k.events[0]
                 .iter()
                 .map(|e| (e.object, e.phase, e.hand))
@@ -227,9 +229,9 @@ mod tests {
         wide.width_m[0] = 2.0 * reach;
         let mut k = Knocks::new(&m, 1, 1);
         k.tick(0.0, &m, small.view(), &[(&kin, Some((0, Phase::Grasp)))]);
-        assert_eq!(k.by_robot, [0]);
+        assert_eq!(k.counts(), [0]);
         k.tick(0.0, &m, wide.view(), &[(&kin, Some((0, Phase::Grasp)))]);
-        assert_eq!(k.by_robot, [1], "the wrist's contact is a knock");
+        assert_eq!(k.counts(), [1], "the wrist's contact is a knock");
         let e = k.events[0][0];
         assert_eq!((e.object, e.phase, e.hand), (0, Some(Phase::Grasp), false));
         // Carried: no knock. Far away: no knock.
@@ -239,6 +241,6 @@ mod tests {
         k.tick(0.0, &m, carried.view(), &[(&kin, None)]);
         let far = object(tool + Vector3::new(0.0, 0.0, 5.0));
         k.tick(0.0, &m, far.view(), &[(&kin, None)]);
-        assert_eq!(k.by_robot, [0]);
+        assert_eq!(k.counts(), [0]);
     }
 }

@@ -298,7 +298,7 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
         objects: mine.len(),
         placed,
         drops: hand.drops,
-        knocks: objects.knocks.by_robot[me],
+        knocks: objects.knocks.events[me].len() as u32,
         knock_events: objects.knocks.events[me].clone(),
         task: task.stats,
         outcomes: task

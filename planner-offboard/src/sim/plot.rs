@@ -28,33 +28,24 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(227, 119, 194),
 ];
 
-/// One colour per task phase, in [`Phase`]'s order (Approach … Home).
-const PHASE_COLORS: [RGBColor; 9] = [
-    RGBColor(158, 202, 225),
-    RGBColor(49, 130, 189),
-    RGBColor(8, 48, 107),
-    RGBColor(161, 217, 155),
-    RGBColor(49, 163, 84),
-    RGBColor(253, 174, 107),
-    RGBColor(230, 85, 13),
-    RGBColor(188, 189, 220),
-    RGBColor(117, 107, 177),
-];
-
-const PHASES: [Phase; 9] = [
-    Phase::Approach,
-    Phase::Grasp,
-    Phase::Close,
-    Phase::Lift,
-    Phase::Carry,
-    Phase::Place,
-    Phase::Open,
-    Phase::Retreat,
-    Phase::Home,
+/// The task's phases in order, each with its colour (strip, dots, legend).
+const PHASE_COLORS: [(Phase, RGBColor); 9] = [
+    (Phase::Approach, RGBColor(158, 202, 225)),
+    (Phase::Grasp, RGBColor(49, 130, 189)),
+    (Phase::Close, RGBColor(8, 48, 107)),
+    (Phase::Lift, RGBColor(161, 217, 155)),
+    (Phase::Carry, RGBColor(49, 163, 84)),
+    (Phase::Place, RGBColor(253, 174, 107)),
+    (Phase::Open, RGBColor(230, 85, 13)),
+    (Phase::Retreat, RGBColor(188, 189, 220)),
+    (Phase::Home, RGBColor(117, 107, 177)),
 ];
 
 fn phase_color(p: Phase) -> RGBColor {
-    PHASE_COLORS[p as usize]
+    PHASE_COLORS
+        .iter()
+        .find(|(q, _)| *q == p)
+        .map_or(BLACK, |&(_, c)| c)
 }
 
 /// The trace's runs of one phase: (start time, end time, phase, tool [x, y] at the start).
@@ -396,19 +387,25 @@ fn draw_inner(
             )))?;
         }
     }
-    let mut seen = [false; PHASE_COLORS.len()];
+    let mut seen = Vec::new();
     for (row, s) in spans.iter().filter(|s| !s.is_empty()).enumerate() {
         let y1 = strip_top - row as f64 * row_h;
         let y0 = y1 - 0.8 * row_h;
         for &(t0, t1, p, _) in s {
-            seen[p as usize] = true;
+            if !seen.contains(&p) {
+                seen.push(p);
+            }
             ch.draw_series(std::iter::once(Rectangle::new(
                 [(t0, y0), (t1 + 0.1, y1)],
                 phase_color(p).filled(),
             )))?;
         }
     }
-    for p in PHASES.into_iter().filter(|&p| seen[p as usize]) {
+    for p in PHASE_COLORS
+        .iter()
+        .map(|e| e.0)
+        .filter(|p| seen.contains(p))
+    {
         let c = phase_color(p);
         ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
             .label(phase_name(p))
@@ -473,9 +470,9 @@ mod tests {
         );
         assert!(phase_spans(&tr[..1]).is_empty());
         // Every phase has its own colour.
-        let mut c: Vec<_> = PHASES.iter().map(|&p| phase_color(p)).collect();
+        let mut c: Vec<_> = PHASE_COLORS.iter().map(|&(p, _)| phase_color(p)).collect();
         c.dedup();
-        assert_eq!(c.len(), PHASES.len());
+        assert_eq!(c.len(), PHASE_COLORS.len());
     }
 
     /// Text in a picture comes out of the shipped font: without it registered plotters has
