@@ -285,7 +285,7 @@ pub fn run(args: &NodeArgs, stop: &AtomicBool) -> Result<NodeReport, String> {
         let task_cand = match task.begin(now_s, tool, cycle.waiting()) {
             Some(Step::Plan(c)) => Some(c),
             Some(Step::Hold(last)) => {
-                // The hand works: the last subgoal again, fresh.
+                // Unplanned (the hand works, or the lift): the subgoal given, fresh.
                 if let Some((p, r)) = last {
                     seq += 1;
                     let (validity, constrained) = (

@@ -10,7 +10,7 @@
 //! repository (`planner-offboard/assets/fonts/`, a DejaVu Sans subset), registered as
 //! "sans-serif" on the first draw: no fontconfig, no system font.
 
-use super::result::{RunResult, Sample};
+use super::result::{RobotResult, RunResult, Sample};
 use super::scenario::Scene;
 use crate::task::{drive::phase_name, Phase};
 use nalgebra::Vector3;
@@ -46,6 +46,28 @@ fn phase_color(p: Phase) -> RGBColor {
         .iter()
         .find(|(q, _)| *q == p)
         .map_or(BLACK, |&(_, c)| c)
+}
+
+/// A robot's legend entry: a pick robot's objects placed, a grasp robot's outcome (and when
+/// it grasped); either with "contact" if it touched something, "HAL fault" if one stopped it.
+fn robot_label(namespace: &str, res: &RobotResult) -> String {
+    let trouble = match res.success {
+        -1 => Some("contact"),
+        -3 => Some("HAL fault"),
+        _ => None,
+    };
+    match (&res.pick, trouble) {
+        (Some(p), t) => {
+            let t = t.map_or(String::new(), |t| format!(", {t}"));
+            format!("{namespace}: placed {} / {}{t}", p.placed, p.objects)
+        }
+        (None, Some(t)) => format!("{namespace}: {t}"),
+        (None, None) => match (res.success, res.time_to_grasp_s) {
+            (1, Some(t)) => format!("{namespace}: grasped at {t:.1} s"),
+            (1, None) => format!("{namespace}: grasped"),
+            _ => format!("{namespace}: not reached"),
+        },
+    }
 }
 
 /// The trace's runs of one phase: (start time, end time, phase, tool [x, y] at the start).
@@ -274,17 +296,7 @@ fn draw_inner(
             tr.iter().map(|s| (s.ee[0], s.ee[1])),
             col.stroke_width(3),
         ))?
-        .label(format!(
-            "{}: {}{}",
-            r.namespace,
-            match res.success {
-                1 => "grasped",
-                -1 => "collision",
-                _ => "not reached",
-            },
-            res.time_to_grasp_s
-                .map_or(String::new(), |t| format!(" at {t:.1} s"))
-        ))
+        .label(robot_label(&r.namespace, res))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
         top.draw_series(
             phase_spans(tr)
@@ -379,7 +391,10 @@ fn draw_inner(
         ))?
         .label(r.namespace.clone())
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
-        if let Some(t) = run.robots[i].time_to_grasp_s {
+        // Grasp scenes: the triangle where the grasp was reached (a pick run's first grasp
+        // is one phase of many: its phases are in the strip below).
+        let grasp_at = run.robots[i].time_to_grasp_s;
+        if let (Some(t), None) = (grasp_at, &run.robots[i].pick) {
             ch.draw_series(std::iter::once(TriangleMarker::new(
                 (t, 0.0),
                 8,
@@ -469,10 +484,42 @@ mod tests {
             ]
         );
         assert!(phase_spans(&tr[..1]).is_empty());
-        // Every phase has its own colour.
-        let mut c: Vec<_> = PHASE_COLORS.iter().map(|&(p, _)| phase_color(p)).collect();
-        c.dedup();
-        assert_eq!(c.len(), PHASE_COLORS.len());
+        // Every phase has a colour of its own (none falls back to black).
+        let all = [
+            Approach, Grasp, Close, Lift, Carry, Place, Open, Retreat, Home,
+        ];
+        let c: Vec<RGBColor> = all.iter().map(|&p| phase_color(p)).collect();
+        for (k, a) in c.iter().enumerate() {
+            assert_ne!(*a, BLACK, "{:?}", all[k]);
+            assert!(!c[..k].contains(a), "{:?} shares a colour", all[k]);
+        }
+    }
+
+    /// The legend says what a robot did: a pick robot's count, a grasp robot's outcome, and
+    /// a contact or a HAL fault whichever it ran.
+    #[test]
+    fn the_legend_names_the_outcome() {
+        let grasp = |success, t| RobotResult {
+            success,
+            time_to_grasp_s: t,
+            ..Default::default()
+        };
+        assert_eq!(
+            robot_label("r", &grasp(1, Some(4.25))),
+            "r: grasped at 4.2 s"
+        );
+        assert_eq!(robot_label("r", &grasp(-1, Some(4.0))), "r: contact");
+        assert_eq!(robot_label("r", &grasp(-2, None)), "r: not reached");
+        assert_eq!(robot_label("r", &grasp(-3, None)), "r: HAL fault");
+        let mut pick = grasp(-1, Some(6.6));
+        pick.pick = Some(super::super::pick::PickResult {
+            objects: 3,
+            placed: 2,
+            ..Default::default()
+        });
+        assert_eq!(robot_label("r", &pick), "r: placed 2 / 3, contact");
+        pick.success = 1;
+        assert_eq!(robot_label("r", &pick), "r: placed 2 / 3");
     }
 
     /// Text in a picture comes out of the shipped font: without it registered plotters has

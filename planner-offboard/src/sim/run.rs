@@ -254,7 +254,7 @@ fn plan_cycle(
         match h.begin(t, stamp, tool, waiting) {
             Step::Finished => return,
             Step::Hold(last) => {
-                // The hand works: the last subgoal again, fresh.
+                // Unplanned (the hand works, or the lift): the subgoal given, fresh.
                 if let Some((p, r)) = last {
                     b.seq += 1;
                     let touch = hand_touch(Some(&h.driver.task), None, radius);

@@ -23,7 +23,7 @@
 //! | Approach | the grasp | backed off `pregrasp_m` along −z_tool | tool at the subgoal |
 //! | Grasp | the grasp | as planned | tool at the subgoal |
 //! | Close | — (holds the grasp subgoal) | as last sent | the hand reports held |
-//! | Lift | the grasp raised `lift_m` | as planned | tool at the subgoal |
+//! | Lift | — (no plan) | the grasp subgoal raised `lift_m`, straight up | tool at the subgoal |
 //! | Carry | the place raised `lift_m` | backed off `pregrasp_m` along −z_tool (the preplace) | tool at the subgoal |
 //! | Place | the place | as planned | tool at the subgoal |
 //! | Open | — (holds) | as last sent | the hand is open and holds nothing |
@@ -37,6 +37,11 @@
 //! caught on the table's corner. The preplace mirrors the pregrasp: the hand comes in along
 //! its approach axis, from the side the robot stands on (docs/pick-and-place.md has the
 //! figures before and after).
+//!
+//! Why the lift is not planned: the hand has just come down along its approach axis to
+//! the object, so straight up from it is clear, and a plan re-places the whole body — with
+//! a person walking near, whose protective sphere the NLP keeps the base out of, it drove
+//! the base around the table with the object in the hand until the carry timed out.
 //!
 //! "At the subgoal": tool within `reach_m` of the subgoal position and its x (aligned) and z
 //! (approach) axes each within `reach_rad` of the subgoal's. Failures are explicit ([`JobOutcome`]): a phase past
@@ -174,6 +179,8 @@ pub enum Goal {
     },
     /// Keep sending the last subgoal (the hand is working).
     Hold,
+    /// Send this subgoal (position, rotation), unplanned: the lift.
+    Straight(Vector3<f64>, Matrix3<f64>),
     /// Every job has ended: send nothing.
     Finished,
 }
@@ -230,6 +237,8 @@ pub struct Task {
     tries: u32,
     /// The last subgoal sent (position, rotation).
     target: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// The lift's subgoal: the grasp's, raised `lift_m` (set when the grasp is reached).
+    lift: Option<(Vector3<f64>, Matrix3<f64>)>,
     /// The tool's pose at the first observation: where it goes after the last job.
     home: Option<(Vector3<f64>, Matrix3<f64>)>,
     /// A gripper command not yet taken by the caller.
@@ -264,6 +273,7 @@ impl Task {
             last_s: now_s,
             tries: 0,
             target: None,
+            lift: None,
             home: None,
             gripper_out: Some(open()),
             tool: None,
@@ -332,6 +342,9 @@ impl Task {
             Phase::Approach | Phase::Grasp if timed_out => self.retry_or(now_s, self.phase),
             Phase::Approach if reached => self.enter(now_s, Phase::Grasp),
             Phase::Grasp if reached => {
+                self.lift = self
+                    .target
+                    .map(|(p, r)| (p + Vector3::z() * self.cfg.lift_m, r));
                 self.gripper_out = Some(GripperCommand {
                     position: 1.0,
                     max_effort: self.cfg.close_effort,
@@ -394,7 +407,8 @@ impl Task {
             Phase::Approach => plan(job.grasp, back),
             Phase::Grasp => plan(job.grasp, Offset::None),
             Phase::Close | Phase::Open => Goal::Hold,
-            Phase::Lift => plan(up(&job.grasp), Offset::None),
+            // Never without a grasp reached (its subgoal is the lift's origin).
+            Phase::Lift => self.lift.map_or(Goal::Hold, |(p, r)| Goal::Straight(p, r)),
             Phase::Carry => plan(up(&job.place), back),
             Phase::Place => plan(job.place, Offset::None),
             Phase::Retreat => plan(up(&job.place), back),
@@ -467,7 +481,11 @@ impl Task {
         self.phase = phase;
         self.since_s = now_s;
         self.waited_s = 0.0;
-        self.target = None;
+        self.target = if phase == Phase::Lift {
+            self.lift
+        } else {
+            None
+        };
     }
 
     /// After a failed grasp (in `phase`): open and approach again, or fail the job.

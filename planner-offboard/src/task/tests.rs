@@ -115,12 +115,16 @@ impl World {
             self.hand.moving = true;
             self.hand_timer = 3;
         }
-        if let Goal::Plan { candidate, offset } = task.goal() {
-            let p = Vector3::from(candidate.position);
-            let s = task.subgoal(offset, &p, &tool_rot());
-            if move_tool {
-                self.tool = s;
+        let sent = match task.goal() {
+            Goal::Plan { candidate, offset } => {
+                let p = Vector3::from(candidate.position);
+                Some(task.subgoal(offset, &p, &tool_rot()))
             }
+            Goal::Straight(p, _) => Some(p),
+            Goal::Hold | Goal::Finished => None,
+        };
+        if let (Some(s), true) = (sent, move_tool) {
+            self.tool = s;
         }
         // The hand.
         if self.hand_timer > 0 {
@@ -200,21 +204,35 @@ fn pregrasp_and_preplace_stand_back_along_the_tool_axis_and_lift_carry_retreat_a
     assert_eq!(offset, Offset::Back(0.1));
     let s = task.subgoal(offset, &Vector3::from(candidate.position), &tool_rot());
     assert!((s - Vector3::new(0.9, 0.0, 0.5)).norm() < 1e-12, "{s}");
-    // Lift plans 0.1 m above the grasp; carry and retreat 0.1 m above the place, sent
-    // backed off 0.1 m (the preplace: the hand comes to the place along its approach
-    // axis, never over what stands beside it, and leaves it the same way, up and back).
+    // Lift sends, unplanned, the grasp subgoal raised 0.1 m, and is judged reached against
+    // it; carry and retreat plan 0.1 m above the place, sent backed off 0.1 m (the
+    // preplace: the hand comes to the place along its approach axis, never over what
+    // stands beside it, and leaves it the same way, up and back).
     let mut w = World::new(true);
     let mut seen = std::collections::BTreeMap::new();
+    let mut lift = Vec::new();
     for _ in 0..200 {
         w.cycle(&mut task, true);
-        if let (Some((_, phase)), Goal::Plan { candidate, offset }) = (task.current(), task.goal())
-        {
-            seen.entry(format!("{phase:?}"))
-                .or_insert((candidate.position, offset));
+        match (task.current(), task.goal()) {
+            (Some((_, phase)), Goal::Plan { candidate, offset }) => {
+                seen.entry(format!("{phase:?}"))
+                    .or_insert((candidate.position, offset));
+            }
+            (Some((_, Phase::Lift)), Goal::Straight(p, r)) => lift.push((p, r)),
+            (_, Goal::Straight(..)) => panic!("only the lift is sent unplanned"),
+            _ => {}
         }
     }
+    assert!(!seen.contains_key("Lift"), "the lift is not planned");
+    // The grasp subgoal is the plan's tool pose at (1, 0, 0.5): the lift is 0.1 m above
+    // it, in its rotation, the same every cycle (one cycle: the tool gets there at once).
+    assert_eq!(lift.len(), 1, "{lift:?}");
+    assert!(
+        (lift[0].0 - Vector3::new(1.0, 0.0, 0.6)).norm() < 1e-12,
+        "{lift:?}"
+    );
+    assert_eq!(lift[0].1, tool_rot());
     let back = Offset::Back(0.1);
-    assert_eq!(seen["Lift"], ([1.0, 0.0, 0.6], Offset::None));
     assert_eq!(seen["Carry"], ([-1.0, 0.0, 0.7], back));
     assert_eq!(seen["Place"], ([-1.0, 0.0, 0.6], Offset::None));
     assert_eq!(seen["Retreat"], ([-1.0, 0.0, 0.7], back));

@@ -5,8 +5,8 @@
 //!                                              │ begin(now, tool, waiting)
 //!              ┌───────────────────────────────┼─────────────────────────────┐
 //!              ▼                               ▼                             ▼
-//!       Step::Plan(candidate)           Step::Hold(last subgoal)       Step::Finished
-//!   PlannerCycle::step(candidate)       re-sent, fresh                 nothing sent
+//!       Step::Plan(candidate)           Step::Hold(subgoal)            Step::Finished
+//!   PlannerCycle::step(candidate)       last or lift, fresh            nothing sent
 //!   plan → planned(pose) ─┐
 //!   recovery → recovered ─┴─▶ rgf_msgs/Subgoal;  gripper_command() ─▶ rgf_msgs/GripperCommand
 //!                                               state_msg() ─▶ rgf_msgs/TaskState
@@ -216,7 +216,8 @@ pub enum Step {
     /// Plan toward this candidate, then send [`TaskDriver::planned`] (or, for a recovery,
     /// [`TaskDriver::recovered`]).
     Plan(GraspCandidate),
-    /// The hand works: send this subgoal again, fresh (`None`: nothing was sent yet).
+    /// Send this subgoal, fresh, unplanned: the last one again while the hand works, the
+    /// lift's straight up from the grasp (`None`: nothing was sent yet).
     Hold(Option<(Vector3<f64>, Matrix3<f64>)>),
     /// Every job has ended: send nothing.
     Finished,
@@ -297,6 +298,10 @@ impl TaskDriver {
         match self.task.goal() {
             Goal::Finished => Step::Finished,
             Goal::Hold => Step::Hold(self.last_subgoal),
+            Goal::Straight(p, r) => {
+                self.last_subgoal = Some((p, r));
+                Step::Hold(self.last_subgoal)
+            }
             Goal::Plan { candidate, offset } => {
                 self.offset = offset;
                 Step::Plan(candidate)

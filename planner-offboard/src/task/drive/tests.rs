@@ -195,7 +195,9 @@ fn no_new_task_while_the_hand_holds_an_object() {
     d.begin(0.1, &at([0.0; 3], cfg.pregrasp_m));
     d.planned(&Vector3::zeros(), &Matrix3::identity());
     d.begin(0.2, &at([0.0; 3], 0.0));
-    d.begin(0.3, &at([0.0; 3], 0.0));
+    // Held: the lift, unplanned, straight up from the grasp subgoal sent (the origin).
+    let up = (Vector3::z() * cfg.lift_m, Matrix3::identity());
+    assert_eq!(d.begin(0.3, &at([0.0; 3], 0.0)), Step::Hold(Some(up)));
     assert_eq!(d.task.current().map(|c| c.1), Some(Phase::Lift));
     d.begin(0.4 + cfg.phase_timeout_s + 1.0, &at([0.0; 3], 0.0));
     assert!(d.task.stats.stopped_holding && !d.running());
