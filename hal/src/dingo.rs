@@ -742,9 +742,12 @@ impl<T: CanTransport> Lifecycle for DingoBase<T> {
         while self.out != BodyTwist::ZERO && clock.now() < deadline {
             clock.sleep(self.params.transition_period);
             let now = clock.now();
-            let _ = self.drain(now);
+            // A receive error is reported, but the ramp goes on: stopping needs only sends.
+            if let Err(e) = self.drain(now) {
+                result = result.and(Err(e));
+            }
             if let Err(e) = self.stream(now, BodyTwist::ZERO) {
-                result = Err(e);
+                result = result.and(Err(e));
                 break;
             }
         }

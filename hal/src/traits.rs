@@ -289,6 +289,15 @@ pub enum RobotError<BE, AE> {
     /// The arm failed.
     #[error("arm: {0}")]
     Arm(AE),
+    /// The arm failed to activate, and the base, already active, failed to deactivate
+    /// after it: it may not have stopped.
+    #[error("arm: {arm}; then the base, deactivating after it: {base}")]
+    Rollback {
+        /// Why the arm did not activate.
+        arm: AE,
+        /// Why the base did not deactivate.
+        base: BE,
+    },
     /// The composite itself is in the wrong lifecycle state.
     #[error(transparent)]
     State(#[from] StateError),
@@ -299,6 +308,8 @@ impl<BE: Error, AE: Error> Error for RobotError<BE, AE> {
         match self {
             RobotError::Base(e) => e.kind(),
             RobotError::Arm(e) => e.kind(),
+            // The base that may still move is what the caller must act on.
+            RobotError::Rollback { base, .. } => base.kind(),
             RobotError::State(e) => e.kind(),
         }
     }
@@ -372,9 +383,12 @@ impl<B: Base, A: Arm> Lifecycle for BaseArm<B, A> {
     fn activate(&mut self, clock: &mut dyn Clock) -> Result<(), Self::Error> {
         let next = self.state.check(Transition::Activate)?;
         self.base.activate(clock).map_err(RobotError::Base)?;
-        if let Err(e) = self.arm.activate(clock) {
-            let _ = self.base.deactivate(clock);
-            return Err(RobotError::Arm(e));
+        if let Err(arm) = self.arm.activate(clock) {
+            // The base is active: stop it again, and say if that failed too.
+            return Err(match self.base.deactivate(clock) {
+                Ok(()) => RobotError::Arm(arm),
+                Err(base) => RobotError::Rollback { arm, base },
+            });
         }
         self.state = next;
         Ok(())
@@ -430,6 +444,117 @@ impl<B: Base, A: Arm> Robot for BaseArm<B, A> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::time::SimClock;
+
+    /// A part whose activate and deactivate fail as told.
+    struct Part {
+        state: LifecycleState,
+        fail_activate: bool,
+        fail_deactivate: bool,
+    }
+
+    impl Part {
+        fn new(fail_activate: bool, fail_deactivate: bool) -> Self {
+            let state = LifecycleState::Inactive;
+            Self {
+                state,
+                fail_activate,
+                fail_deactivate,
+            }
+        }
+        fn go(&mut self, fail: bool, kind: ErrorKind, to: LifecycleState) -> Result<(), Fail> {
+            if fail {
+                return Err(Fail(kind));
+            }
+            self.state = to;
+            Ok(())
+        }
+    }
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("{0:?}")]
+    struct Fail(ErrorKind);
+
+    impl Error for Fail {
+        fn kind(&self) -> ErrorKind {
+            self.0
+        }
+    }
+
+    impl ErrorType for Part {
+        type Error = Fail;
+    }
+
+    impl Lifecycle for Part {
+        fn lifecycle_state(&self) -> LifecycleState {
+            self.state
+        }
+        fn configure(&mut self, _: &mut dyn Clock) -> Result<(), Fail> {
+            Ok(())
+        }
+        fn activate(&mut self, _: &mut dyn Clock) -> Result<(), Fail> {
+            self.go(
+                self.fail_activate,
+                ErrorKind::Timeout,
+                LifecycleState::Active,
+            )
+        }
+        fn deactivate(&mut self, _: &mut dyn Clock) -> Result<(), Fail> {
+            self.go(
+                self.fail_deactivate,
+                ErrorKind::Bus,
+                LifecycleState::Inactive,
+            )
+        }
+        fn shutdown(&mut self, _: &mut dyn Clock) -> Result<(), Fail> {
+            Ok(())
+        }
+    }
+
+    impl Base for Part {
+        fn read(&mut self, _: Time) -> Result<BaseState, Fail> {
+            Ok(BaseState::default())
+        }
+        fn write(&mut self, _: Time, _: BodyTwist) -> Result<(), Fail> {
+            Ok(())
+        }
+    }
+
+    impl Arm for Part {
+        fn read(&mut self, _: Time) -> Result<ArmState, Fail> {
+            Ok(ArmState::default())
+        }
+        fn write(&mut self, _: Time, _: &ArmCommand) -> Result<(), Fail> {
+            Ok(())
+        }
+    }
+
+    /// An arm that does not activate leaves the base deactivated again; if the base fails
+    /// that too, both errors come back and the kind is the base's (it may still move).
+    #[test]
+    fn a_failed_arm_activation_deactivates_the_base_and_reports_both_failures() {
+        let mut c = SimClock::default();
+        let mut r = BaseArm::new(Part::new(false, false), Part::new(true, false));
+        r.configure(&mut c).unwrap();
+        let e = r.activate(&mut c).unwrap_err();
+        assert!(
+            matches!(e, RobotError::Arm(Fail(ErrorKind::Timeout))),
+            "{e}"
+        );
+        assert_eq!(r.base.lifecycle_state(), LifecycleState::Inactive);
+        assert_eq!(r.lifecycle_state(), LifecycleState::Inactive);
+        // The base fails to deactivate as well: not lost.
+        let mut r = BaseArm::new(Part::new(false, true), Part::new(true, false));
+        r.configure(&mut c).unwrap();
+        let e = r.activate(&mut c).unwrap_err();
+        assert!(matches!(e, RobotError::Rollback { .. }), "{e}");
+        assert_eq!(e.kind(), ErrorKind::Bus);
+        assert_eq!(
+            e.to_string(),
+            "arm: Timeout; then the base, deactivating after it: Bus"
+        );
+        assert_eq!(r.base.lifecycle_state(), LifecycleState::Active);
+    }
 
     #[test]
     fn transitions() {

@@ -114,10 +114,15 @@ impl RosNode {
         let spinner = node
             .spinner()
             .map_err(|e| format!("ROS 2 spinner: {e:?}"))?;
+        let who = format!("{ns}/{name}");
         std::thread::Builder::new()
             .name("ros-spin".into())
             .spawn(move || {
-                let _ = futures::executor::block_on(spinner.spin());
+                // It serves parameters and graph events; it ends only on a DDS failure,
+                // which this thread has no one else to tell.
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    eprintln!("ROS 2 spinner of {who} stopped: {e:?}");
+                }
             })
             .map_err(|e| format!("spinner thread: {e}"))?;
         Ok(Self {

@@ -8,6 +8,7 @@ use crate::rt::{run_loop, Controller, Input, ObstacleSet, RunOptions, Source, Su
 use crate::supervisor;
 use heapless::spsc::Queue;
 use rgf_hal::{Clock, Gripper, Robot, Time};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -67,7 +68,9 @@ pub(super) fn drive_ros<R: Robot, G: Gripper, C: Clock>(
         match ready_rx.recv() {
             Ok(Ok(())) => {}
             Ok(Err(e)) => {
-                let _ = h.join();
+                if h.join().is_err() {
+                    tracing::error!("the ROS 2 bridge thread panicked after failing to start");
+                }
                 return Err(format!("ROS 2: {e} (run with --no-ros to go without)"));
             }
             Err(_) => return Err("ROS 2 bridge thread died".into()),
@@ -104,6 +107,8 @@ pub(super) fn drive_ros<R: Robot, G: Gripper, C: Clock>(
                 Ran {
                     report,
                     paused_subgoals: ctrl.stats.paused_subgoals,
+                    // Inputs come through the bridge, which counts its own (BridgeReport).
+                    inputs_dropped: 0,
                     finish_error: None,
                 }
             })
@@ -150,6 +155,7 @@ pub(super) fn drive_local<R: Robot, G: Gripper, C: Clock>(
     let subgoal = args.subgoal;
     let verbose = !args.json;
     let done = AtomicBool::new(false);
+    let inputs_dropped = Cell::new(0u64);
     // The printer is started before the RT setup, so it does not inherit SCHED_FIFO.
     let report = std::thread::scope(|s| {
         let done = &done;
@@ -182,18 +188,19 @@ pub(super) fn drive_local<R: Robot, G: Gripper, C: Clock>(
                 if let Some(p) = subgoal {
                     if last_sent.is_none_or(|t| now.secs_since(t) >= 0.1) {
                         seq += 1;
-                        let _ = tx.enqueue(Input::Subgoal(Subgoal::at(
-                            seq,
-                            now,
-                            CLI_SUBGOAL_VALIDITY_S,
-                            p,
-                        )));
+                        let sub = Subgoal::at(seq, now, CLI_SUBGOAL_VALIDITY_S, p);
                         let free = ObstacleSet {
                             source: Source::Perception,
                             stamp: now,
                             obstacles: heapless::Vec::new(),
                         };
-                        let _ = tx.enqueue(Input::Obstacles(free));
+                        // Full (the loop is not taking inputs): counted and reported; the
+                        // loop's own input timeouts stop the robot if it lasts.
+                        for input in [Input::Subgoal(sub), Input::Obstacles(free)] {
+                            if tx.enqueue(input).is_err() {
+                                inputs_dropped.set(inputs_dropped.get() + 1);
+                            }
+                        }
                         last_sent = Some(now);
                     }
                 }
@@ -229,13 +236,14 @@ pub(super) fn drive_local<R: Robot, G: Gripper, C: Clock>(
                 Ran {
                     report,
                     paused_subgoals: ctrl.stats.paused_subgoals,
+                    inputs_dropped: inputs_dropped.get(),
                     finish_error: None,
                 }
             })
         });
         done.store(true, Ordering::Release);
-        if let Ok(h) = printer {
-            let _ = h.join();
+        if printer.is_ok_and(|h| h.join().is_err()) {
+            tracing::error!("the progress printer panicked");
         }
         report
     })?;

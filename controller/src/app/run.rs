@@ -118,6 +118,7 @@ pub fn run(args: &RunArgs) -> ExitCode {
                     ros: bridge.as_ref(),
                     started_paused: paused,
                     paused_subgoals: r.paused_subgoals,
+                    inputs_dropped: r.inputs_dropped,
                     finish_error: r.finish_error.as_deref(),
                 };
                 println!(
@@ -130,6 +131,12 @@ pub fn run(args: &RunArgs) -> ExitCode {
                     println!(
                         "started paused: {paused} · subgoals ignored while paused {}",
                         r.paused_subgoals
+                    );
+                }
+                if r.inputs_dropped > 0 {
+                    println!(
+                        "command-line inputs not queued (queue full): {}",
+                        r.inputs_dropped
                     );
                 }
                 if let Some(b) = &bridge {
@@ -257,6 +264,9 @@ pub(super) fn supervise(args: &RunArgs, setup: &Setup) -> Result<bool, String> {
 pub(super) struct Ran {
     pub(super) report: LoopReport,
     pub(super) paused_subgoals: u64,
+    /// The command line's inputs (subgoal, free world) not queued: the loop's input queue
+    /// was full.
+    pub(super) inputs_dropped: u64,
     /// The drivers' stop after the loop (`deactivate`, `shutdown`) failed: why. The loop's
     /// report still stands (e.g. the bus went off: the loop stopped on it, and the stop
     /// commands could not be sent either).
@@ -435,6 +445,8 @@ pub(super) struct Output<'a> {
     started_paused: bool,
     /// Subgoals ignored while paused.
     paused_subgoals: u64,
+    /// The command line's inputs not queued (the loop's input queue was full).
+    inputs_dropped: u64,
     /// The drivers' stop after the loop failed: why (none: it did not).
     finish_error: Option<&'a str>,
 }

@@ -117,7 +117,10 @@ fn main() {
         seq += 1;
         // Alternate goals every 5 s so the robot keeps moving.
         let g = goals[(now.secs_since(start) / 5.0) as usize % 2];
-        let _ = tx.enqueue(Input::Subgoal(Subgoal::at(seq, now, 0.5, g)));
+        // Fed every tick and drained every tick: full means the loop stopped taking inputs,
+        // which would make the figures meaningless.
+        tx.enqueue(Input::Subgoal(Subgoal::at(seq, now, 0.5, g)))
+            .expect("the loop takes its inputs every tick");
     };
     let opts = RunOptions {
         until: Some(start + Duration::from_secs_f64(cli.seconds)),
@@ -143,5 +146,7 @@ fn main() {
         &ctrl.stats.period_err,
         Some(&ctrl.stats.step),
     );
-    let _ = robot.deactivate(&mut clock);
+    robot
+        .deactivate(&mut clock)
+        .expect("the mock robot deactivates");
 }
