@@ -118,7 +118,7 @@ pub fn run_traced(
     trace: &mut dyn FnMut(&TraceRow<'_>),
 ) -> EpisodeResult {
     let rt = &setup.loaded.config.rt;
-    let reaction_s = rt.braking_lag_s + 1.0 / rt.rate_hz;
+    let reaction_s = super::score::reaction_time(rt);
     let mut hal = setup.hal.clone();
     hal.mock.seed = hal_seed;
     hal.mock.arm.initial_positions = world.arm;

@@ -47,6 +47,21 @@ pub enum Cause {
     Unforeseen,
 }
 
+/// The reaction part of the robot's stopping time (s): the governor's braking lag plus one
+/// control period.
+pub fn reaction_time(rt: &crate::rt::config::LoopConfig) -> f64 {
+    rt.braking_lag_s + 1.0 / rt.rate_hz
+}
+
+/// The robot's stopping time (s) from measured velocities `qd` (model order, 9 DoF):
+/// `reaction_s` plus the slowest DoF's time to brake at its acceleration limit, the base
+/// along its body axes (its planar speed at the slower of the two).
+pub fn stopping_time(model: &Model<9>, qd: &[f64], reaction_s: f64) -> f64 {
+    let a = model.acceleration_limit();
+    let base = qd[0].hypot(qd[1]) / a[0].min(a[1]);
+    reaction_s + (2..9).map(|j| qd[j].abs() / a[j]).fold(base, f64::max)
+}
+
 /// The class of a contact at its first sample (the rule of the module documentation), the
 /// one definition the safety benchmark and the simulator's scenes share. `moving`: whether
 /// the obstacle moves at all; `own_in`, `obstacle_in`: the sphere's and the obstacle's
@@ -283,13 +298,10 @@ impl<'a> Scorer<'a> {
         let change = motion.last_change(t).map(|tc| {
             // The measured velocities at the change (the last tick at or before it).
             let at = self.history.iter().rev().find(|(ts, _)| *ts <= tc);
-            let brake = at.map_or(0.0, |(_, qd)| {
-                let a = self.model.acceleration_limit();
-                // The base brakes along its body axes: its planar speed at the slower one.
-                let base = qd[0].hypot(qd[1]) / a[0].min(a[1]);
-                (2..9).map(|j| qd[j].abs() / a[j]).fold(base, f64::max)
+            let stop = at.map_or(self.reaction_s, |(_, qd)| {
+                stopping_time(self.model, qd.as_slice(), self.reaction_s)
             });
-            (t - tc, self.reaction_s + brake)
+            (t - tc, stop)
         });
         onset_cause(moving, own_in, obst_in, change)
     }
@@ -337,6 +349,28 @@ mod tests {
     fn model() -> Model<9> {
         let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/dinova/robot.toml");
         Model::load(std::path::Path::new(p)).expect("deploy model")
+    }
+
+    /// The stopping time against the limits written out: the base's planar speed over the
+    /// slower base axis, each arm joint's speed over its own, the slowest wins.
+    #[test]
+    fn the_stopping_time_is_the_slowest_axis_braking_plus_the_reaction() {
+        let m = model();
+        let a = m.acceleration_limit();
+        let mut qd = [0.0; 9];
+        assert_eq!(
+            stopping_time(&m, &qd, 0.25),
+            0.25,
+            "at rest: the reaction alone"
+        );
+        qd[0] = 0.3;
+        qd[1] = 0.4;
+        let base = 0.5 / a[0].min(a[1]);
+        assert!((stopping_time(&m, &qd, 0.1) - (0.1 + base)).abs() < 1e-12);
+        // An arm joint slower to brake than the base decides.
+        qd[4] = -(base + 1.0) * a[4];
+        let arm = base + 1.0;
+        assert!((stopping_time(&m, &qd, 0.1) - (0.1 + arm)).abs() < 1e-12);
     }
 
     /// The base drives along +x at 0.5 m/s into a ball at chassis height that moves as

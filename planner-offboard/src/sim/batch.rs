@@ -111,6 +111,10 @@ pub struct Summary {
     /// the collision guarantee's measure; the rest of `collision_runs` are contacts a
     /// person or another robot drove into.
     pub robot_caused_runs: usize,
+    /// Runs in which some robot had an unforeseen contact
+    /// (`RobotResult::unforeseen_contacts`: a person changed its motion within the robot's
+    /// stopping time), counted apart from the robot-caused ones.
+    pub unforeseen_runs: usize,
     /// Runs without collision in which some robot did not grasp.
     pub deadlock_runs: usize,
     /// Runs in which some robot that did not grasp had sent no subgoal for its last
@@ -317,6 +321,10 @@ pub fn summarize(
         robot_caused_runs: runs
             .iter()
             .filter(|r| r.robots.iter().any(|x| x.robot_caused_contacts > 0))
+            .count(),
+        unforeseen_runs: runs
+            .iter()
+            .filter(|r| r.robots.iter().any(|x| x.unforeseen_contacts > 0))
             .count(),
         deadlock_runs: dead,
         held_at_end_runs: runs

@@ -37,6 +37,7 @@ use super::world::{candidate_msg, World};
 use crate::cycle::{hand_touch, joint_state, subgoal_msg};
 use rgf_controller::app::Setup;
 use rgf_controller::ros::convert::{self, TimeMap};
+use rgf_controller::safety::score::reaction_time;
 use rgf_hal::Time;
 use rgf_ros::msgs::builtin::{self, system_now_ns};
 use rgf_ros::msgs::rgf::{GraspCandidate, ObstacleArray, Subgoal as SubgoalMsg};
@@ -311,7 +312,11 @@ fn start_robot(
         last_seq: None,
         seq: (system_now_ns() / 1000) as u64,
         up: false,
-        track: Track::new(&setup.model, r.object),
+        track: Track::new(
+            &setup.model,
+            r.object,
+            reaction_time(&setup.loaded.config.rt),
+        ),
         publish_errors: 0,
         angles: Vec::new(),
         controller_early: false,

@@ -14,6 +14,7 @@ pub mod batch;
 pub mod dds;
 pub mod family;
 mod knock;
+pub mod person;
 pub mod pick;
 pub mod plot;
 pub mod record;

@@ -57,9 +57,16 @@ pub struct RobotResult {
     /// Contacts this robot caused, by the safety benchmark's rule
     /// (`rgf_controller::safety::score::onset_cause`: any contact with a table or a static
     /// sphere; with a person or another robot, when this robot's sphere came in on its own
-    /// at least as fast as the other). The simulator does not judge a person's last change
-    /// of motion, so what the benchmark would call unforeseen counts here.
+    /// at least as fast as the other), but not a contact with a person who set off, turned
+    /// or stopped within the robot's stopping time before it: that one is unforeseen. A
+    /// peer robot's motion changes are not judged (its contacts are never unforeseen).
     pub robot_caused_contacts: u64,
+    /// Contacts robot-caused but for a person's motion change within the robot's stopping
+    /// time (the safety benchmark's *unforeseen* class), reported apart.
+    pub unforeseen_contacts: u64,
+    /// The first contacts at their first sample (when, which sphere, with what, class,
+    /// speeds, the person's last motion change): at most 20 per robot.
+    pub contact_onsets: Vec<super::score::ContactOnset>,
     /// Tool-frame path length (m).
     pub ee_path_length_m: f64,
     /// Base path length (m).

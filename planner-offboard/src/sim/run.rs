@@ -40,6 +40,7 @@ use rgf_controller::ros::convert::{self, proxies_msg};
 use rgf_controller::ros::gripper::lane_state_msg;
 use rgf_controller::rt::input::InputLimits;
 use rgf_controller::rt::{loop_body, Controller, Input, Source};
+use rgf_controller::safety::score::reaction_time;
 use rgf_hal::mock::gripper::MockGripper;
 use rgf_hal::mock::MockRobot;
 use rgf_hal::{Clock, Lifecycle, RobotState, SimClock, Time};
@@ -191,7 +192,11 @@ fn make_bots(
             },
             ctrl: setup.controller(),
             cycle,
-            track: Track::new(&setup.model, r.object),
+            track: Track::new(
+                &setup.model,
+                r.object,
+                reaction_time(&setup.loaded.config.rt),
+            ),
             state: RobotState::default(),
             published: CollisionSpheres::default(),
             pending: None,

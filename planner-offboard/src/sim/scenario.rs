@@ -9,6 +9,7 @@
 //! tests; the family draw itself is in `family.rs`).
 
 use super::family::FamilySpec;
+pub use super::person::ScenePerson;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -824,90 +825,6 @@ impl SceneObject {
     }
 }
 
-/// A person of a scene.
-#[derive(Debug, Clone)]
-pub struct ScenePerson {
-    /// Waypoints.
-    pub path: Vec<[f64; 2]>,
-    /// Closed path.
-    pub closed: bool,
-    /// Laps before stopping.
-    pub laps: f64,
-    /// Speed (m/s).
-    pub speed: f64,
-    /// Delay (s).
-    pub start_delay_s: f64,
-    /// Radius (m).
-    pub radius: f64,
-    /// Height (m).
-    pub height: f64,
-    /// Shape.
-    pub shape: PersonShape,
-}
-
-impl ScenePerson {
-    fn segments(&self) -> Vec<([f64; 2], [f64; 2])> {
-        let n = self.path.len();
-        let mut s: Vec<_> = (0..n - 1)
-            .map(|i| (self.path[i], self.path[i + 1]))
-            .collect();
-        if self.closed {
-            s.push((self.path[n - 1], self.path[0]));
-        }
-        s
-    }
-
-    /// Length of one traversal of the path (m).
-    pub fn path_length(&self) -> f64 {
-        self.segments()
-            .iter()
-            .map(|(a, b)| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt())
-            .sum()
-    }
-
-    /// When the person stops (s).
-    pub fn stop_time(&self) -> f64 {
-        self.start_delay_s + self.laps * self.path_length() / self.speed
-    }
-
-    /// Position [x, y] and velocity [vx, vy] at time `t` (s since the run's start).
-    pub fn at(&self, t: f64) -> ([f64; 2], [f64; 2]) {
-        let len = self.path_length();
-        let total = self.laps * len;
-        let s_raw = ((t - self.start_delay_s) * self.speed).max(0.0);
-        let moving = t >= self.start_delay_s && s_raw < total && len > 0.0;
-        let mut s = s_raw.min(total);
-        if self.closed && len > 0.0 {
-            s %= len;
-            if s_raw >= total && total > 0.0 && (total % len) == 0.0 {
-                s = 0.0;
-            }
-        } else {
-            s = s.min(len);
-        }
-        for (a, b) in self.segments() {
-            let l = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-            if s <= l || l == 0.0 {
-                let f = if l > 0.0 { s / l } else { 0.0 };
-                let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
-                let v = if moving && l > 0.0 {
-                    [
-                        self.speed * (b[0] - a[0]) / l,
-                        self.speed * (b[1] - a[1]) / l,
-                    ]
-                } else {
-                    [0.0, 0.0]
-                };
-                return (p, v);
-            }
-            s -= l;
-        }
-        let last = *self.path.last().expect(">= 2 waypoints");
-        let p = if self.closed { self.path[0] } else { last };
-        (p, [0.0, 0.0])
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -956,33 +873,5 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("person[0].path"), "{e}");
-    }
-
-    #[test]
-    fn person_walks_then_stops() {
-        let p = ScenePerson {
-            path: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
-            closed: true,
-            laps: 1.5,
-            speed: 1.0,
-            start_delay_s: 1.0,
-            radius: 0.25,
-            height: 1.7,
-            shape: PersonShape::Capsule,
-        };
-        assert_eq!(p.at(0.5), ([0.0, 0.0], [0.0, 0.0]), "waiting");
-        // Walking from the start delay on, its first instant included (the planner
-        // sees a person who starts the run walking as moving at t = 0).
-        assert_eq!(p.at(1.0), ([0.0, 0.0], [1.0, 0.0]));
-        let (pos, v) = p.at(2.5);
-        assert!((pos[0] - 1.0).abs() < 1e-12 && (pos[1] - 0.5).abs() < 1e-12);
-        assert!((v[1] - 1.0).abs() < 1e-12);
-        assert!((p.stop_time() - 7.0).abs() < 1e-12);
-        let (pos, v) = p.at(100.0);
-        assert!(
-            (pos[0] - 1.0).abs() < 1e-9 && (pos[1] - 1.0).abs() < 1e-9,
-            "{pos:?}"
-        );
-        assert_eq!(v, [0.0, 0.0]);
     }
 }

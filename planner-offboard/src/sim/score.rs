@@ -17,8 +17,36 @@ use super::world::World;
 use nalgebra::{Matrix3, SVector, Vector3};
 use rgf_controller::kinematics::{self, Data};
 use rgf_controller::model::Model;
-use rgf_controller::safety::score::{onset_cause, Cause};
+use rgf_controller::safety::score::{onset_cause, stopping_time, Cause};
+use serde::Serialize;
+use std::collections::VecDeque;
 use std::time::Instant;
+
+/// Most contact onsets a robot's result lists (all are counted).
+const MAX_ONSETS: usize = 20;
+/// Measured velocities are kept this long for the stopping time at a motion change (s):
+/// longer than any stopping time of the robot.
+const HISTORY_S: f64 = 10.0;
+
+/// One contact at its first sample: what a person reads to tell why it happened.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContactOnset {
+    /// When (s).
+    pub t_s: f64,
+    /// The robot's collision sphere (model index).
+    pub sphere: usize,
+    /// What it touched: `table k`, `sphere k`, `person k`, `robot k` (scene order).
+    pub with: String,
+    /// Its class (`rgf_controller::safety::score`).
+    pub cause: Cause,
+    /// The sphere's speed toward it and its speed toward the sphere (m/s).
+    pub own_speed_in_mps: f64,
+    /// … and the other's toward the sphere (m/s).
+    pub other_speed_in_mps: f64,
+    /// A person's last motion change before it (set off, turned, stopped): how long before
+    /// (s), and the robot's stopping time then (s).
+    pub change: Option<(f64, f64)>,
+}
 
 /// One robot's ground truth over a run.
 pub(crate) struct Track {
@@ -46,6 +74,15 @@ pub(crate) struct Track {
     pub min_c: [f64; 3],
     /// Contacts the robot caused ([`onset_cause`], counted once per contact).
     pub robot_caused: u64,
+    /// Contacts it would have caused but for a person's motion change within its stopping
+    /// time (`Cause::Unforeseen`).
+    pub unforeseen: u64,
+    /// The first [`MAX_ONSETS`] contacts, at their first sample.
+    pub onsets: Vec<ContactOnset>,
+    /// The reaction part of its stopping time (s).
+    reaction_s: f64,
+    /// Measured (time, velocities) of the last [`HISTORY_S`].
+    history: VecDeque<(f64, [f64; 9])>,
     /// Per sphere–obstacle pair (`world.obstacles()` order), then per sphere pair with
     /// every other robot: whether the pair is in contact.
     in_contact: Vec<bool>,
@@ -57,8 +94,9 @@ pub(crate) struct Track {
 }
 
 impl Track {
-    /// A robot reaching for `object`.
-    pub fn new(model: &Model<9>, object: usize) -> Self {
+    /// A robot reaching for `object`, whose stopping time has a reaction part of
+    /// `reaction_s` (`rgf_controller::safety::score::reaction_time`).
+    pub fn new(model: &Model<9>, object: usize, reaction_s: f64) -> Self {
         Self {
             object,
             q: [0.0; 9],
@@ -72,6 +110,10 @@ impl Track {
             trace: Vec::new(),
             min_c: [f64::INFINITY; 3],
             robot_caused: 0,
+            unforeseen: 0,
+            onsets: Vec::new(),
+            reaction_s,
+            history: VecDeque::new(),
             in_contact: Vec::new(),
             ee_len: 0.0,
             base_len: 0.0,
@@ -116,13 +158,34 @@ fn sphere_motion(model: &Model<9>, kin: &Data<9>) -> Vec<(Vector3<f64>, Vector3<
 }
 
 impl Track {
-    /// Records the state of contact `pair` this tick; at a contact's first sample, counts it
-    /// if the robot caused it.
-    fn contact(&mut self, pair: usize, inside: bool, cause: impl FnOnce() -> Cause) {
+    /// Records the state of contact `pair` this tick; at a contact's first sample, classes
+    /// it (`onset`), counts it by class and keeps the first [`MAX_ONSETS`].
+    fn contact(&mut self, pair: usize, inside: bool, onset: impl FnOnce(&Self) -> ContactOnset) {
         let was = std::mem::replace(&mut self.in_contact[pair], inside);
-        if inside && !was && cause() == Cause::Robot {
-            self.robot_caused += 1;
+        if !inside || was {
+            return;
         }
+        let o = onset(self);
+        match o.cause {
+            Cause::Robot => self.robot_caused += 1,
+            Cause::Unforeseen => self.unforeseen += 1,
+            Cause::Obstacle => {}
+        }
+        if self.onsets.len() < MAX_ONSETS {
+            self.onsets.push(o);
+        }
+    }
+
+    /// The robot's stopping time at `tc` (s): from its velocities measured at the last
+    /// tick at or before it (none kept: the reaction alone).
+    fn stopping_at(&self, model: &Model<9>, tc: f64) -> f64 {
+        self.history
+            .iter()
+            .rev()
+            .find(|(ts, _)| *ts <= tc)
+            .map_or(self.reaction_s, |(_, qd)| {
+                stopping_time(model, qd, self.reaction_s)
+            })
     }
 }
 
@@ -159,8 +222,17 @@ pub(crate) fn score_tick(
                     let (a_in, b_in) = (-n.dot(va), n.dot(vb));
                     let pair_i = n_s * n_o + (j * n_s + ka) * n_s + kb;
                     let pair_j = n_s * n_o + (i * n_s + kb) * n_s + ka;
-                    tracks[i].contact(pair_i, gap < 0.0, || onset_cause(true, a_in, b_in, None));
-                    tracks[j].contact(pair_j, gap < 0.0, || onset_cause(true, b_in, a_in, None));
+                    let onset = |sphere, other: usize, own, theirs| ContactOnset {
+                        t_s: t,
+                        sphere,
+                        with: format!("robot {other}"),
+                        cause: onset_cause(true, own, theirs, None),
+                        own_speed_in_mps: own,
+                        other_speed_in_mps: theirs,
+                        change: None,
+                    };
+                    tracks[i].contact(pair_i, gap < 0.0, |_| onset(ka, j, a_in, b_in));
+                    tracks[j].contact(pair_j, gap < 0.0, |_| onset(kb, i, b_in, a_in));
                 }
             }
             tracks[i].min_c[1] = tracks[i].min_c[1].min(m);
@@ -169,23 +241,50 @@ pub(crate) fn score_tick(
             clear[j] = clear[j].min(m);
         }
     }
+    // What each obstacle (`world.obstacles()` order) is, and a person's index.
+    let (n_t, n_sp) = (world.tables.len(), world.spheres.len());
+    let person_of: Vec<usize> = (0..world.people.len())
+        .flat_map(|k| std::iter::repeat_n(k, world.people[k].len()))
+        .collect();
+    let name = |o_i: usize| match o_i {
+        o if o < n_t => format!("table {o}"),
+        o if o < n_t + n_sp => format!("sphere {}", o - n_t),
+        o => format!("person {}", person_of[o - n_t - n_sp]),
+    };
     let mut any_moving = false;
     for (i, b) in tracks.iter_mut().enumerate() {
+        b.history.push_back((t, b.qd));
+        while b.history.front().is_some_and(|(ts, _)| *ts < t - HISTORY_S) {
+            b.history.pop_front();
+        }
         let (mut c_t, mut c_o) = (f64::INFINITY, f64::INFINITY);
         for (k, s) in model.spheres().iter().enumerate() {
             let (p, v) = motion[i][k];
             for (o_i, o) in world.obstacles().enumerate() {
                 let d = o.shape.distance(&p);
                 let gap = d.core - d.core_radius - s.radius;
-                if o_i < world.tables.len() {
+                if o_i < n_t {
                     c_t = c_t.min(gap);
                 } else {
                     c_o = c_o.min(gap);
                 }
-                let moving = o_i >= world.tables.len() + world.spheres.len();
+                let person = o_i
+                    .checked_sub(n_t + n_sp)
+                    .map(|k| &scene.people[person_of[k]]);
                 let (own_in, obst_in) = (-d.normal.dot(&v), d.normal.dot(&o.velocity));
-                b.contact(k * n_o + o_i, gap < 0.0, || {
-                    onset_cause(moving, own_in, obst_in, None)
+                b.contact(k * n_o + o_i, gap < 0.0, |b| {
+                    let change = person
+                        .and_then(|p| p.last_change(t))
+                        .map(|tc| (t - tc, b.stopping_at(model, tc)));
+                    ContactOnset {
+                        t_s: t,
+                        sphere: k,
+                        with: name(o_i),
+                        cause: onset_cause(person.is_some(), own_in, obst_in, change),
+                        own_speed_in_mps: own_in,
+                        other_speed_in_mps: obst_in,
+                        change,
+                    }
                 });
             }
         }
@@ -280,6 +379,8 @@ pub(crate) fn robot_result(
         min_clearance_robots_m: b.min_c[1],
         min_clearance_obstacles_m: b.min_c[2],
         robot_caused_contacts: b.robot_caused,
+        unforeseen_contacts: b.unforeseen,
+        contact_onsets: b.onsets.clone(),
         ee_path_length_m: b.ee_len,
         base_path_length_m: b.base_len,
         final_position_error_m: (b.kin.frame_position(ee_frame) - obj.position).norm(),
@@ -364,7 +465,7 @@ mod tests {
         let mut q = [0.0; 9];
         q[0] = table.center.x;
         q[1] = table.center.y; // the base under the table: inside it
-        let mut inside_track = Track::new(model, 0);
+        let mut inside_track = Track::new(model, 0, 0.1);
         inside_track.observe(model, q, [0.0; 9]);
         score_tick(model, &scene, &world, &mut [&mut inside_track], false, 0.0);
         let oracle = |kin: &Data<9>| {
@@ -389,7 +490,7 @@ mod tests {
 
         let mut far = q;
         far[0] = table.center.x + 5.0;
-        let mut clear = Track::new(model, 0);
+        let mut clear = Track::new(model, 0, 0.1);
         clear.observe(model, far, [0.0; 9]);
         score_tick(model, &scene, &world, &mut [&mut clear], false, 0.0);
         let expect = oracle(&clear.kin);
@@ -402,6 +503,82 @@ mod tests {
         assert_eq!(robot_result(model, &scene, "r", &clear).success, -2);
     }
 
+    /// A robot driving into a person at 0.5 m/s, faster than the person's 0.2 m/s: robot-
+    /// caused when the person has walked steadily for longer than the robot's stopping
+    /// time; unforeseen when the person turned 0.1 s before (the stopping time is 0.1 s of
+    /// reaction plus 0.5 s braking the base at 1 m/s²). Counted apart, listed as onsets.
+    #[test]
+    fn a_contact_after_a_persons_turn_within_the_stopping_time_is_unforeseen() {
+        let (setup, mut scene) = table_scene();
+        let model = &setup.model;
+        let origin = scene.tables[0].center.xy() + nalgebra::Vector2::new(5.0, 3.0);
+        let (x0, y) = (origin.x, origin.y);
+        scene.people = vec![crate::sim::person::ScenePerson {
+            path: vec![[x0, y], [x0 + 1.0, y]],
+            closed: true,
+            laps: 3.0,
+            speed: 0.2,
+            start_delay_s: 0.0,
+            radius: 0.25,
+            height: 1.75,
+            shape: crate::sim::scenario::PersonShape::Capsule,
+        }];
+        // The person turns at x0 + 1 at t = 5 s.
+        let contact_at = |t: f64| {
+            let mut track = Track::new(model, 0, 0.1);
+            let mut qd = [0.0; 9];
+            qd[0] = 0.5;
+            // A tick before, far from everything, at the same speed.
+            let mut far = [0.0; 9];
+            (far[0], far[1]) = (x0 - 10.0, y - 10.0);
+            track.observe(model, far, qd);
+            score_tick(
+                model,
+                &scene,
+                &World::at(&scene, t - 0.2),
+                &mut [&mut track],
+                false,
+                t - 0.2,
+            );
+            let (xy, _) = scene.people[0].at(t);
+            let mut q = [0.0; 9];
+            (q[0], q[1]) = (xy[0] - 0.2, xy[1]);
+            track.observe(model, q, qd);
+            score_tick(
+                model,
+                &scene,
+                &World::at(&scene, t),
+                &mut [&mut track],
+                false,
+                t,
+            );
+            track
+        };
+        let steady = contact_at(2.5);
+        assert!(steady.robot_caused > 0 && steady.unforeseen == 0);
+        let o = &steady.onsets[0];
+        assert_eq!((o.with.as_str(), o.cause), ("person 0", Cause::Robot));
+        assert!((o.change.unwrap().0 - 2.5).abs() < 1e-9, "{o:?}");
+        let turned = contact_at(5.1);
+        assert!(
+            turned.unforeseen > 0 && turned.robot_caused == 0,
+            "{:?}",
+            turned.onsets
+        );
+        let o = &turned.onsets[0];
+        assert_eq!(o.cause, Cause::Unforeseen);
+        let (since, stop) = o.change.unwrap();
+        assert!(
+            (since - 0.1).abs() < 1e-9 && (stop - 0.6).abs() < 1e-9,
+            "{o:?}"
+        );
+        let r = robot_result(model, &scene, "r", &turned);
+        assert_eq!(
+            (r.robot_caused_contacts, r.unforeseen_contacts),
+            (0, turned.unforeseen)
+        );
+    }
+
     /// Who caused a contact: a robot driving into another at rest caused it, the one at
     /// rest did not; both are collisions. A robot inside the (static) table caused it.
     #[test]
@@ -412,12 +589,12 @@ mod tests {
         let table = &scene.tables[0];
         let mut q = [0.0; 9];
         (q[0], q[1]) = (table.center.x + 5.0, table.center.y);
-        let mut at_rest = Track::new(model, 0);
+        let mut at_rest = Track::new(model, 0, 0.1);
         at_rest.observe(model, q, [0.0; 9]);
         let (mut q_in, mut qd_in) = (q, [0.0; 9]);
         q_in[0] -= 0.3; // chassis spheres overlap
         qd_in[0] = 0.5; // driving toward the one at rest
-        let mut driving = Track::new(model, 0);
+        let mut driving = Track::new(model, 0, 0.1);
         driving.observe(model, q_in, qd_in);
         let mut caused = Vec::new();
         for t in [0.0, 0.04, 0.08] {
@@ -433,7 +610,7 @@ mod tests {
 
         let mut under = q;
         (under[0], under[1]) = (table.center.x, table.center.y);
-        let mut inside = Track::new(model, 0);
+        let mut inside = Track::new(model, 0, 0.1);
         inside.observe(model, under, [0.0; 9]);
         score_tick(model, &scene, &world, &mut [&mut inside], false, 0.0);
         assert!(inside.robot_caused > 0);

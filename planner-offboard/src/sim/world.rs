@@ -7,7 +7,8 @@
 //!
 //! ROS time in a simulation is [`ROS_EPOCH_NS`] plus the loop clock.
 
-use super::scenario::{PersonShape, Scene, SceneObject, ScenePerson};
+use super::person::ScenePerson;
+use super::scenario::{PersonShape, Scene, SceneObject};
 use nalgebra::Vector3;
 use rgf_controller::fabrics::{Obstacle, Shape};
 use rgf_controller::ros::convert::{obstacle_msg, TimeMap};
