@@ -7,6 +7,8 @@
 //!   the end. RGF seed 2 is the case the preplace mends: carried straight to above its
 //!   place, the hand passed over the object set down before it and was pinned there by its
 //!   barrier until the carry timed out (docs/pick-and-place.md).
+//! - `pick-place-shelf`, RGF seed 1: the three objects placed on the shelf's lower board,
+//!   under its upper one, no board touched.
 //! - the negative case: the same scene with the places lifted 1 m (out of reach above the
 //!   table) places nothing — the first job ends in a carry timeout, reported as such, and
 //!   the task stops holding the object (not opening the hand in mid-air: no drop); the run
@@ -55,6 +57,27 @@ fn one_robot_moves_three_objects_between_tables() {
         assert!(robot.min_clearance_m >= 0.0);
         assert_eq!(robot.hal_fault, None);
     }
+}
+
+/// Onto a shelf (RGF seed 1): the hand comes in under the upper board, in front of the back
+/// panel, and every object is placed; no board or panel is touched (they are in the ground
+/// truth like any table), nothing knocked.
+#[test]
+fn one_robot_places_three_objects_on_a_shelf() {
+    let sc =
+        Scenario::load(&Path::new(ROOT).join("deploy/scenarios/pick-place-shelf.toml")).unwrap();
+    assert_eq!(sc.tables.len(), 4, "a table and a shelf of three boxes");
+    let r = &runs(&sc, Method::Rgf, 1, 1)[0];
+    let robot = &r.robots[0];
+    let p = robot.pick.as_ref().unwrap();
+    println!("{:?}", p.outcomes);
+    assert_eq!(r.success, 1, "{p:?}");
+    assert_eq!(
+        (p.objects, p.placed, p.drops, p.knocks),
+        (3, 3, 0, 0),
+        "{p:?}"
+    );
+    assert!(robot.min_clearance_table_m >= 0.0);
 }
 
 #[test]

@@ -232,6 +232,7 @@ impl FamilySpec {
                 center: [0.0, 0.0],
                 size: [length, depth],
                 height,
+                bottom: 0.0,
                 yaw: 0.0,
             }],
             objects,

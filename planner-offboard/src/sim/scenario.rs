@@ -178,6 +178,10 @@ pub struct TableSpec {
     pub size: [f64; 2],
     /// Height of the top (m).
     pub height: f64,
+    /// Height of the underside (m): 0, standing on the floor; above it, a board held up by
+    /// something not modelled (a shelf's: boxes stacked at heights make a shelf).
+    #[serde(default)]
+    pub bottom: f64,
     /// Rotation about the vertical (rad).
     #[serde(default)]
     pub yaw: f64,
@@ -490,13 +494,18 @@ impl Scenario {
             }
         }
         for (i, t) in self.tables.iter().enumerate() {
-            if !(finite(&t.center) && finite(&t.size) && t.height.is_finite() && t.yaw.is_finite())
-            {
+            let numbers = [t.height, t.bottom, t.yaw];
+            if !(finite(&t.center) && finite(&t.size) && numbers.iter().all(|v| v.is_finite())) {
                 e.invalid(format!("table[{i}]"), "non-finite number");
             } else if !(t.size[0] > 0.0 && t.size[1] > 0.0 && t.height > 0.0) {
                 e.invalid(
                     format!("table[{i}].size/height"),
                     "`size` and `height` must be > 0",
+                );
+            } else if !(0.0..t.height).contains(&t.bottom) {
+                e.invalid(
+                    format!("table[{i}].bottom"),
+                    format!("{} must be in [0, height = {})", t.bottom, t.height),
                 );
             }
         }
@@ -702,8 +711,12 @@ impl Scenario {
                 .tables
                 .iter()
                 .map(|t| SceneTable {
-                    center: Vector3::new(t.center[0], t.center[1], 0.5 * t.height),
-                    half_extents: Vector3::new(0.5 * t.size[0], 0.5 * t.size[1], 0.5 * t.height),
+                    center: Vector3::new(t.center[0], t.center[1], 0.5 * (t.height + t.bottom)),
+                    half_extents: Vector3::new(
+                        0.5 * t.size[0],
+                        0.5 * t.size[1],
+                        0.5 * (t.height - t.bottom),
+                    ),
                     yaw: t.yaw,
                 })
                 .collect(),
@@ -850,6 +863,23 @@ mod tests {
         let r = sc.objects[0].rotation;
         assert!((r.determinant() - 1.0).abs() < 1e-12);
         assert!((r.column(2) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+    }
+
+    /// A board with a bottom is the box between its bottom and its top (a shelf's upper
+    /// board); a bottom at or above the top is refused, named.
+    #[test]
+    fn a_board_spans_its_bottom_to_its_top() {
+        let board =
+            "[[table]]\ncenter = [1.0, 2.0]\nsize = [0.5, 1.2]\nheight = 0.84\nbottom = 0.8";
+        let s = Scenario::from_toml_str(&format!("{MIN}\n{board}"), "x.toml").unwrap();
+        let t = &s.instantiate(1).tables[0];
+        assert!((t.center - Vector3::new(1.0, 2.0, 0.82)).norm() < 1e-12);
+        assert!((t.half_extents - Vector3::new(0.25, 0.6, 0.02)).norm() < 1e-12);
+        let bad = board.replace("bottom = 0.8", "bottom = 0.9");
+        let e = Scenario::from_toml_str(&format!("{MIN}\n{bad}"), "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("table[0].bottom") && e.contains("x.toml"), "{e}");
     }
 
     #[test]
