@@ -187,6 +187,10 @@ pub struct PickSummary {
     pub knocks: u32,
     /// Runs with a knock.
     pub runs_with_knock: usize,
+    /// Contact starts of carried objects with something (`PickResult::carried_contacts`).
+    pub carried_contacts: usize,
+    /// Runs with one.
+    pub runs_with_carried_contact: usize,
     /// Jobs that ended in a phase timeout (the task's view).
     pub timeouts: u32,
     /// Jobs whose every grasp closed on nothing.
@@ -229,6 +233,17 @@ fn pick_summary(runs: &[RunResult]) -> Option<PickSummary> {
         drops: picks.iter().map(|p| p.drops).sum(),
         knocks: picks.iter().map(|p| p.knocks).sum(),
         runs_with_knock,
+        carried_contacts: picks.iter().map(|p| p.carried_contacts.len()).sum(),
+        runs_with_carried_contact: runs
+            .iter()
+            .filter(|r| {
+                r.robots.iter().any(|b| {
+                    b.pick
+                        .as_ref()
+                        .is_some_and(|p| !p.carried_contacts.is_empty())
+                })
+            })
+            .count(),
         timeouts: picks.iter().map(|p| p.task.timeouts).sum(),
         grasp_failures: picks.iter().map(|p| p.task.grasp_failures).sum(),
         retries: picks.iter().map(|p| p.task.retries).sum(),

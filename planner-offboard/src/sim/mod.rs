@@ -11,6 +11,7 @@
 //! * [`batch`]: N seeded runs in parallel and their summary (Wilson interval, medians).
 
 pub mod batch;
+mod carried;
 pub mod dds;
 pub mod family;
 mod knock;

@@ -24,9 +24,10 @@
 //! `success.position_tolerance_m` of the place and its free axis within
 //! `success.angle_tolerance_rad` of the place's, not carried, at the end.
 
+use super::carried::{CarriedContact, CarriedContacts};
 use super::knock::{Knocks, ObjectView, Working};
 use super::scenario::Scene;
-use super::world::object_shape;
+use super::world::{object_shape, World};
 use crate::task::drive::{gripper_observed, take_task, Step, TaskDriver};
 use crate::task::{JobOutcome, Observation, TaskConfig, TaskStats};
 use nalgebra::{Matrix3, Vector3};
@@ -53,12 +54,15 @@ pub(super) struct Objects {
     pub width_m: Vec<f64>,
     /// Robots touching objects they were not to (`sim/knock.rs`).
     knocks: Knocks,
+    /// What carried objects touch (`sim/carried.rs`).
+    carried: CarriedContacts,
 }
 
 impl Objects {
     pub fn new(scene: &Scene, model: &Model<9>) -> Self {
         Self {
             knocks: Knocks::new(model, scene.objects.len(), scene.robots.len()),
+            carried: CarriedContacts::new(scene.robots.len()),
             pose: scene
                 .objects
                 .iter()
@@ -80,14 +84,22 @@ impl Objects {
             .collect()
     }
 
-    /// One tick of knock scoring: each robot's kinematics and what it works on.
-    pub fn knock_tick(&mut self, t: f64, model: &Model<9>, robots: &[(&Data<9>, Working)]) {
+    /// One tick of the objects' scoring — knocks, carried objects' contacts — from the
+    /// world and each robot's kinematics and what it works on.
+    pub fn score_tick(
+        &mut self,
+        t: f64,
+        model: &Model<9>,
+        world: &World,
+        robots: &[(&Data<9>, Working)],
+    ) {
         let view = ObjectView {
             pose: &self.pose,
             width_m: &self.width_m,
             carried_by: &self.carried_by,
         };
         self.knocks.tick(t, model, view, robots);
+        self.carried.tick(t, model, world, view, robots);
     }
 }
 
@@ -251,6 +263,9 @@ pub struct PickResult {
     pub knocks: u32,
     /// Each knock: when, which object, in which phase, by the hand or another link.
     pub knock_events: Vec<super::knock::Knock>,
+    /// Each contact start of an object it carried with something (`sim/carried.rs`: the
+    /// robot does not know what it holds, so nothing keeps it clear).
+    pub carried_contacts: Vec<CarriedContact>,
     /// The task's counters.
     pub task: TaskStats,
     /// Per ended job: (object, outcome, seconds it took).
@@ -300,6 +315,7 @@ pub(super) fn result(scene: &Scene, objects: &Objects, hand: &Hand, me: usize) -
         drops: hand.drops,
         knocks: objects.knocks.events[me].len() as u32,
         knock_events: objects.knocks.events[me].clone(),
+        carried_contacts: objects.carried.events[me].clone(),
         task: task.stats,
         outcomes: task
             .outcomes()

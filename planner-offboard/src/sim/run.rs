@@ -547,7 +547,7 @@ pub fn run(
                 .iter()
                 .map(|b| (&b.track.kin, b.hand.as_ref().and_then(|h| h.working())))
                 .collect();
-            objects.knock_tick(t, model, &robots);
+            objects.score_tick(t, model, &world, &robots);
         }
         let mut tracks: Vec<&mut Track> = bots.iter_mut().map(|b| &mut b.track).collect();
         let done = score_tick(model, scene, &world, &mut tracks, cfg.trace, t);

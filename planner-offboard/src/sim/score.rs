@@ -246,11 +246,6 @@ pub(crate) fn score_tick(
     let person_of: Vec<usize> = (0..world.people.len())
         .flat_map(|k| std::iter::repeat_n(k, world.people[k].len()))
         .collect();
-    let name = |o_i: usize| match o_i {
-        o if o < n_t => format!("table {o}"),
-        o if o < n_t + n_sp => format!("sphere {}", o - n_t),
-        o => format!("person {}", person_of[o - n_t - n_sp]),
-    };
     let mut any_moving = false;
     for (i, b) in tracks.iter_mut().enumerate() {
         b.history.push_back((t, b.qd));
@@ -279,7 +274,7 @@ pub(crate) fn score_tick(
                     ContactOnset {
                         t_s: t,
                         sphere: k,
-                        with: name(o_i),
+                        with: world.obstacle_name(o_i),
                         cause: onset_cause(person.is_some(), own_in, obst_in, change),
                         own_speed_in_mps: own_in,
                         other_speed_in_mps: obst_in,

@@ -140,6 +140,25 @@ impl World {
             .chain(self.people.iter().flatten())
     }
 
+    /// What obstacle `o_i` of [`Self::obstacles`] is: `table k`, `sphere k`, `person k`.
+    pub fn obstacle_name(&self, o_i: usize) -> String {
+        let (n_t, n_s) = (self.tables.len(), self.spheres.len());
+        if o_i < n_t {
+            return format!("table {o_i}");
+        }
+        if o_i < n_t + n_s {
+            return format!("sphere {}", o_i - n_t);
+        }
+        let mut k = o_i - n_t - n_s;
+        for (person, shapes) in self.people.iter().enumerate() {
+            if k < shapes.len() {
+                return format!("person {person}");
+            }
+            k -= shapes.len();
+        }
+        format!("obstacle {o_i}")
+    }
+
     /// What perception publishes: every shape and the objects lying still, stamped
     /// `stamp`, in the world frame.
     pub fn perception_msg(&self, stamp: builtin::Time) -> ObstacleArray {
