@@ -73,16 +73,31 @@ impl CarriedContacts {
                 continue;
             };
             let radius = objects.width_m[k] / 2.0;
+            // A pair in contact now; an event when it was not at the last tick.
+            let mut touch = |other: Other| {
+                if now.insert((k, other)) && !self.touching.contains(&(k, other)) {
+                    self.events[carrier].push(CarriedContact {
+                        t,
+                        object: k,
+                        with: match other {
+                            Other::Obstacle(o_i) => world.obstacle_name(o_i),
+                            Other::Object(j) => format!("object {j}"),
+                            Other::Robot(r) => format!("robot {r}"),
+                        },
+                        phase: robots[carrier].1.map(|w| w.1),
+                    });
+                }
+            };
             for (o_i, o) in world.obstacles().enumerate() {
                 let d = o.shape.distance(&c);
                 if d.core - d.core_radius - radius < 0.0 {
-                    now.insert((k, Other::Obstacle(o_i)));
+                    touch(Other::Obstacle(o_i));
                 }
             }
             for (j, &(p, _)) in objects.pose.iter().enumerate() {
                 let lying = objects.carried_by[j].is_none();
                 if lying && (p - c).norm() < radius + objects.width_m[j] / 2.0 {
-                    now.insert((k, Other::Object(j)));
+                    touch(Other::Object(j));
                 }
             }
             for (r, (kin, _)) in robots.iter().enumerate().filter(|&(r, _)| r != carrier) {
@@ -91,26 +106,9 @@ impl CarriedContacts {
                     (f.position + f.rotation * s.center - c).norm() < s.radius + radius
                 });
                 if hit {
-                    now.insert((k, Other::Robot(r)));
+                    touch(Other::Robot(r));
                 }
             }
-        }
-        let mut started: Vec<_> = now.difference(&self.touching).copied().collect();
-        started.sort_by_key(|&(k, o)| (k, format!("{o:?}")));
-        for (k, other) in started {
-            let Some(carrier) = objects.carried_by[k] else {
-                continue;
-            };
-            self.events[carrier].push(CarriedContact {
-                t,
-                object: k,
-                with: match other {
-                    Other::Obstacle(o_i) => world.obstacle_name(o_i),
-                    Other::Object(j) => format!("object {j}"),
-                    Other::Robot(r) => format!("robot {r}"),
-                },
-                phase: robots[carrier].1.map(|w| w.1),
-            });
         }
         self.touching = now;
     }

@@ -39,7 +39,7 @@ pub struct ContactOnset {
     pub with: String,
     /// Its class (`rgf_controller::safety::score`).
     pub cause: Cause,
-    /// The sphere's speed toward it and its speed toward the sphere (m/s).
+    /// The sphere's speed toward what it touched (m/s).
     pub own_speed_in_mps: f64,
     /// … and the other's toward the sphere (m/s).
     pub other_speed_in_mps: f64,
@@ -241,11 +241,7 @@ pub(crate) fn score_tick(
             clear[j] = clear[j].min(m);
         }
     }
-    // What each obstacle (`world.obstacles()` order) is, and a person's index.
-    let (n_t, n_sp) = (world.tables.len(), world.spheres.len());
-    let person_of: Vec<usize> = (0..world.people.len())
-        .flat_map(|k| std::iter::repeat_n(k, world.people[k].len()))
-        .collect();
+    let n_t = world.tables.len();
     let mut any_moving = false;
     for (i, b) in tracks.iter_mut().enumerate() {
         b.history.push_back((t, b.qd));
@@ -263,9 +259,7 @@ pub(crate) fn score_tick(
                 } else {
                     c_o = c_o.min(gap);
                 }
-                let person = o_i
-                    .checked_sub(n_t + n_sp)
-                    .map(|k| &scene.people[person_of[k]]);
+                let person = world.person_of(o_i).map(|k| &scene.people[k]);
                 let (own_in, obst_in) = (-d.normal.dot(&v), d.normal.dot(&o.velocity));
                 b.contact(k * n_o + o_i, gap < 0.0, |b| {
                     let change = person

@@ -140,23 +140,27 @@ impl World {
             .chain(self.people.iter().flatten())
     }
 
+    /// The person obstacle `o_i` of [`Self::obstacles`] is a shape of (its index in
+    /// [`Self::people`]), if it is one.
+    pub fn person_of(&self, mut o_i: usize) -> Option<usize> {
+        o_i = o_i.checked_sub(self.tables.len() + self.spheres.len())?;
+        for (person, shapes) in self.people.iter().enumerate() {
+            if o_i < shapes.len() {
+                return Some(person);
+            }
+            o_i -= shapes.len();
+        }
+        None
+    }
+
     /// What obstacle `o_i` of [`Self::obstacles`] is: `table k`, `sphere k`, `person k`.
     pub fn obstacle_name(&self, o_i: usize) -> String {
-        let (n_t, n_s) = (self.tables.len(), self.spheres.len());
-        if o_i < n_t {
-            return format!("table {o_i}");
+        let n_t = self.tables.len();
+        match self.person_of(o_i) {
+            Some(person) => format!("person {person}"),
+            None if o_i < n_t => format!("table {o_i}"),
+            None => format!("sphere {}", o_i - n_t),
         }
-        if o_i < n_t + n_s {
-            return format!("sphere {}", o_i - n_t);
-        }
-        let mut k = o_i - n_t - n_s;
-        for (person, shapes) in self.people.iter().enumerate() {
-            if k < shapes.len() {
-                return format!("person {person}");
-            }
-            k -= shapes.len();
-        }
-        format!("obstacle {o_i}")
     }
 
     /// What perception publishes: every shape and the objects lying still, stamped
