@@ -179,5 +179,23 @@ mod tests {
             run(&mut pose, None).is_empty(),
             "lying objects are knocks' business"
         );
+        // Two robots at one pose, the object at a sphere of theirs: robot 1's counts, the
+        // carrier's (robot 0) does not.
+        let s = model.spheres()[0];
+        let f = kin.frame(s.frame);
+        pose[0].0 = f.position + f.rotation * s.center;
+        let (carried_by, mut c) = ([Some(0), None], CarriedContacts::new(2));
+        let view = ObjectView {
+            pose: &pose,
+            width_m: &width_m,
+            carried_by: &carried_by,
+        };
+        c.tick(0.0, model, &world, view, &[(&kin, None), (&kin, None)]);
+        let with: Vec<&str> = c.events[0].iter().map(|e| e.with.as_str()).collect();
+        assert!(
+            with.contains(&"robot 1") && !with.contains(&"robot 0"),
+            "{with:?}"
+        );
+        assert!(c.events[1].is_empty());
     }
 }

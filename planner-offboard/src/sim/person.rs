@@ -221,6 +221,12 @@ mod tests {
             // A straight waypoint in the middle is no change.
             person(vec![[0.0, 0.0], [1.0, 0.0], [3.0, 0.0]], false, 1.0),
             person(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], false, 0.6),
+            // Closed, straight on through its first waypoint: no change at a lap's start.
+            person(
+                vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, 0.0]],
+                true,
+                2.5,
+            ),
         ];
         for p in &paths {
             let dt = 1e-3;
